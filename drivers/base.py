@@ -1,0 +1,150 @@
+"""The driver contract (DESIGN §4).
+
+As in python-can, the public :meth:`Driver.read` owns the timeout on a monotonic clock and
+the statistics; a backend implements :meth:`Driver._read_internal`, which may return early
+with ``None`` and is called again until the deadline passes.
+"""
+
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+from fwd.drivers.uri import DeviceURI
+from fwd.errors import DriverError, ParseError
+from fwd.model import DeviceInfo, Frame
+
+Clock = Callable[[], float]
+RawSink = Callable[[float, str, bytes], None]
+
+
+@dataclass(slots=True)
+class DriverStats:
+    frames: int = 0
+    reports: int = 0
+    parse_errors: Counter[str] = field(default_factory=Counter)
+    drops: int = 0
+    last_error: str = ""
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "frames": self.frames,
+            "reports": self.reports,
+            "parse_errors": dict(self.parse_errors),
+            "drops": self.drops,
+            "last_error": self.last_error,
+        }
+
+
+class Driver(ABC):
+    """One source of frames. Subclasses set ``scheme`` and implement the ``_`` methods."""
+
+    scheme: ClassVar[str] = ""
+    #: the pip extra that provides this driver's optional dependency, if any
+    extra: ClassVar[str | None] = None
+
+    def __init__(self, uri: DeviceURI, *, clock: Clock = time.monotonic) -> None:
+        self.uri = uri
+        self.clock = clock
+        self.stats = DriverStats()
+        self.raw_sink: RawSink | None = None
+        self._opened = False
+        self._closed = False
+
+    # -- public contract -------------------------------------------------------------
+    def open(self) -> Driver:
+        if self._closed:
+            raise DriverError(f"{self.uri.text}: driver already closed")
+        if not self._opened:
+            self._open()
+            self._opened = True
+        return self
+
+    def read(self, timeout: float | None = None) -> Frame | None:
+        """The next frame, or None when ``timeout`` seconds pass (or a finite source ends).
+
+        ``timeout=None`` waits until a frame arrives or the source is exhausted.
+        """
+        if not self._opened:
+            self.open()
+        deadline = None if timeout is None else self.clock() + max(0.0, timeout)
+        while not self.exhausted:
+            remaining = None if deadline is None else max(0.0, deadline - self.clock())
+            frame = self._read_internal(remaining)
+            if frame is not None:
+                self.stats.frames += 1
+                return frame
+            if deadline is not None and self.clock() >= deadline:
+                return None
+        return None
+
+    def close(self) -> None:
+        if self._opened and not self._closed:
+            try:
+                self._close()
+            finally:
+                self._closed = True
+        self._closed = True
+
+    def __enter__(self) -> Driver:
+        return self.open()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def exhausted(self) -> bool:
+        """True when a finite source (a recording) has nothing more to give."""
+        return False
+
+    @property
+    @abstractmethod
+    def info(self) -> DeviceInfo: ...
+
+    @property
+    def device_id(self) -> str:
+        """A short id for topics and logs: letters, digits, ``-`` and ``_`` only."""
+        return self.info.name.replace(" ", "_")
+
+    @property
+    def hid_descriptor(self) -> bytes | None:
+        """The HID report descriptor for HID sources (stored in recordings)."""
+        return None
+
+    @property
+    def labels(self) -> dict[str, Any]:
+        """Labels a source knows about itself (replayed recordings, the simulator)."""
+        return {}
+
+    @classmethod
+    def detect(cls) -> list[DeviceInfo]:
+        """Devices of this kind present on the machine (for ``fwd devices``)."""
+        return []
+
+    # -- for subclasses --------------------------------------------------------------
+    def _open(self) -> None:  # noqa: B027 - optional hook
+        """Acquire the source."""
+
+    def _close(self) -> None:  # noqa: B027 - optional hook
+        """Release the source; called at most once."""
+
+    @abstractmethod
+    def _read_internal(self, timeout: float | None) -> Frame | None:
+        """Return a frame, or None if none came within ``timeout`` (may return early)."""
+
+    def _emit_raw(self, t: float, kind: str, data: bytes) -> None:
+        """Hand one raw source record (HID report, OSC datagram) to a recorder."""
+        self.stats.reports += 1
+        if self.raw_sink is not None:
+            self.raw_sink(t, kind, data)
+
+    def _count_error(self, error: ParseError | str) -> None:
+        """Count malformed input by kind; it is never fatal."""
+        kind = error if isinstance(error, str) else error.kind
+        self.stats.parse_errors[kind] += 1
+        if not isinstance(error, str):
+            self.stats.last_error = str(error)

@@ -1,0 +1,60 @@
+"""URI scheme -> driver class, imported lazily (DESIGN §2).
+
+Built-in schemes live in a table of (module, class) strings so that importing fwd never
+imports optional dependencies; third-party drivers register in the entry-point group
+``fwd.drivers`` (name = scheme, value = ``module:Class``).
+"""
+
+from __future__ import annotations
+
+import importlib
+from importlib.metadata import entry_points
+
+from fwd.drivers.base import Clock, Driver
+from fwd.drivers.uri import DeviceURI
+from fwd.errors import DriverUnavailable, UnknownScheme
+
+BUILTIN_DRIVERS: dict[str, tuple[str, str]] = {
+    "sim": ("fwd.drivers.sim", "SimDriver"),
+    "replay": ("fwd.drivers.replay", "ReplayDriver"),
+    "tuio": ("fwd.drivers.tuio", "TuioDriver"),
+    "hidraw": ("fwd.drivers.hid.hidraw", "HidrawDriver"),
+    "hidapi": ("fwd.drivers.hid.hidapi", "HidapiDriver"),
+    "usb": ("fwd.drivers.hid.usb", "UsbDriver"),
+    "evdev": ("fwd.drivers.evdev", "EvdevDriver"),
+}
+
+#: the pip extra whose absence most likely explains an ImportError for a scheme
+EXTRAS: dict[str, str] = {"tuio": "tuio", "hidapi": "hid", "usb": "usb", "evdev": "evdev"}
+GROUP = "fwd.drivers"
+
+
+def _entry_point_targets() -> dict[str, str]:
+    return {ep.name: ep.value for ep in entry_points(group=GROUP)}
+
+
+def available_schemes() -> list[str]:
+    return sorted(set(BUILTIN_DRIVERS) | set(_entry_point_targets()))
+
+
+def resolve_driver(scheme: str) -> type[Driver]:
+    """The driver class for ``scheme``; imports its module now."""
+    if scheme in BUILTIN_DRIVERS:
+        module_name, class_name = BUILTIN_DRIVERS[scheme]
+    else:
+        target = _entry_point_targets().get(scheme)
+        if target is None:
+            raise UnknownScheme(scheme, available_schemes())
+        module_name, _, class_name = target.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise DriverUnavailable(scheme, EXTRAS.get(scheme, scheme), str(exc)) from exc
+    return getattr(module, class_name)
+
+
+def open_driver(uri: str | DeviceURI, *, clock: Clock | None = None) -> Driver:
+    """Construct (but do not open) the driver a URI names."""
+    parsed = uri if isinstance(uri, DeviceURI) else DeviceURI.parse(uri)
+    cls = resolve_driver(parsed.scheme)
+    return cls(parsed) if clock is None else cls(parsed, clock=clock)

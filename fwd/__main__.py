@@ -1,0 +1,3 @@
+from fwd.cli import main
+
+raise SystemExit(main())

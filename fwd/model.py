@@ -1,0 +1,169 @@
+"""The data model shared by every stage (DESIGN §3).
+
+Units: millimetres in table coordinates (origin top-left of the active area, +x right,
++y toward the user), radians, seconds on one monotonic clock per stream. Unknown
+values are NaN in memory and ``null`` on the wire.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any, Literal
+
+NAN = math.nan
+
+ContactKind = Literal["finger", "pen", "mouse"]
+TouchEventKind = Literal["down", "move", "up"]
+
+
+@dataclass(frozen=True, slots=True)
+class Contact:
+    """One sampled ellipse of one touch."""
+
+    id: int
+    t: float
+    x: float
+    y: float
+    major: float = NAN
+    minor: float = NAN
+    angle: float = NAN
+    pressure: float = NAN
+    confidence: bool = True
+    kind: ContactKind = "finger"
+
+
+@dataclass(frozen=True, slots=True)
+class Frame:
+    """Every contact present on one device at time ``t``."""
+
+    t: float
+    device: str
+    contacts: tuple[Contact, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class DeviceInfo:
+    """What is known of a device; ``uri`` is the driver URI that opens it."""
+
+    name: str
+    uri: str
+    bus: str = "virtual"
+    vendor_id: int = 0
+    product_id: int = 0
+    width_mm: float = NAN
+    height_mm: float = NAN
+    max_contacts: int = 10
+    report_rate_hz: float = NAN
+    node: str | None = None
+    backends: tuple[str, ...] = ()
+
+    def to_json(self) -> dict[str, Any]:
+        return {f.name: json_value(getattr(self, f.name)) for f in fields(self)}
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> DeviceInfo:
+        known = {f.name for f in fields(cls)}
+        values = {k: v for k, v in data.items() if k in known}
+        for key in ("width_mm", "height_mm", "report_rate_hz"):
+            if values.get(key) is None:
+                values.pop(key, None)
+        if "backends" in values:
+            values["backends"] = tuple(values["backends"] or ())
+        return cls(**values)
+
+
+@dataclass(frozen=True, slots=True)
+class TouchEvent:
+    """A change of one touch, derived by the tracker from consecutive frames."""
+
+    kind: TouchEventKind
+    contact: Contact
+    device: str
+
+
+@dataclass(slots=True)
+class Touch:
+    """A contact's whole life, down to up."""
+
+    id: int
+    device: str
+    samples: list[Contact] = field(default_factory=list)
+    excluded: str | None = None  # reason the segmenter excluded it (palm, stray, ...)
+
+    @property
+    def footprint(self) -> Contact:
+        """The first point of contact: the paper measures distances from there."""
+        return self.samples[0]
+
+    @property
+    def t_down(self) -> float:
+        return self.samples[0].t
+
+    @property
+    def t_up(self) -> float:
+        return self.samples[-1].t
+
+    @property
+    def duration(self) -> float:
+        return self.t_up - self.t_down
+
+
+@dataclass(frozen=True, slots=True)
+class Footprint:
+    """A foot plant: one touch, or two merged double-stance touches at their midpoint."""
+
+    x: float
+    y: float
+    t_down: float
+    t_up: float
+    touches: tuple[int, ...]
+    merged: bool = False
+
+    @property
+    def duration(self) -> float:
+        return self.t_up - self.t_down
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "x": self.x,
+            "y": self.y,
+            "t_down": self.t_down,
+            "t_up": self.t_up,
+            "touches": list(self.touches),
+            "merged": self.merged,
+        }
+
+
+@dataclass(slots=True)
+class Performance:
+    """The touches between idle periods, with what analysis made of them."""
+
+    index: int
+    device: str
+    t_begin: float
+    t_end: float
+    touches: list[Touch] = field(default_factory=list)
+    footprints: list[Footprint] = field(default_factory=list)
+    excluded: dict[str, int] = field(default_factory=dict)
+    finger_mm: float = NAN
+    analysis: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def duration(self) -> float:
+        return self.t_end - self.t_begin
+
+
+def json_value(value: Any) -> Any:
+    """Make a value JSON-safe: NaN and infinities become None, tuples become lists."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, (list, tuple)):
+        return [json_value(v) for v in value]
+    if isinstance(value, dict):
+        return {k: json_value(v) for k, v in value.items()}
+    return value
+
+
+def nan_if_none(value: Any) -> float:
+    return NAN if value is None else float(value)
