@@ -1,0 +1,1 @@
+"""HID multitouch digitizers: pure descriptor model and report decoder, thin backends."""

@@ -1,0 +1,1 @@
+"""Full-body motion: skeleton, BVH, canonical clips, path editing (section 4.3)."""
