@@ -1,0 +1,388 @@
+"""Typed settings of the service, read from ``fwd.toml`` (DESIGN §9).
+
+The schema is the dataclasses below: each field's type says what TOML value it takes and
+its ``check`` metadata what values are allowed. Unknown keys, wrong types, bad values and
+missing required keys are :class:`ConfigFileError`\\ s naming file, line and key, so a
+person editing ``/etc/fwd/fwd.toml`` can go straight to the mistake.
+
+Relative paths in the file are relative to the file's folder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import os
+import re
+import tomllib
+import types
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, Union, get_args, get_origin, get_type_hints
+
+from fwd.errors import ConfigError, InvalidURI
+from fwd.service.tomlpos import KeyLocator, KeyPath, format_path
+
+DEFAULT_CONFIG = Path("/etc/fwd/fwd.toml")
+CONFIG_NAME = "fwd.toml"
+
+Check = Callable[[Any], str | None]
+
+#: Linux hid-multitouch quirk names (MT_QUIRK_*), the vocabulary for per-device quirks
+HID_QUIRKS = frozenset(
+    {
+        "NOT_SEEN_MEANS_UP", "SLOT_IS_CONTACTID", "CYPRESS", "SLOT_IS_CONTACTNUMBER",
+        "ALWAYS_VALID", "VALID_IS_INRANGE", "VALID_IS_CONFIDENCE", "CONFIDENCE",
+        "SLOT_IS_CONTACTID_MINUS_ONE", "NO_AREA", "IGNORE_DUPLICATES", "HOVERING",
+        "CONTACT_CNT_ACCURATE", "FORCE_GET_FEATURE", "FIX_CONST_CONTACT_ID",
+        "TOUCH_SIZE_SCALING", "STICKY_FINGERS", "ASUS_CUSTOM_UP", "WIN8_PTP_BUTTONS",
+        "SEPARATE_APP_REPORT", "FORCE_MULTI_INPUT", "DISABLE_WAKEUP", "ORIENTATION_INVERT",
+    }
+)
+
+
+class ConfigFileError(ConfigError):
+    """A mistake in a configuration file, located by file, line and key."""
+
+    def __init__(self, path: str, line: int | None, key: str | None, problem: str) -> None:
+        self.path = path
+        self.line = line
+        self.key = key
+        where = f"{path}:{line}" if line is not None else path
+        subject = f"{key}: " if key else ""
+        super().__init__(f"{where}: {subject}{problem}")
+
+
+# -- value checks (return a problem description, or None when the value is fine) ---------
+def positive(value: float) -> str | None:
+    return None if value > 0 else f"must be greater than 0, got {value!r}"
+
+
+def between(low: float, high: float) -> Check:
+    def check(value: float) -> str | None:
+        if low <= value <= high:
+            return None
+        return f"must be between {low:g} and {high:g}, got {value!r}"
+
+    return check
+
+
+def one_of(*options: Any) -> Check:
+    def check(value: Any) -> str | None:
+        if value in options:
+            return None
+        return f"must be one of {', '.join(repr(o) for o in options)}; got {value!r}"
+
+    return check
+
+
+def device_uri(value: str) -> str | None:
+    from fwd.drivers.registry import available_schemes
+    from fwd.drivers.uri import DeviceURI
+
+    try:
+        uri = DeviceURI.parse(value)
+    except InvalidURI as exc:
+        return str(exc)
+    if uri.scheme not in available_schemes():
+        return f"unknown device scheme {uri.scheme!r}; known schemes: {', '.join(available_schemes())}"
+    return None
+
+
+def device_name(value: str) -> str | None:
+    if re.fullmatch(r"[A-Za-z0-9_-]{1,64}", value):
+        return None
+    return f"must be 1-64 letters, digits, '-' or '_' (it names ZeroMQ topics), got {value!r}"
+
+
+def quirk_names(values: tuple[str, ...]) -> str | None:
+    for name in values:
+        if name.upper().removeprefix("MT_QUIRK_") not in HID_QUIRKS:
+            return f"unknown quirk {name!r}; known quirks: {', '.join(sorted(HID_QUIRKS))}"
+    return None
+
+
+def zmq_endpoint(value: str) -> str | None:
+    if re.fullmatch(r"(tcp|ipc|inproc)://\S+", value):
+        return None
+    return f"must be a ZeroMQ endpoint such as 'tcp://127.0.0.1:5556', got {value!r}"
+
+
+def setting(default: Any = dataclasses.MISSING, check: Check | None = None, **kw: Any) -> Any:
+    """A dataclass field with a value check."""
+    metadata = {"check": check} if check else {}
+    if isinstance(default, (list, dict)):
+        raise TypeError("mutable defaults are not allowed; use a tuple")
+    return field(default=default, metadata=metadata, **kw)
+
+
+# -- the schema ------------------------------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class ServiceSettings:
+    log_level: Literal["debug", "info", "warning", "error"] = "info"
+    #: how often STATUS= is refreshed for `systemctl status`
+    status_interval_s: float = setting(5.0, positive)
+    reconnect_initial_s: float = setting(0.5, positive)
+    reconnect_max_s: float = setting(30.0, positive)
+
+
+@dataclass(frozen=True, slots=True)
+class DeviceSettings:
+    uri: str = setting(check=device_uri)
+    #: the device id in topics and logs; defaults to the driver's own
+    name: str | None = setting(None, device_name)
+    #: physical size of the active area, overriding what the device reports
+    width_mm: float | None = setting(None, positive)
+    height_mm: float | None = setting(None, positive)
+    #: clockwise rotation of the table coordinates, in degrees
+    rotation: int = setting(0, one_of(0, 90, 180, 270))
+    flip_x: bool = False
+    flip_y: bool = False
+    quirks: tuple[str, ...] = setting((), quirk_names)
+    enabled: bool = True
+
+
+@dataclass(frozen=True, slots=True)
+class SegmentationSettings:
+    #: a performance ends after this long with no contact (the paper's idle period)
+    idle_gap_s: float = setting(0.8, positive)
+    #: two contacts overlapping by this fraction of either's duration merge into one footprint
+    merge_overlap: float = setting(0.5, between(0.01, 1.0))
+    #: contacts farther than this from the walking hand are strays
+    stray_distance_mm: float = setting(150.0, positive)
+    exclude_palms: bool = True
+
+
+@dataclass(frozen=True, slots=True)
+class AnalysisSettings:
+    #: "builtin" or the path of a saved classifier model
+    model: str = "builtin"
+    classifier: Literal["knn1", "knn3", "knn5", "knn7", "mahalanobis", "svm_linear", "svm_rbf"] = "svm_rbf"
+    units: Literal["relative", "absolute"] = "relative"
+    distance: Literal["direct", "arc"] = "direct"
+    path_estimator: Literal["default", "cpa_paper"] = "default"
+
+
+@dataclass(frozen=True, slots=True)
+class MotionSettings:
+    #: "builtin" (procedural gaits) or a folder of BVH clips with a manifest
+    library: str = "builtin"
+    formats: tuple[Literal["json", "bvh"], ...] = ("json",)
+    retime: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class PublishSettings:
+    endpoint: str = setting("tcp://127.0.0.1:5556", zmq_endpoint)
+    heartbeat_s: float = setting(1.0, positive)
+    #: CURVE: this server's secret key file (zmq_auth format); enables encryption
+    curve_secret_key: Path | None = None
+    #: CURVE: folder of client public key files allowed to subscribe
+    curve_authorized_keys: Path | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class RecordingSettings:
+    enabled: bool = False
+    #: defaults to "recordings" in the state directory ($STATE_DIRECTORY, /var/lib/fwd)
+    directory: Path | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class ProfileSettings:
+    user: str = setting("default", device_name)
+    #: index/middle finger length in mm (the character's leg length); None = calibrate
+    finger_mm: float | None = setting(None, between(20.0, 200.0))
+
+
+@dataclass(frozen=True, slots=True)
+class Settings:
+    service: ServiceSettings = ServiceSettings()
+    devices: tuple[DeviceSettings, ...] = ()
+    segmentation: SegmentationSettings = SegmentationSettings()
+    analysis: AnalysisSettings = AnalysisSettings()
+    motion: MotionSettings = MotionSettings()
+    publish: PublishSettings = PublishSettings()
+    recording: RecordingSettings = RecordingSettings()
+    profile: ProfileSettings = ProfileSettings()
+    #: the file these settings came from ("" for defaults)
+    source: str = setting("", init=True)
+
+    @property
+    def enabled_devices(self) -> tuple[DeviceSettings, ...]:
+        return tuple(d for d in self.devices if d.enabled)
+
+
+# -- reading ---------------------------------------------------------------------------
+def config_path(explicit: str | os.PathLike[str] | None, env: Mapping[str, str]) -> Path:
+    """``--config``, else ``$CONFIGURATION_DIRECTORY/fwd.toml`` (systemd), else /etc/fwd."""
+    if explicit:
+        return Path(explicit)
+    directories = env.get("CONFIGURATION_DIRECTORY", "")
+    if directories:
+        return Path(directories.split(":")[0]) / CONFIG_NAME
+    return DEFAULT_CONFIG
+
+
+def load_settings(path: str | os.PathLike[str]) -> Settings:
+    """Read and validate a configuration file."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigFileError(str(path), None, None, "configuration file not found") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigFileError(str(path), None, None, f"not UTF-8 text ({exc.reason})") from None
+    except OSError as exc:
+        raise ConfigFileError(str(path), None, None, f"cannot read: {exc.strerror}") from None
+    return parse_settings(text, str(path))
+
+
+_TOML_POSITION = re.compile(r"\s*\(at line (\d+), column \d+\)$|\s*\(at end of document\)$")
+
+
+def parse_settings(text: str, source: str = "<config>") -> Settings:
+    """Validate TOML text into :class:`Settings`; pure (``source`` names it in errors)."""
+    try:
+        document = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        message = str(exc)
+        match = _TOML_POSITION.search(message)
+        line = int(match.group(1)) if match and match.group(1) else None
+        if match and line is None:
+            line = max(1, len(text.splitlines()))
+        problem = message[: match.start()] if match else message
+        raise ConfigFileError(source, line, None, f"invalid TOML: {problem}") from None
+    reader = _Reader(source, KeyLocator(text), Path(source).parent)
+    settings = reader.table(Settings, document, ())
+    settings = dataclasses.replace(settings, source=source)
+    reader.check_devices(settings.devices)
+    reader.check_publish(settings.publish)
+    return settings
+
+
+_TOML_TYPE_NAMES: dict[type, str] = {
+    str: "a string",
+    bool: "a boolean",
+    int: "an integer",
+    float: "a number",
+    list: "an array",
+    dict: "a table",
+}
+
+
+def _toml_type(value: Any) -> str:
+    for kind, name in _TOML_TYPE_NAMES.items():
+        if type(value) is kind:
+            return name
+    return "a date or time"
+
+
+class _Reader:
+    """Walks a parsed document against the schema, raising located errors."""
+
+    def __init__(self, source: str, locator: KeyLocator, base: Path) -> None:
+        self.source = source
+        self.locator = locator
+        self.base = base
+
+    def error(self, path: KeyPath, problem: str, *, name_key: bool = True) -> ConfigFileError:
+        key = format_path(path) if name_key else None
+        return ConfigFileError(self.source, self.locator.line_of(path), key, problem)
+
+    def table(self, schema: type, data: Any, path: KeyPath) -> Any:
+        if not isinstance(data, dict):
+            raise self.error(path, f"expected a table, got {_toml_type(data)}")
+        hints = get_type_hints(schema)
+        known = [f.name for f in dataclasses.fields(schema) if f.name != "source" or path]
+        for key in data:
+            if key not in known:
+                raise self.unknown_key(path, key, known)
+        values: dict[str, Any] = {}
+        for spec in dataclasses.fields(schema):
+            if spec.name not in data:
+                if spec.default is dataclasses.MISSING and spec.default_factory is dataclasses.MISSING:
+                    raise self.error((*path, spec.name), "required key missing")
+                continue
+            value = self.value(hints[spec.name], data[spec.name], (*path, spec.name))
+            check = spec.metadata.get("check")
+            if check is not None and value is not None:
+                problem = check(value)
+                if problem:
+                    raise self.error((*path, spec.name), problem)
+            values[spec.name] = value
+        return schema(**values)
+
+    def unknown_key(self, path: KeyPath, key: str, known: list[str]) -> ConfigFileError:
+        section = f"[{format_path(path)}]" if path else "the top level"
+        close = difflib.get_close_matches(key, known, n=1)
+        hint = f"did you mean {close[0]!r}?" if close else f"known keys: {', '.join(known)}"
+        return self.error((*path, key), f"unknown key {key!r} in {section}; {hint}", name_key=False)
+
+    def value(self, kind: Any, value: Any, path: KeyPath) -> Any:
+        origin = get_origin(kind)
+        if origin in (Union, types.UnionType):
+            options = [a for a in get_args(kind) if a is not type(None)]
+            return self.value(options[0], value, path)
+        if origin is Literal:
+            choices = get_args(kind)
+            if not isinstance(value, type(choices[0])) or isinstance(value, bool):
+                raise self.error(path, f"expected {_TOML_TYPE_NAMES[type(choices[0])]}, got {_toml_type(value)}")
+            problem = one_of(*choices)(value)
+            if problem:
+                raise self.error(path, problem)
+            return value
+        if origin is tuple:
+            item_kind = get_args(kind)[0]
+            if not isinstance(value, list):
+                raise self.error(path, f"expected an array, got {_toml_type(value)}")
+            return tuple(self.value(item_kind, item, (*path, i)) for i, item in enumerate(value))
+        if dataclasses.is_dataclass(kind):
+            return self.table(kind, value, path)
+        return self.scalar(kind, value, path)
+
+    def scalar(self, kind: Any, value: Any, path: KeyPath) -> Any:
+        if kind is float:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise self.error(path, f"expected a number, got {_toml_type(value)}")
+            if not math.isfinite(value):
+                raise self.error(path, f"must be a finite number, got {value!r}")
+            return float(value)
+        if kind is Path:
+            if not isinstance(value, str):
+                raise self.error(path, f"expected a string (a path), got {_toml_type(value)}")
+            if not value:
+                raise self.error(path, "must be a path, got an empty string")
+            return self.base / Path(value).expanduser()
+        expected = {int: int, bool: bool, str: str}[kind]
+        if type(value) is not expected:
+            raise self.error(path, f"expected {_TOML_TYPE_NAMES[expected]}, got {_toml_type(value)}")
+        return value
+
+    def check_devices(self, devices: tuple[DeviceSettings, ...]) -> None:
+        seen_uris: dict[str, int] = {}
+        seen_names: dict[str, int] = {}
+        for index, device in enumerate(devices):
+            if device.uri in seen_uris:
+                raise self.error(
+                    ("devices", index, "uri"),
+                    f"device {device.uri!r} is already configured as devices[{seen_uris[device.uri]}]",
+                )
+            seen_uris[device.uri] = index
+            if device.name is not None:
+                if device.name in seen_names:
+                    raise self.error(
+                        ("devices", index, "name"),
+                        f"name {device.name!r} is already used by devices[{seen_names[device.name]}]",
+                    )
+                seen_names[device.name] = index
+            if (device.width_mm is None) != (device.height_mm is None):
+                raise self.error(("devices", index), "width_mm and height_mm must be given together")
+
+    def check_publish(self, publish: PublishSettings) -> None:
+        if publish.curve_authorized_keys is not None and publish.curve_secret_key is None:
+            raise self.error(
+                ("publish", "curve_authorized_keys"),
+                "needs curve_secret_key too (clients are authenticated over CURVE)",
+            )
