@@ -80,6 +80,7 @@ class TouchEvent:
     kind: TouchEventKind
     contact: Contact
     device: str
+    touch: Touch | None = field(default=None, compare=False, repr=False)  # the whole touch so far
 
 
 @dataclass(slots=True)

@@ -1,0 +1,75 @@
+"""The pure pipeline per device: frames -> touch events -> segment events.
+
+``Pipeline`` wires the tracker and segmenter; helpers here run it over a whole source for
+batch commands (``fwd analyze``, training, tests).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from fwd.drivers.base import Driver
+from fwd.drivers.registry import open_driver
+from fwd.model import Frame, Performance, TouchEvent
+from fwd.segment import SegmentEvent, Segmenter, SegmenterOptions
+from fwd.tracker import Tracker
+
+
+@dataclass(slots=True)
+class Step:
+    """What one frame (or tick) produced."""
+
+    touch_events: list[TouchEvent] = field(default_factory=list)
+    segment_events: list[SegmentEvent] = field(default_factory=list)
+
+
+class Pipeline:
+    def __init__(self, options: SegmenterOptions | None = None, release_timeout: float = 0.25) -> None:
+        self.tracker = Tracker(release_timeout)
+        self.segmenter = Segmenter(options)
+        self.frames = 0
+
+    def feed(self, frame: Frame) -> Step:
+        self.frames += 1
+        step = Step(self.tracker.feed(frame))
+        step.segment_events = self.segmenter.tick(frame.t)
+        for event in step.touch_events:
+            step.segment_events += self.segmenter.feed(event)
+        return step
+
+    def tick(self, t: float) -> Step:
+        step = Step(self.tracker.tick(t))
+        for event in step.touch_events:
+            step.segment_events += self.segmenter.feed(event)
+        step.segment_events += self.segmenter.tick(t)
+        return step
+
+    def flush(self) -> Step:
+        """End of stream (or end on request): release touches, end performances."""
+        step = Step(self.tracker.flush())
+        for event in step.touch_events:
+            step.segment_events += self.segmenter.feed(event)
+        step.segment_events += self.segmenter.flush()
+        return step
+
+
+def ended_performances(step: Step) -> list[Performance]:
+    return [e.performance for e in step.segment_events if e.kind == "end"]
+
+
+def performances_from_driver(driver: Driver, options: SegmenterOptions | None = None) -> list[Performance]:
+    """Run a finite source to its end; the performances in the order they ended."""
+    pipeline = Pipeline(options)
+    ended: list[Performance] = []
+    with driver:
+        while (frame := driver.read(None)) is not None:
+            ended += ended_performances(pipeline.feed(frame))
+    ended += ended_performances(pipeline.flush())
+    return sorted(ended, key=lambda p: p.t_begin)
+
+
+def performances_from_source(uri: str, options: SegmenterOptions | None = None, **segmenter_options: float) -> list[Performance]:
+    """``performances_from_source("replay:walk.fwdrec")`` — every performance in a source."""
+    if options is None and segmenter_options:
+        options = SegmenterOptions(**segmenter_options)
+    return performances_from_driver(open_driver(uri), options)

@@ -1,0 +1,329 @@
+"""The online segmenter: touch events -> footprints and performances (DESIGN §5).
+
+Rules from the paper: a footprint is a touch's first point of contact; two consecutive
+touches whose overlap in time is at least 50% of the duration of either are one footprint
+at the midpoint of their first points (Appendix A, Figure 15); a performance ends after an
+idle gap with no contact. Palm contacts, contacts outside the active area, third fingers
+of one hand and bounces are excluded and counted; hands far apart are separate performers.
+
+It is a state machine: ``feed(event) -> [SegmentEvent]``, ``tick(t)``, ``flush()``; output
+is the same whether events arrive one by one or all at once.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Literal
+
+from fwd.model import Footprint, Performance, Touch, TouchEvent
+
+SegmentEventKind = Literal[
+    "begin", "footprint", "merge", "footprint_final", "update", "end", "excluded"
+]
+
+
+@dataclass(frozen=True, slots=True)
+class SegmentEvent:
+    """``footprint`` is provisional (a touch just landed); ``merge`` may be provisional
+    (``final`` False) while both touches are still down; ``footprint_final`` is decided."""
+
+    kind: SegmentEventKind
+    performance: Performance
+    footprint: Footprint | None = None
+    final: bool = True
+    reason: str = ""
+
+
+@dataclass(frozen=True, slots=True)
+class SegmenterOptions:
+    idle_gap: float = 0.8  # seconds without contact that end a performance
+    merge_overlap: float = 0.5  # the paper's 50% rule
+    hand_radius_mm: float = 200.0  # farther than this from a performer: another performer
+    min_touch_s: float = 0.02  # shorter touches are bounces ("stray")
+    max_fingers: int = 2  # index and middle finger
+    area_mm: tuple[float, float] | None = None  # (width, height) of the active area
+    area_margin_mm: float = 10.0
+
+
+def should_merge(a: Touch, b: Touch, ratio: float = 0.5) -> bool:
+    """The paper's rule: overlap >= ratio x the duration of either touch."""
+    overlap = min(a.t_up, b.t_up) - max(a.t_down, b.t_down)
+    if overlap <= 0:
+        return False
+    return overlap >= ratio * min(a.duration, b.duration)
+
+
+def merged_footprint(a: Touch, b: Touch) -> Footprint:
+    pa, pb = a.footprint, b.footprint
+    return Footprint(
+        x=(pa.x + pb.x) / 2,
+        y=(pa.y + pb.y) / 2,
+        t_down=min(a.t_down, b.t_down),
+        t_up=max(a.t_up, b.t_up),
+        touches=(a.id, b.id),
+        merged=True,
+    )
+
+
+def single_footprint(a: Touch) -> Footprint:
+    p = a.footprint
+    return Footprint(p.x, p.y, a.t_down, a.t_up, (a.id,), False)
+
+
+@dataclass(slots=True)
+class _Performer:
+    performance: Performance
+    live: dict[int, Touch] = field(default_factory=dict)
+    pending: list[Touch] = field(default_factory=list)  # unresolved, in t_down order
+    anchor: tuple[float, float] = (0.0, 0.0)
+    last_activity: float = 0.0
+    provisional_merges: set[tuple[int, int]] = field(default_factory=set)
+
+
+class Segmenter:
+    def __init__(self, options: SegmenterOptions | None = None, device: str = "") -> None:
+        self.options = options or SegmenterOptions()
+        self.device = device
+        self._performers: list[_Performer] = []
+        self._touch_owner: dict[int, _Performer | None] = {}
+        self._next_index = 0
+        self.excluded: Counter[str] = Counter()
+        self.performances_ended = 0
+
+    # -- public ------------------------------------------------------------------------
+    def feed(self, event: TouchEvent) -> list[SegmentEvent]:
+        out = self._end_idle(event.contact.t)
+        if event.kind == "down":
+            out += self._on_down(event)
+        elif event.kind == "up":
+            out += self._on_up(event)
+        else:
+            out += self._on_move(event)
+        return out
+
+    def tick(self, t: float) -> list[SegmentEvent]:
+        """Time has passed: end performances idle for ``idle_gap``."""
+        return self._end_idle(t)
+
+    def flush(self) -> list[SegmentEvent]:
+        """End every performance now (end of stream, or on request)."""
+        out: list[SegmentEvent] = []
+        for performer in list(self._performers):
+            out += self._end(performer)
+        return out
+
+    @property
+    def active_performances(self) -> list[Performance]:
+        return [p.performance for p in self._performers]
+
+    # -- events ------------------------------------------------------------------------
+    def _on_down(self, event: TouchEvent) -> list[SegmentEvent]:
+        touch = event.touch or Touch(event.contact.id, event.device, [event.contact])
+        first = touch.footprint
+        performer = self._nearest_performer(first.x, first.y)
+        reason = self._exclusion_at_down(touch, performer)
+        if reason:
+            return self._exclude(touch, performer, reason)
+        out: list[SegmentEvent] = []
+        if performer is None:
+            performer = self._begin(first.t, event.device)
+            out.append(SegmentEvent("begin", performer.performance))
+        self._touch_owner[touch.id] = performer
+        performer.live[touch.id] = touch
+        performer.pending.append(touch)
+        performer.performance.touches.append(touch)
+        performer.anchor = (first.x, first.y)
+        performer.last_activity = first.t
+        landed = Footprint(first.x, first.y, first.t, math.nan, (touch.id,), False)
+        out.append(SegmentEvent("footprint", performer.performance, landed, final=False))
+        return out
+
+    def _on_move(self, event: TouchEvent) -> list[SegmentEvent]:
+        performer = self._touch_owner.get(event.contact.id)
+        if performer is None:
+            return []
+        performer.last_activity = event.contact.t
+        return self._provisional_merges(performer, event.contact.t)
+
+    def _on_up(self, event: TouchEvent) -> list[SegmentEvent]:
+        tid = event.contact.id
+        if tid not in self._touch_owner:
+            return []
+        performer = self._touch_owner.pop(tid)
+        if performer is None:
+            return []  # an excluded touch ended
+        touch = performer.live.pop(tid)
+        performer.last_activity = event.contact.t
+        performer.performance.t_end = max(performer.performance.t_end, touch.t_up)
+        late_reason = self._exclusion_at_up(touch)
+        if late_reason:
+            performer.pending.remove(touch)
+            return self._exclude(touch, performer, late_reason, attach=False)
+        return self._resolve(performer, event.contact.t)
+
+    # -- merging -----------------------------------------------------------------------
+    def _resolve(self, performer: _Performer, now: float) -> list[SegmentEvent]:
+        """Decide footprints from the front of the pending queue as far as data allows."""
+        out: list[SegmentEvent] = []
+        ratio = self.options.merge_overlap
+        pending = performer.pending
+        while pending:
+            a = pending[0]
+            if a.id in performer.live:
+                break
+            b = pending[1] if len(pending) > 1 else None
+            if b is None or b.t_down >= a.t_up:
+                out += self._emit(performer, single_footprint(a))
+                pending.pop(0)
+                continue
+            if b.id in performer.live:
+                overlap = a.t_up - b.t_down
+                if overlap < ratio * a.duration:
+                    break  # depends on how long b stays down
+                out += self._emit(performer, merged_footprint(a, b))
+                del pending[:2]
+                continue
+            if should_merge(a, b, ratio):
+                out += self._emit(performer, merged_footprint(a, b))
+                del pending[:2]
+            else:
+                out += self._emit(performer, single_footprint(a))
+                pending.pop(0)
+        return out
+
+    def _provisional_merges(self, performer: _Performer, now: float) -> list[SegmentEvent]:
+        out: list[SegmentEvent] = []
+        pending = performer.pending
+        for a, b in zip(pending, pending[1:]):
+            key = (a.id, b.id)
+            if key in performer.provisional_merges or a.id not in performer.live:
+                continue
+            if b.id not in performer.live:
+                continue
+            # provisional: the merge would hold if the earlier touch lifted now
+            if now - b.t_down >= self.options.merge_overlap * (now - a.t_down):
+                performer.provisional_merges.add(key)
+                fp = merged_footprint(a, b)
+                out.append(SegmentEvent("merge", performer.performance, fp, final=False))
+        return out
+
+    def _emit(self, performer: _Performer, footprint: Footprint) -> list[SegmentEvent]:
+        perf = performer.performance
+        perf.footprints.append(footprint)
+        out = []
+        if footprint.merged:
+            out.append(SegmentEvent("merge", perf, footprint, final=True))
+        out.append(SegmentEvent("footprint_final", perf, footprint))
+        out.append(SegmentEvent("update", perf))
+        return out
+
+    # -- performers --------------------------------------------------------------------
+    def _begin(self, t: float, device: str) -> _Performer:
+        perf = Performance(index=self._next_index, device=device or self.device, t_begin=t, t_end=t)
+        self._next_index += 1
+        performer = _Performer(perf, last_activity=t)
+        self._performers.append(performer)
+        return performer
+
+    def _end_idle(self, t: float) -> list[SegmentEvent]:
+        out: list[SegmentEvent] = []
+        for performer in list(self._performers):
+            if not performer.live and t - performer.last_activity >= self.options.idle_gap:
+                out += self._end(performer)
+        return out
+
+    def _end(self, performer: _Performer) -> list[SegmentEvent]:
+        for touch in list(performer.live.values()):
+            self._touch_owner.pop(touch.id, None)
+        performer.live.clear()  # ended on request: touches still down count as they are
+        out = self._resolve(performer, performer.last_activity)
+        perf = performer.performance
+        perf.t_end = max([perf.t_begin] + [t.t_up for t in perf.touches if not t.excluded])
+        self._performers.remove(performer)
+        self.performances_ended += 1
+        out.append(SegmentEvent("end", perf))
+        return out
+
+    def _nearest_performer(self, x: float, y: float) -> _Performer | None:
+        best, best_d = None, self.options.hand_radius_mm
+        for performer in self._performers:
+            d = math.hypot(x - performer.anchor[0], y - performer.anchor[1])
+            if d <= best_d:
+                best, best_d = performer, d
+        return best
+
+    # -- exclusion ---------------------------------------------------------------------
+    def _exclusion_at_down(self, touch: Touch, performer: _Performer | None) -> str:
+        first = touch.footprint
+        if not first.confidence:
+            return "palm"
+        if first.kind != "finger":
+            return first.kind
+        area = self.options.area_mm
+        margin = self.options.area_margin_mm
+        if area is not None and not (
+            -margin <= first.x <= area[0] + margin and -margin <= first.y <= area[1] + margin
+        ):
+            return "outside"
+        if performer is not None and len(performer.live) >= self.options.max_fingers:
+            return "extra_finger"
+        return ""
+
+    def _exclusion_at_up(self, touch: Touch) -> str:
+        if any(not s.confidence for s in touch.samples):
+            return "palm"
+        if touch.duration < self.options.min_touch_s:
+            return "stray"
+        return ""
+
+    def _exclude(
+        self, touch: Touch, performer: _Performer | None, reason: str, attach: bool = True
+    ) -> list[SegmentEvent]:
+        touch.excluded = reason
+        self.excluded[reason] += 1
+        if attach:
+            self._touch_owner[touch.id] = None
+        if performer is None:
+            return []
+        perf = performer.performance
+        perf.excluded[reason] = perf.excluded.get(reason, 0) + 1
+        if attach:
+            perf.touches.append(touch)
+        return [SegmentEvent("excluded", perf, reason=reason)] + (
+            [] if attach else self._resolve(performer, touch.t_up)
+        )
+
+
+def segment_touches(touches: list[Touch], options: SegmenterOptions | None = None) -> list[Performance]:
+    """Batch form: the performances the online segmenter yields for whole, finished touches.
+
+    Replays the touches as the event stream a tracker would have produced, growing fresh
+    Touch objects sample by sample, so batch and online results agree by construction.
+    """
+    order = {"up": 0, "down": 1, "move": 2}
+    timeline: list[tuple[float, int, int, int]] = []  # (t, order, touch index, sample index)
+    for ti, touch in enumerate(touches):
+        for si, sample in enumerate(touch.samples):
+            timeline.append((sample.t, order["down" if si == 0 else "move"], ti, si))
+        timeline.append((touch.t_up, order["up"], ti, len(touch.samples) - 1))
+    timeline.sort()
+    growing = [Touch(t.id, t.device) for t in touches]
+    events: list[TouchEvent] = []
+    for _, kind_order, ti, si in timeline:
+        kind = ("up", "down", "move")[kind_order]
+        sample = touches[ti].samples[si]
+        if kind != "up":
+            growing[ti].samples.append(sample)
+        events.append(TouchEvent(kind, sample, touches[ti].device, growing[ti]))
+    return run_segmenter(events, options)
+
+
+def run_segmenter(events: list[TouchEvent], options: SegmenterOptions | None = None) -> list[Performance]:
+    segmenter = Segmenter(options)
+    ended: list[Performance] = []
+    for event in events:
+        ended += [e.performance for e in segmenter.feed(event) if e.kind == "end"]
+    ended += [e.performance for e in segmenter.flush() if e.kind == "end"]
+    return ended

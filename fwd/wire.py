@@ -1,0 +1,123 @@
+"""The wire format (DESIGN §8): topics, message bodies and their schemas.
+
+Every message is two ZeroMQ frames: the topic ``fwd.v1.<kind>.<device>.`` and a UTF-8 JSON
+body ``{"v": 1, "seq": n, "t": seconds, ...}``. ``seq`` counts per topic, so a gap in it
+means this subscriber lost messages. Readers ignore keys they do not know.
+
+The schemas below are the documentation the README repeats and the tests check.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from fwd.model import Contact, DeviceInfo, Footprint, Performance, TouchEvent, json_value
+
+MAJOR = 1
+MINOR = 1
+KINDS = ("contact", "footprint", "performance", "class", "path", "animation", "device", "hb")
+
+NUMBER = (int, float)
+NULLABLE_NUMBER = (int, float, type(None))
+
+# kind -> required key -> accepted types (beyond the common v / seq / t / device)
+SCHEMAS: dict[str, dict[str, tuple[type, ...]]] = {
+    "contact": {"contacts": (list,)},
+    "footprint": {
+        "performance": (int,), "x": NUMBER, "y": NUMBER, "t_down": NUMBER,
+        "t_up": NULLABLE_NUMBER, "touches": (list,), "merged": (bool,), "final": (bool,),
+    },
+    "performance": {
+        "state": (str,), "performance": (int,), "t_begin": NUMBER, "t_end": NUMBER,
+        "footprints": (list,), "excluded": (dict,),
+    },
+    "class": {"performance": (int,), "type": (str,), "probabilities": (dict,)},
+    "path": {"performance": (int,), "points": (list,), "iterations": (int,), "length_mm": NUMBER},
+    "animation": {"performance": (int,), "format": (str,), "clip": (dict,)},
+    "device": {"state": (str,), "info": (dict,), "stats": (dict,)},
+    "hb": {"uptime": NUMBER, "devices": (int,)},
+}
+CONTACT_KEYS: dict[str, tuple[type, ...]] = {
+    "event": (str,), "id": (int,), "x": NUMBER, "y": NUMBER, "major": NULLABLE_NUMBER,
+    "minor": NULLABLE_NUMBER, "angle": NULLABLE_NUMBER, "pressure": NULLABLE_NUMBER,
+}
+PERFORMANCE_STATES = ("begin", "update", "end")
+DEVICE_STATES = ("open", "lost", "retrying", "closed", "failed")
+
+
+def topic(kind: str, device: str) -> bytes:
+    return f"fwd.v{MAJOR}.{kind}.{device}.".encode()
+
+
+def parse_topic(raw: bytes) -> tuple[str, str]:
+    """(kind, device) of a topic; ValueError if it is not an fwd v1 topic."""
+    parts = raw.decode("utf-8").split(".")
+    if len(parts) < 5 or parts[0] != "fwd" or parts[1] != f"v{MAJOR}" or parts[-1] != "":
+        raise ValueError(f"not an fwd v{MAJOR} topic: {raw!r}")
+    return parts[2], ".".join(parts[3:-1])
+
+
+def encode(body: dict[str, Any]) -> bytes:
+    return json.dumps(body, separators=(",", ":"), allow_nan=False).encode()
+
+
+def validate(kind: str, body: dict[str, Any]) -> list[str]:
+    """Problems with a message body (empty when it matches its schema)."""
+    problems = []
+    if kind not in SCHEMAS:
+        return [f"unknown kind {kind!r}"]
+    common = {"v": (int,), "seq": (int,), "t": NUMBER, "device": (str,)}
+    for key, types in {**common, **SCHEMAS[kind]}.items():
+        if key not in body:
+            problems.append(f"{kind}: missing {key!r}")
+        elif not isinstance(body[key], types) or (isinstance(body[key], bool) and bool not in types):
+            problems.append(f"{kind}: {key!r} has type {type(body[key]).__name__}")
+    if kind == "contact":
+        for i, contact in enumerate(body.get("contacts", [])):
+            for key, types in CONTACT_KEYS.items():
+                if not isinstance(contact, dict) or not isinstance(contact.get(key, ...), types):
+                    problems.append(f"contact[{i}]: bad or missing {key!r}")
+    if kind == "performance" and body.get("state") not in PERFORMANCE_STATES:
+        problems.append(f"performance: state {body.get('state')!r} not in {PERFORMANCE_STATES}")
+    if kind == "device" and body.get("state") not in DEVICE_STATES:
+        problems.append(f"device: state {body.get('state')!r} not in {DEVICE_STATES}")
+    return problems
+
+
+# -- bodies (without v / seq, which the publisher adds) --------------------------------------
+def contact_json(event: TouchEvent) -> dict[str, Any]:
+    c: Contact = event.contact
+    return {
+        "event": event.kind, "id": c.id, "x": c.x, "y": c.y, "major": json_value(c.major),
+        "minor": json_value(c.minor), "angle": json_value(c.angle),
+        "pressure": json_value(c.pressure), "confidence": c.confidence,
+    }
+
+
+def contact_body(t: float, events: list[TouchEvent]) -> dict[str, Any]:
+    return {"t": t, "contacts": [contact_json(e) for e in events]}
+
+
+def footprint_body(performance: Performance, footprint: Footprint, final: bool) -> dict[str, Any]:
+    body = json_value(footprint.to_json())
+    body.update({"t": footprint.t_down, "performance": performance.index, "final": final})
+    return body
+
+
+def performance_body(performance: Performance, state: str) -> dict[str, Any]:
+    body: dict[str, Any] = {
+        "t": performance.t_end,
+        "state": state,
+        "performance": performance.index,
+        "t_begin": performance.t_begin,
+        "t_end": performance.t_end,
+        "footprints": [json_value(f.to_json()) for f in performance.footprints],
+        "excluded": dict(performance.excluded),
+    }
+    body.update(json_value(performance.analysis))
+    return body
+
+
+def device_body(t: float, info: DeviceInfo, state: str, stats: dict[str, Any], error: str = "") -> dict[str, Any]:
+    return {"t": t, "state": state, "info": info.to_json(), "stats": stats, "error": error}
