@@ -1,0 +1,94 @@
+"""``fwd diag SOURCE``: is this touch table working, and how well?"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from collections.abc import Mapping
+from typing import Any
+
+from fwd.drivers.base import Driver
+from fwd.drivers.registry import open_driver
+from fwd.service.diag import Diagnostics, DiagReport
+
+#: exit status when the diagnosis found a problem (1 is an error of fwd itself)
+PROBLEMS_FOUND = 3
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "diag",
+        help="diagnose a touch device or recording",
+        description="Read SOURCE (a device URI: hidraw:/dev/hidraw0, tuio:udp://127.0.0.1:3333, "
+        "replay:FILE, sim:) and report device facts, report and frame rate, contacts per frame, "
+        "timing jitter, late and dropped frames, parse errors, contacts released by timeout, "
+        "coverage of the active area, and one verdict line per problem. Exit status 3 when a "
+        "problem was found. Touch the table while it runs.",
+    )
+    parser.add_argument("source", metavar="SOURCE", help="device URI")
+    parser.add_argument("--seconds", type=float, default=None, metavar="N",
+                        help="stop after N seconds (of wall time or of the recording); default: "
+                        "until a recording ends, 10 s for a live device")
+    parser.add_argument("--json", action="store_true", help="print the report as JSON")
+    parser.add_argument("--plot", metavar="FILE.png",
+                        help="plot contacts over time and active contacts (needs the 'plot' extra)")
+    parser.set_defaults(func=run)
+
+
+def decoder_facts(driver: Driver) -> dict[str, Any]:
+    """Facts only the decoder knows (hybrid frames, Scan Time wraps), if the driver tells.
+
+    A driver may expose ``decoder_facts``: a mapping, an object with ``to_json()``, or a
+    method returning either.
+    """
+    source: Any = getattr(driver, "decoder_facts", None)
+    if callable(source):
+        source = source()
+    if hasattr(source, "to_json"):
+        source = source.to_json()
+    return dict(source) if isinstance(source, Mapping) else {}
+
+
+def diagnose(driver: Driver, seconds: float | None, poll: float = 0.25) -> tuple[Diagnostics, DiagReport]:
+    """Read ``driver`` until it is exhausted or ``seconds`` pass (host or stream time)."""
+    diagnostics = Diagnostics()
+    driver.raw_sink = diagnostics.add_raw
+    with driver:
+        diagnostics.info = driver.info
+        live_limit = 10.0 if seconds is None else seconds
+        started = time.monotonic()
+        first_t: float | None = None
+        while not driver.exhausted:
+            frame = driver.read(poll)
+            if frame is not None:
+                diagnostics.add_frame(frame)
+                first_t = frame.t if first_t is None else first_t
+                if seconds is not None and frame.t - first_t >= seconds:
+                    break
+            if time.monotonic() - started >= live_limit and not _is_recording(driver):
+                break
+        report = diagnostics.report(
+            driver.stats.parse_errors, driver.stats.drops, decoder_facts(driver)
+        )
+    return diagnostics, report
+
+
+def _is_recording(driver: Driver) -> bool:
+    return driver.uri.scheme == "replay"
+
+
+def run(args: argparse.Namespace) -> int:
+    driver = open_driver(args.source)
+    diagnostics, report = diagnose(driver, args.seconds)
+    if args.plot:
+        from fwd.service.diagplot import plot_diagnostics
+
+        plot_diagnostics(diagnostics, args.plot, title=f"fwd diag {args.source}")
+    if args.json:
+        print(json.dumps(report.to_json(), indent=2))
+    else:
+        print("\n".join(report.lines()))
+        if args.plot:
+            print(f"plot: {args.plot}")
+    return PROBLEMS_FOUND if any(v.level == "problem" for v in report.verdicts) else 0
