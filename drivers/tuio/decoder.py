@@ -1,0 +1,134 @@
+"""TUIO datagrams to fwd frames: the pure decoder shared by the live driver and replay.
+
+One frame per TUIO frame (bundle) per source; contacts leave only when their session
+leaves ``alive`` / ``alv`` (or when the sender falls silent for ``release_timeout``).
+Every ``(protocol, source)`` pair is its own device: ``tuio-<source>`` for TUIO 1.1 and
+``tuio2-<source>`` for TUIO 2.0 (``default`` when a sender names no source).
+"""
+
+from __future__ import annotations
+
+import re
+from collections import Counter
+from collections.abc import Callable
+
+from fwd.drivers.tuio.geometry import TableGeometry
+from fwd.drivers.tuio.osc import TuioDatagramError, parse_datagram
+from fwd.drivers.tuio.protocol import FrameUpdate, updates_from
+from fwd.drivers.tuio.stream import SourceStream
+from fwd.errors import ParseError
+from fwd.model import Frame
+
+ErrorSink = Callable[[ParseError], None]
+
+DEFAULT_RELEASE_TIMEOUT = 1.0
+DEFAULT_SOURCE = "default"
+_NOT_ID_CHARS = re.compile(r"[^A-Za-z0-9_-]+")
+
+
+class TuioDecoder:
+    """Implements :class:`fwd.drivers.decoding.RawDecoder` for TUIO 1.1 and 2.0 over OSC.
+
+    ``counters`` counts what was dropped or repaired: ``late_frames``, ``restarts``,
+    ``ignored_profiles``, ``duplicate_ids``, ``out_of_range``, ``timeout_releases``,
+    ``filtered_sources``, and ``malformed:<kind>`` for malformed datagrams or messages.
+    Whole-datagram problems raise :class:`TuioDatagramError`; problems with single
+    messages are counted and passed to ``on_error`` while the rest of the frame is used.
+    """
+
+    def __init__(
+        self,
+        width_mm: float,
+        height_mm: float,
+        flip_x: bool = False,
+        flip_y: bool = False,
+        source_filter: str | None = None,
+        release_timeout: float = DEFAULT_RELEASE_TIMEOUT,
+        on_error: ErrorSink | None = None,
+    ) -> None:
+        if not release_timeout > 0:
+            raise ValueError(f"release_timeout must be positive seconds, got {release_timeout!r}")
+        self.geometry = TableGeometry(width_mm, height_mm, flip_x, flip_y)
+        self.source_filter = source_filter
+        self.release_timeout = release_timeout
+        self.on_error = on_error
+        self.counters: Counter[str] = Counter()
+        self._streams: dict[tuple[str, str], SourceStream] = {}
+
+    @property
+    def devices(self) -> list[str]:
+        """Ids of the devices that produced frames, in order of first appearance."""
+        return [stream.device for stream in self._streams.values() if stream.frames]
+
+    def feed(self, t: float, data: bytes) -> list[Frame]:
+        frames = self.tick(t)
+        try:
+            updates, issues = updates_from(parse_datagram(data))
+        except TuioDatagramError as error:
+            self.counters[f"malformed:{error.kind}"] += 1
+            raise
+        for issue in issues:
+            self._report(issue)
+        for update in updates:
+            frame = self._apply(t, update)
+            if frame is not None:
+                frames.append(frame)
+        return frames
+
+    def tick(self, t: float) -> list[Frame]:
+        frames: list[Frame] = []
+        for stream in self._streams.values():
+            if stream.has_contacts and t - stream.last_seen >= self.release_timeout:
+                self.counters["timeout_releases"] += 1
+                frames.append(stream.release(t))
+        return frames
+
+    # -- internals ----------------------------------------------------------------------
+    def _apply(self, t: float, update: FrameUpdate) -> Frame | None:
+        self.counters["ignored_profiles"] += update.ignored
+        self.counters["duplicate_ids"] += update.duplicate_ids
+        self.counters["out_of_range"] += update.out_of_range
+        source = update.source or DEFAULT_SOURCE
+        if not self._wanted(source, update.protocol):
+            self.counters["filtered_sources"] += 1
+            return None
+        if not update.decodable and (update.protocol, source) not in self._streams:
+            return None  # e.g. a 2Dobj-only bundle: no device to create
+        stream = self._stream(update.protocol, source)
+        verdict = stream.order.judge(update.fseq, t)
+        stream.last_seen = t
+        if verdict == "late":
+            self.counters["late_frames"] += 1
+            return None
+        if verdict == "restart":
+            self.counters["restarts"] += 1
+            stream.restart()
+        if not update.decodable:
+            return None
+        return stream.apply(t, update)
+
+    def _stream(self, protocol: str, source: str) -> SourceStream:
+        key = (protocol, source)
+        stream = self._streams.get(key)
+        if stream is None:
+            stream = SourceStream(device_id(protocol, source), self.geometry, self.release_timeout)
+            self._streams[key] = stream
+        return stream
+
+    def _wanted(self, source: str, protocol: str) -> bool:
+        wanted = self.source_filter
+        if wanted is None:
+            return True
+        name = re.split(r"[@:]", source, maxsplit=1)[0]
+        return wanted in (source, name, device_id(protocol, source))
+
+    def _report(self, error: TuioDatagramError) -> None:
+        self.counters[f"malformed:{error.kind}"] += 1
+        if self.on_error is not None:
+            self.on_error(error)
+
+
+def device_id(protocol: str, source: str) -> str:
+    """``tuio-walk_sender-127-0-0-1`` for TUIO 1.1 source ``walk_sender@127.0.0.1``."""
+    slug = _NOT_ID_CHARS.sub("-", source).strip("-") or DEFAULT_SOURCE
+    return f"{protocol}-{slug}"

@@ -1,0 +1,146 @@
+"""``tuio:`` - TUIO 1.1 / 2.0 from a tracker over UDP (default) or TCP.
+
+URIs: ``tuio:`` (= ``tuio:udp://127.0.0.1:3333``), ``tuio:udp://HOST:PORT``,
+``tuio:tcp://HOST:PORT``; query parameters ``width_mm``, ``height_mm`` (table size: TUIO
+coordinates are normalised), ``flip_x``, ``flip_y``, ``source`` (accept one sender only)
+and ``release_timeout`` (seconds of sender silence after which its contacts are up).
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+from collections import deque
+from typing import Any, ClassVar
+from urllib.parse import urlsplit
+
+from fwd.drivers.base import Clock, Driver
+from fwd.drivers.tuio.decoder import DEFAULT_RELEASE_TIMEOUT, TuioDecoder
+from fwd.drivers.tuio.osc import TuioDatagramError
+from fwd.drivers.tuio.transport import TcpTransport, Transport, UdpTransport
+from fwd.drivers.uri import DeviceURI, boolean, positive, take_params
+from fwd.errors import InvalidURI, ParseError
+from fwd.model import DeviceInfo, Frame
+
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_PORT = 3333
+#: a 27-inch 16:9 panel; set width_mm/height_mm to the real table
+DEFAULT_WIDTH_MM = 600.0
+DEFAULT_HEIGHT_MM = 340.0
+MAX_CONTACTS = 20
+
+PARAMETERS = {
+    "width_mm": positive(float),
+    "height_mm": positive(float),
+    "flip_x": boolean,
+    "flip_y": boolean,
+    "source": str,
+    "release_timeout": positive(float),
+}
+DEFAULTS: dict[str, Any] = {
+    "width_mm": DEFAULT_WIDTH_MM,
+    "height_mm": DEFAULT_HEIGHT_MM,
+    "flip_x": False,
+    "flip_y": False,
+    "source": None,
+    "release_timeout": DEFAULT_RELEASE_TIMEOUT,
+}
+
+
+def parse_endpoint(uri: DeviceURI) -> tuple[str, str, int]:
+    """(transport, host, port) from the URI target; empty target = UDP on 127.0.0.1:3333."""
+    target = uri.target or f"udp://{DEFAULT_HOST}:{DEFAULT_PORT}"
+    parts = urlsplit(target)
+    if parts.scheme not in ("udp", "tcp") or parts.path not in ("", "/") or parts.query:
+        raise InvalidURI(f"{uri.text!r}: expected tuio:, tuio:udp://HOST:PORT or tuio:tcp://HOST:PORT")
+    try:
+        port = parts.port
+    except ValueError as exc:
+        raise InvalidURI(f"{uri.text!r}: bad port ({exc})") from None
+    return parts.scheme, parts.hostname or DEFAULT_HOST, DEFAULT_PORT if port is None else port
+
+
+def decoder_params(uri: DeviceURI) -> dict[str, Any]:
+    """The TuioDecoder keyword arguments a ``tuio:`` URI asks for (JSON-safe)."""
+    values = take_params(uri, PARAMETERS, DEFAULTS)
+    return {
+        "width_mm": values["width_mm"],
+        "height_mm": values["height_mm"],
+        "flip_x": values["flip_x"],
+        "flip_y": values["flip_y"],
+        "source_filter": values["source"],
+        "release_timeout": values["release_timeout"],
+    }
+
+
+class TuioDriver(Driver):
+    scheme: ClassVar[str] = "tuio"
+    extra: ClassVar[str | None] = "tuio"
+
+    def __init__(
+        self, uri: DeviceURI, *, clock: Clock = time.monotonic, sock: socket.socket | None = None
+    ) -> None:
+        super().__init__(uri, clock=clock)
+        self.transport_kind, host, port = parse_endpoint(uri)
+        self.decoder_params = decoder_params(uri)
+        self.decoder = TuioDecoder(**self.decoder_params, on_error=self._count_error)
+        self._transport: Transport = (
+            TcpTransport(host, port, sock) if self.transport_kind == "tcp" else UdpTransport(host, port, sock)
+        )
+        self._pending: deque[Frame] = deque()
+        # wake up often enough to release contacts of a silent sender on time
+        self._poll = max(0.01, self.decoder_params["release_timeout"] / 4)
+
+    @property
+    def address(self) -> tuple[str, int]:
+        """The bound (UDP) or connected (TCP) address; the real port once opened."""
+        return self._transport.address
+
+    @property
+    def info(self) -> DeviceInfo:
+        host, port = self.address
+        return DeviceInfo(
+            name=f"TUIO {self.transport_kind} {host}:{port}",
+            uri=self.uri.text or "tuio:",
+            bus=self.transport_kind,
+            width_mm=self.decoder_params["width_mm"],
+            height_mm=self.decoder_params["height_mm"],
+            max_contacts=MAX_CONTACTS,
+            backends=("python-osc",),
+        )
+
+    @property
+    def device_id(self) -> str:
+        host, port = self.address
+        return f"tuio-{self.transport_kind}-{host.replace('.', '-').replace(':', '-')}-{port}"
+
+    def _open(self) -> None:
+        self._transport.open()
+
+    def _close(self) -> None:
+        self._transport.close()
+
+    def _read_internal(self, timeout: float | None) -> Frame | None:
+        if not self._pending:
+            self._pending.extend(self.decoder.tick(self.clock()))
+        if not self._pending:
+            wait = self._poll if timeout is None else min(timeout, self._poll)
+            self._receive(wait)
+        return self._pending.popleft() if self._pending else None
+
+    def _receive(self, wait: float) -> None:
+        try:
+            data = self._transport.receive(wait)
+        except TuioDatagramError as error:  # TCP stream out of sync: count, reconnect
+            self._count_error(error)
+            if isinstance(self._transport, TcpTransport):
+                self._transport.reconnect()
+            return
+        if data is None:
+            return
+        t = self.clock()
+        self._emit_raw(t, "osc", data)
+        try:
+            self._pending.extend(self.decoder.feed(t, data))
+        except ParseError as error:
+            self._count_error(error)

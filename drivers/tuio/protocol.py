@@ -1,0 +1,266 @@
+"""TUIO 1.1 and 2.0 messages to per-frame updates (still normalised, no state).
+
+A TUIO 1.1 frame ends with its ``fseq`` message; a TUIO 2.0 frame starts with
+``/tuio2/frm``. Splitting on those keeps one update per frame even when a sender packs
+several frames into one datagram (nested bundles). Problems with single messages are
+returned as issues (the rest of the frame is still usable); a datagram without any TUIO
+content raises.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from fwd.drivers.tuio.geometry import clamp_unit, in_unit_range
+from fwd.drivers.tuio.osc import OscDatagram, OscItem, TuioDatagramError, ntp_seconds
+
+NAN = math.nan
+Protocol = Literal["tuio", "tuio2"]
+Profile = Literal["cursor", "blob"]
+
+TUIO1_PREFIX = "/tuio/"
+TUIO2_PREFIX = "/tuio2/"
+#: TUIO 1.1 profiles fwd decodes; every other profile (2Dobj, 25Dcur, 3D*, custom) is ignored
+TUIO1_PROFILES: dict[str, Profile] = {"2Dcur": "cursor", "2Dblb": "blob"}
+TUIO2_COMPONENTS: dict[str, Profile] = {"ptr": "cursor", "bnd": "blob"}
+
+
+@dataclass(slots=True)
+class Sample:
+    """One ``set`` / ``ptr`` / ``bnd`` record in normalised units."""
+
+    x: float
+    y: float
+    box_width: float = NAN
+    box_height: float = NAN
+    box_angle: float = NAN
+    radius: float = NAN
+    pressure: float = NAN
+    hover: bool = False
+
+
+@dataclass(slots=True)
+class FrameUpdate:
+    """What one TUIO frame says: alive lists per profile and the samples it sets."""
+
+    protocol: Protocol
+    source: str | None = None
+    fseq: int = -1
+    device_time: float | None = None
+    alive: dict[Profile, list[int]] = field(default_factory=dict)
+    samples: dict[Profile, dict[int, Sample]] = field(
+        default_factory=lambda: {"cursor": {}, "blob": {}}
+    )
+    ignored: int = 0
+    duplicate_ids: int = 0
+    out_of_range: int = 0
+
+    @property
+    def decodable(self) -> bool:
+        """True when the frame touches a profile fwd decodes."""
+        return bool(self.alive) or any(self.samples.values())
+
+
+def updates_from(datagram: OscDatagram) -> tuple[list[FrameUpdate], list[TuioDatagramError]]:
+    """Interpret a parsed datagram; raise when it holds no TUIO message at all."""
+    issues: list[TuioDatagramError] = []
+    updates: list[FrameUpdate] = []
+    current: dict[Protocol, FrameUpdate] = {}
+    seen_tuio = False
+    for item in datagram.messages:
+        if item.address.startswith(TUIO2_PREFIX):
+            seen_tuio = True
+            if item.address == "/tuio2/frm" or "tuio2" not in current:
+                current["tuio2"] = FrameUpdate("tuio2")
+                updates.append(current["tuio2"])
+            _tuio2_message(current["tuio2"], item, issues)
+        elif item.address.startswith(TUIO1_PREFIX):
+            seen_tuio = True
+            if "tuio" not in current:
+                current["tuio"] = FrameUpdate("tuio")
+                updates.append(current["tuio"])
+            if _tuio1_message(current["tuio"], item, issues):
+                del current["tuio"]  # fseq closed this frame
+        else:
+            issues.append(TuioDatagramError("tuio_not_tuio", f"non-TUIO OSC address {item.address!r}"))
+    if not seen_tuio:
+        raise TuioDatagramError(
+            "tuio_not_tuio",
+            f"no TUIO message in datagram ({len(datagram.messages)} OSC message(s))",
+        )
+    return updates, issues
+
+
+# -- TUIO 1.1 -----------------------------------------------------------------------------
+def _tuio1_message(update: FrameUpdate, item: OscItem, issues: list[TuioDatagramError]) -> bool:
+    """Apply one /tuio/ message; True when it was the frame's closing fseq."""
+    args = item.args
+    if not args or not isinstance(args[0], str):
+        issues.append(_args_error(item, "first argument must be a command string"))
+        return False
+    command = args[0]
+    profile = TUIO1_PROFILES.get(item.address[len(TUIO1_PREFIX) :])
+    if command == "source":
+        _take_source(update, item, args[1:], issues)
+    elif command == "fseq":
+        if len(args) >= 2 and _is_int(args[1]):
+            update.fseq = args[1]
+        else:
+            issues.append(_args_error(item, "fseq needs an int32 frame id"))
+        return True
+    elif profile is None:
+        update.ignored += 1
+    elif command == "alive":
+        _take_alive(update, (profile,), item, args[1:], issues)
+    elif command == "set":
+        _take_tuio1_set(update, profile, item, args[1:], issues)
+    else:
+        issues.append(TuioDatagramError("tuio_command", f"{item.address}: unknown command {command!r}"))
+    return False
+
+
+def _take_tuio1_set(
+    update: FrameUpdate, profile: Profile, item: OscItem, args: tuple[Any, ...],
+    issues: list[TuioDatagramError],
+) -> None:
+    if profile == "cursor":  # set s x y X Y m
+        if not (len(args) >= 3 and _is_int(args[0]) and _are_numbers(args[1:3])):
+            issues.append(_args_error(item, "2Dcur set needs s_id(int) x y"))
+            return
+        sample = _sample(update, item, args[1], args[2], issues)
+    else:  # set s x y a w h f X Y A m r
+        if not (len(args) >= 6 and _is_int(args[0]) and _are_numbers(args[1:6])):
+            issues.append(_args_error(item, "2Dblb set needs s_id(int) x y angle width height"))
+            return
+        sample = _sample(update, item, args[1], args[2], issues)
+        if sample is not None:
+            sample.box_angle, sample.box_width, sample.box_height = map(float, args[3:6])
+    if sample is not None:
+        _store(update, profile, args[0], sample)
+
+
+# -- TUIO 2.0 -----------------------------------------------------------------------------
+def _tuio2_message(update: FrameUpdate, item: OscItem, issues: list[TuioDatagramError]) -> None:
+    component = item.address[len(TUIO2_PREFIX) :]
+    args = item.args
+    if component == "frm":
+        _take_tuio2_frame(update, item, args, issues)
+    elif component == "alv":
+        _take_alive(update, ("cursor", "blob"), item, args, issues)
+    elif component == "ptr":
+        _take_tuio2_pointer(update, item, args, issues)
+    elif component == "bnd":
+        _take_tuio2_bounds(update, item, args, issues)
+    else:
+        update.ignored += 1
+
+
+def _take_tuio2_frame(
+    update: FrameUpdate, item: OscItem, args: tuple[Any, ...], issues: list[TuioDatagramError]
+) -> None:
+    if not (args and _is_int(args[0])):
+        issues.append(_args_error(item, "frm needs an int32 frame id"))
+        return
+    update.fseq = args[0]
+    if len(args) >= 2:
+        update.device_time = ntp_seconds(args[1])
+    if len(args) >= 4:
+        _take_source(update, item, args[3:4], issues)
+
+
+def _take_tuio2_pointer(
+    update: FrameUpdate, item: OscItem, args: tuple[Any, ...], issues: list[TuioDatagramError]
+) -> None:
+    # ptr s_id tu_id c_id x y angle shear radius press [velocities...]
+    if not (len(args) >= 5 and all(_is_int(a) for a in args[:3]) and _are_numbers(args[3:5])):
+        issues.append(_args_error(item, "ptr needs s_id tu_id c_id (int) x y"))
+        return
+    extras = args[5:9]
+    if not _are_numbers(extras):
+        issues.append(_args_error(item, "ptr angle/shear/radius/press must be numbers"))
+        return
+    sample = _sample(update, item, args[3], args[4], issues)
+    if sample is None:
+        return
+    if len(extras) >= 3:
+        sample.radius = float(extras[2])
+    if len(extras) >= 4:
+        press = float(extras[3])
+        sample.hover = press < 0.0  # negative pressure = hovering above the surface
+        sample.pressure = press if press > 0.0 else NAN  # 0 = no pressure data
+    _store(update, "cursor", args[0], sample)
+
+
+def _take_tuio2_bounds(
+    update: FrameUpdate, item: OscItem, args: tuple[Any, ...], issues: list[TuioDatagramError]
+) -> None:
+    # bnd s_id x y angle width height area [velocities...]
+    if not (len(args) >= 6 and _is_int(args[0]) and _are_numbers(args[1:6])):
+        issues.append(_args_error(item, "bnd needs s_id(int) x y angle width height"))
+        return
+    sample = _sample(update, item, args[1], args[2], issues)
+    if sample is not None:
+        sample.box_angle, sample.box_width, sample.box_height = map(float, args[3:6])
+        _store(update, "blob", args[0], sample)
+
+
+# -- shared -------------------------------------------------------------------------------
+def _take_source(
+    update: FrameUpdate, item: OscItem, args: tuple[Any, ...], issues: list[TuioDatagramError]
+) -> None:
+    if not (args and isinstance(args[0], str) and args[0]):
+        issues.append(_args_error(item, "source needs a non-empty string"))
+        return
+    if update.source is not None and update.source != args[0]:
+        issues.append(
+            TuioDatagramError("tuio_source", f"{item.address}: source {args[0]!r} inside a frame of {update.source!r}")
+        )
+        return
+    update.source = args[0]
+
+
+def _take_alive(
+    update: FrameUpdate, profiles: tuple[Profile, ...], item: OscItem, ids: tuple[Any, ...],
+    issues: list[TuioDatagramError],
+) -> None:
+    if not all(_is_int(i) for i in ids):
+        issues.append(_args_error(item, "alive session ids must be int32"))
+        return
+    unique = list(dict.fromkeys(ids))
+    update.duplicate_ids += len(ids) - len(unique)
+    for profile in profiles:
+        update.alive[profile] = unique
+
+
+def _sample(
+    update: FrameUpdate, item: OscItem, x: Any, y: Any, issues: list[TuioDatagramError]
+) -> Sample | None:
+    x, y = float(x), float(y)
+    if not (math.isfinite(x) and math.isfinite(y)):
+        update.out_of_range += 1
+        issues.append(_args_error(item, f"non-finite position ({x}, {y})"))
+        return None
+    if not (in_unit_range(x) and in_unit_range(y)):
+        update.out_of_range += 1
+        x, y = clamp_unit(x), clamp_unit(y)
+    return Sample(x, y)
+
+
+def _store(update: FrameUpdate, profile: Profile, session: int, sample: Sample) -> None:
+    if session in update.samples[profile]:
+        update.duplicate_ids += 1  # two sets for one session in one frame: the last wins
+    update.samples[profile][session] = sample
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _are_numbers(values: tuple[Any, ...]) -> bool:
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+
+
+def _args_error(item: OscItem, problem: str) -> TuioDatagramError:
+    return TuioDatagramError("tuio_args", f"{item.address} {item.args[:3]!r}...: {problem}")

@@ -1,0 +1,167 @@
+"""Sockets for TUIO: UDP datagrams, or TCP with 4-byte big-endian length prefixes."""
+
+from __future__ import annotations
+
+import select
+import socket
+import struct
+from collections import deque
+from typing import Protocol
+
+from fwd.drivers.tuio.osc import TuioDatagramError
+from fwd.errors import DeviceGone, DriverError
+
+#: larger than any UDP payload (65507 on IPv4), so datagrams are never cut short
+UDP_BUFFER = 65536
+#: a TCP length prefix above this is a desynchronised stream, not a TUIO packet
+MAX_TCP_PACKET = 1 << 20
+_LENGTH = struct.Struct(">i")
+
+
+class Transport(Protocol):
+    @property
+    def address(self) -> tuple[str, int]: ...
+
+    def open(self) -> None: ...
+
+    def close(self) -> None: ...
+
+    def receive(self, timeout: float | None) -> bytes | None:
+        """One packet, or None when ``timeout`` passes first."""
+        ...
+
+
+class LengthPrefixedStream:
+    """Splits a TCP byte stream into OSC packets (OSC 1.0 stream framing); pure."""
+
+    def __init__(self, max_packet: int = MAX_TCP_PACKET) -> None:
+        self.max_packet = max_packet
+        self._buffer = bytearray()
+
+    def feed(self, chunk: bytes) -> list[bytes]:
+        self._buffer += chunk
+        packets: list[bytes] = []
+        while len(self._buffer) >= _LENGTH.size:
+            (size,) = _LENGTH.unpack_from(self._buffer)
+            if size < 0 or size > self.max_packet:
+                self._buffer.clear()
+                raise TuioDatagramError(
+                    "tcp_framing", f"TCP length prefix {size} outside 0..{self.max_packet}: stream out of sync"
+                )
+            end = _LENGTH.size + size
+            if len(self._buffer) < end:
+                break
+            if size:
+                packets.append(bytes(self._buffer[_LENGTH.size : end]))
+            del self._buffer[:end]
+        return packets
+
+    @property
+    def pending_bytes(self) -> int:
+        return len(self._buffer)
+
+
+def frame_tcp_packet(packet: bytes) -> bytes:
+    """The TCP wire form of one OSC packet (for tests and senders)."""
+    return _LENGTH.pack(len(packet)) + packet
+
+
+class UdpTransport:
+    """Binds ``host:port`` (port 0 = any free port) unless given a bound socket."""
+
+    def __init__(self, host: str, port: int, sock: socket.socket | None = None) -> None:
+        self._host, self._port = host, port
+        self._sock = sock
+
+    @property
+    def address(self) -> tuple[str, int]:
+        if self._sock is not None:
+            name = self._sock.getsockname()
+            return name[0], name[1]
+        return self._host, self._port
+
+    def open(self) -> None:
+        if self._sock is not None:
+            return
+        family = socket.AF_INET6 if ":" in self._host else socket.AF_INET
+        sock = socket.socket(family, socket.SOCK_DGRAM)
+        try:
+            sock.bind((self._host, self._port))
+        except OSError as exc:
+            sock.close()
+            raise DriverError(f"cannot listen for TUIO on udp://{self._host}:{self._port}: {exc}") from exc
+        self._sock = sock
+
+    def close(self) -> None:
+        if self._sock is not None:
+            self._sock.close()
+
+    def receive(self, timeout: float | None) -> bytes | None:
+        assert self._sock is not None, "open() first"
+        if not _readable(self._sock, timeout):
+            return None
+        try:
+            return self._sock.recv(UDP_BUFFER)
+        except (BlockingIOError, InterruptedError):
+            return None
+        except ConnectionRefusedError:  # ICMP from an earlier send on this socket; harmless
+            return None
+
+
+class TcpTransport:
+    """Connects to a TUIO/TCP server (unless given a connected socket) and de-frames it."""
+
+    def __init__(
+        self, host: str, port: int, sock: socket.socket | None = None, connect_timeout: float = 2.0
+    ) -> None:
+        self._host, self._port = host, port
+        self._sock = sock
+        self._connect_timeout = connect_timeout
+        self._stream = LengthPrefixedStream()
+        self._packets: deque[bytes] = deque()
+
+    @property
+    def address(self) -> tuple[str, int]:
+        return self._host, self._port
+
+    def open(self) -> None:
+        if self._sock is not None:
+            return
+        try:
+            self._sock = socket.create_connection((self._host, self._port), self._connect_timeout)
+        except OSError as exc:
+            raise DeviceGone(f"cannot connect to TUIO server tcp://{self._host}:{self._port}: {exc}") from exc
+
+    def close(self) -> None:
+        if self._sock is not None:
+            self._sock.close()
+            self._sock = None
+        self._stream = LengthPrefixedStream()
+        self._packets.clear()
+
+    def reconnect(self) -> None:
+        """After a framing error the stream cannot be trusted: start a fresh connection."""
+        self.close()
+        self.open()
+
+    def receive(self, timeout: float | None) -> bytes | None:
+        if self._packets:
+            return self._packets.popleft()
+        assert self._sock is not None, "open() first"
+        if not _readable(self._sock, timeout):
+            return None
+        try:
+            chunk = self._sock.recv(UDP_BUFFER)
+        except (BlockingIOError, InterruptedError):
+            return None
+        except OSError as exc:
+            raise DeviceGone(f"TUIO server tcp://{self._host}:{self._port}: {exc}") from exc
+        if not chunk:
+            raise DeviceGone(f"TUIO server tcp://{self._host}:{self._port} closed the connection")
+        self._packets.extend(self._stream.feed(chunk))
+        return self._packets.popleft() if self._packets else None
+
+
+def _readable(sock: socket.socket, timeout: float | None) -> bool:
+    readable, _, _ = select.select([sock], [], [], timeout)
+    return bool(readable)
