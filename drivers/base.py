@@ -116,6 +116,11 @@ class Driver(ABC):
         return None
 
     @property
+    def decoder_settings(self) -> dict[str, Any]:
+        """Settings replay needs to decode this driver's raw records (e.g. TUIO table size)."""
+        return {}
+
+    @property
     def labels(self) -> dict[str, Any]:
         """Labels a source knows about itself (replayed recordings, the simulator)."""
         return {}

@@ -241,18 +241,25 @@ def cyclic_touches(
     touches: list[SimTouch] = []
     t, s = t0, 0.25 * step_mm
     side = 1.0 if rng.random() < 0.5 else -1.0
+    last_up = {1.0: -math.inf, -1.0: -math.inf}  # a finger cannot land while it is still down
+    missed = False  # at most one missing step per performance
     for i in range(n_steps):
+        t = max(t, last_up[side] + 0.04)
         duty = max(0.35, profile.duty + style.duty + rng.normal(0.0, profile.duty_jitter))
         duration = max(2.5 / settings.hz, duty * period * rng.uniform(0.9, 1.1))
         point, forward, left = point_and_frame(line, arc, s)
         start = point + left * side * lateral_mm * rng.uniform(0.8, 1.2)
-        missing = 0 < i < n_steps - 1 and rng.random() < 0.04
+        # a missing step must not leave a gap that reads as the end of the performance
+        short_gap = period * (2.0 - duty) < 0.6
+        missing = short_gap and not missed and 1 < i < n_steps - 1 and rng.random() < 0.05
+        missed = missed or missing
         if not missing:
             samples = contact_samples(
                 t, t + duration, start, forward, settings,
                 profile.roll * finger * rng.uniform(0.6, 1.4), rng.random() < profile.slip, rng,
             )
             touches.append(SimTouch(samples[0][0], samples[-1][0], samples))
+            last_up[side] = samples[-1][0]
         together = rng.random() < profile.together and i < n_steps - 1
         if together:
             # both fingers down at once: the next lands while this one barely started
@@ -301,7 +308,10 @@ def extra_touches(settings: SimSettings, line: np.ndarray, t0: float, t1: float,
         samples = [(t, x, y, a * 3.5, b * 3.5, g, p) for t, x, y, a, b, g, p in samples]
         extras.append(SimTouch(samples[0][0], samples[-1][0], samples, confidence=False, role="palm"))
     if rng.random() < settings.stray:
-        far = np.array([settings.width_mm, settings.height_mm]) - line.mean(0)
+        inset = 60.0
+        corners = np.array([[inset, inset], [settings.width_mm - inset, inset],
+                            [inset, settings.height_mm - inset], [settings.width_mm - inset, settings.height_mm - inset]])
+        far = corners[np.argmax(np.min(np.linalg.norm(corners[:, None] - line[None], axis=2), axis=1))]
         t_down = t0 + rng.uniform(0.2, 0.8) * (t1 - t0)
         samples = contact_samples(t_down, t_down + 0.12, far, np.array([1.0, 0.0]), settings, 0.0, False, rng)
         extras.append(SimTouch(samples[0][0], samples[-1][0], samples, role="stray"))

@@ -189,6 +189,10 @@ class Daemon:
                 self._emit("performance", name, wire.performance_body(perf, event.kind))
             elif event.kind == "end":
                 self._end_performance(name, perf)
+            elif event.kind == "discard":
+                body = wire.performance_body(perf, "end")
+                body["discarded"] = event.reason
+                self._emit("performance", name, body)
 
     def _end_performance(self, name: str, perf: Performance) -> None:
         self.performances += 1

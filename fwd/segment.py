@@ -20,7 +20,7 @@ from typing import Literal
 from fwd.model import Footprint, Performance, Touch, TouchEvent
 
 SegmentEventKind = Literal[
-    "begin", "footprint", "merge", "footprint_final", "update", "end", "excluded"
+    "begin", "footprint", "merge", "footprint_final", "update", "end", "discard", "excluded"
 ]
 
 
@@ -43,6 +43,7 @@ class SegmenterOptions:
     hand_radius_mm: float = 200.0  # farther than this from a performer: another performer
     min_touch_s: float = 0.02  # shorter touches are bounces ("stray")
     max_fingers: int = 2  # index and middle finger
+    min_footprints: int = 2  # fewer at the end: a stray tap, discarded and counted
     area_mm: tuple[float, float] | None = None  # (width, height) of the active area
     area_margin_mm: float = 10.0
 
@@ -242,6 +243,11 @@ class Segmenter:
         perf = performer.performance
         perf.t_end = max([perf.t_begin] + [t.t_up for t in perf.touches if not t.excluded])
         self._performers.remove(performer)
+        if len(perf.footprints) < self.options.min_footprints:
+            accepted = sum(1 for t in perf.touches if not t.excluded)
+            self.excluded["stray"] += accepted
+            out.append(SegmentEvent("discard", perf, reason="stray"))
+            return out
         self.performances_ended += 1
         out.append(SegmentEvent("end", perf))
         return out

@@ -1,0 +1,107 @@
+"""Pieces shared by commands: sources, stopping on Ctrl-C / SIGTERM / --seconds, output."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import signal
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+from fwd.drivers.base import Driver
+from fwd.drivers.registry import open_driver
+from fwd.errors import ConfigError, FwdError
+from fwd.model import Frame
+
+RECORDING_SUFFIXES = (".fwdrec", ".hid", ".jsonl")
+
+
+def source_uri(text: str) -> str:
+    """A device URI; a bare path to a recording means ``replay:PATH``."""
+    if Path(text).suffix.lower() in RECORDING_SUFFIXES and not text.startswith("replay:"):
+        return f"replay:{text}"
+    return text
+
+
+def add_source_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "source", metavar="SOURCE",
+        help="a device URI (sim:?type=walk, replay:FILE, tuio:, hidraw:/dev/hidraw0) or a recording file",
+    )
+
+
+def add_seconds_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--seconds", type=float, metavar="N", help="stop after N seconds (live sources run until Ctrl-C or SIGTERM)")
+
+
+class StopFlag:
+    """Set by SIGTERM / SIGINT so loops end cleanly and commands exit 0."""
+
+    def __init__(self) -> None:
+        self.event = threading.Event()
+
+    def install(self) -> StopFlag:
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGTERM, self._handle)
+            signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum: int, frame: FrameType | None) -> None:
+        self.event.set()
+
+    @property
+    def stopped(self) -> bool:
+        return self.event.is_set()
+
+
+def frames(driver: Driver, stop: StopFlag, seconds: float | None) -> Iterator[Frame]:
+    """Frames until the source ends, ``stop`` is set or ``seconds`` pass."""
+    deadline = None if seconds is None else time.monotonic() + seconds
+    with driver:
+        while not stop.stopped and not driver.exhausted:
+            if deadline is not None and time.monotonic() >= deadline:
+                return
+            frame = driver.read(0.1)
+            if frame is not None:
+                yield frame
+
+
+def open_source(text: str) -> Driver:
+    return open_driver(source_uri(text))
+
+
+def print_json(obj: Any) -> None:
+    sys.stdout.write(json.dumps(obj, separators=(", ", ": "), allow_nan=False) + "\n")
+    sys.stdout.flush()
+
+
+def fmt(value: float | None, digits: int = 1) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "-"
+    return f"{value:.{digits}f}"
+
+
+def parse_labels(items: list[str] | None) -> dict[str, Any]:
+    labels: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--label {item!r}: expected KEY=VALUE, e.g. --label type=walk")
+        if key == "finger_mm":
+            try:
+                labels[key] = float(value)
+            except ValueError:
+                raise ConfigError(f"--label finger_mm={value!r}: not a number") from None
+        else:
+            labels[key] = value
+    return labels
+
+
+__all__ = ["FwdError", "StopFlag", "add_seconds_argument", "add_source_argument", "fmt", "frames",
+           "open_source", "parse_labels", "print_json", "source_uri"]

@@ -1,0 +1,55 @@
+"""``fwd contacts SOURCE`` — touch events (down / move / up) as they happen."""
+
+from __future__ import annotations
+
+import argparse
+
+from fwd.cli._common import StopFlag, add_seconds_argument, add_source_argument, fmt, frames, open_source, print_json
+from fwd.model import TouchEvent, json_value
+from fwd.tracker import Tracker
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "contacts", help="print touch events from a source",
+        description="Print every touch event (down, move, up) of a source, one line each, as it happens. "
+        "Ids are fwd's stable touch ids. With --json each line is an object with exactly event, id, t, x, y, "
+        "major, minor, angle, pressure, device (null where unknown).",
+        epilog="examples:\n  fwd contacts 'sim:?type=walk' --json\n  fwd contacts replay:session.fwdrec\n  "
+        "fwd contacts hidraw:/dev/hidraw0 --seconds 10",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_source_argument(parser)
+    parser.add_argument("--json", action="store_true", help="one JSON object per line")
+    add_seconds_argument(parser)
+    parser.set_defaults(func=run)
+
+
+def event_json(event: TouchEvent) -> dict:
+    c = event.contact
+    return {
+        "event": event.kind, "id": c.id, "t": c.t, "x": c.x, "y": c.y, "major": json_value(c.major),
+        "minor": json_value(c.minor), "angle": json_value(c.angle), "pressure": json_value(c.pressure),
+        "device": event.device or None,
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    stop = StopFlag().install()
+    tracker = Tracker()
+    driver = open_source(args.source)
+    for frame in frames(driver, stop, args.seconds):
+        for event in tracker.feed(frame):
+            show(event, args.json)
+    for event in tracker.flush():
+        show(event, args.json)
+    return 0
+
+
+def show(event: TouchEvent, as_json: bool) -> None:
+    if as_json:
+        print_json(event_json(event))
+        return
+    c = event.contact
+    print(f"{c.t:10.3f}  {event.kind:<4}  touch {c.id:<4} x {fmt(c.x):>7} y {fmt(c.y):>7} mm"
+          f"  ellipse {fmt(c.major)}x{fmt(c.minor)}  {event.device}", flush=True)

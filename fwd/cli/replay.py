@@ -1,0 +1,46 @@
+"""``fwd replay FILE`` — play a recording through the whole pipeline, printing and publishing."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from fwd.analyzing import make_analyzer
+from fwd.cli._common import StopFlag
+from fwd.cli.run import print_event
+from fwd.daemon import Daemon
+from fwd.publish import Publisher
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "replay", help="play a recording through the pipeline",
+        description="Play a recording (.fwdrec, or hid-recorder .hid) through the same decoders and pipeline as a "
+        "live device, printing footprints and performances; optionally publish like `fwd run`.",
+        epilog="examples:\n  fwd replay fwd-demo/walk.fwdrec\n  fwd replay session.fwdrec --realtime --publish tcp://127.0.0.1:5556",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("file", metavar="FILE", help="the recording")
+    parser.add_argument("--realtime", action="store_true", help="pace records as they were recorded")
+    parser.add_argument("--speed", type=float, default=1.0, help="with --realtime: playback speed factor")
+    parser.add_argument("--publish", metavar="ENDPOINT", help="also publish on this ZeroMQ endpoint")
+    parser.add_argument("--quiet", action="store_true", help="print only performance ends")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    stop = StopFlag().install()
+    query = f"?realtime=1&speed={args.speed}" if args.realtime else ""
+    publisher = Publisher(args.publish) if args.publish else None
+    daemon = Daemon([f"replay:{args.file}{query}"], publisher, on_performance=make_analyzer(),
+                    on_event=lambda kind, device, body: print_event(kind, device, body, args.quiet))
+    daemon.stop_event = stop.event
+    try:
+        daemon.start()
+        daemon.run()
+    finally:
+        if publisher is not None:
+            publisher.close()
+    failed = [s for s in daemon.slots.values() if s.state == "failed"]
+    print(f"replayed {daemon.frames} frames, {daemon.performances} performances", file=sys.stderr)
+    return 1 if failed else 0
