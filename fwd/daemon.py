@@ -123,6 +123,21 @@ class Daemon:
     def stop(self) -> None:
         self.stop_event.set()
 
+    def reopen(self, name: str) -> None:
+        """Start device ``name`` again with a fresh driver (the service's reconnect).
+
+        Construction errors propagate; the caller retries later with backoff.
+        """
+        slot = self.slots[name]
+        if slot.thread is not None and slot.thread.is_alive():
+            return
+        if slot.driver is not None:
+            slot.driver.close()
+        slot.driver = self.driver_factory(slot.uri)
+        slot.state = "starting"
+        slot.thread = threading.Thread(target=self._reader, args=(name, slot.driver), daemon=True, name=f"fwd-{name}")
+        slot.thread.start()
+
     def shutdown(self) -> None:
         """Stop readers, end open performances, tell subscribers the devices closed."""
         self.stop_event.set()
