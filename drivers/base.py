@@ -69,6 +69,8 @@ class Driver(ABC):
 
         ``timeout=None`` waits until a frame arrives or the source is exhausted.
         """
+        if self._closed:
+            raise DriverError(f"{self.uri.text}: read after close")
         if not self._opened:
             self.open()
         deadline = None if timeout is None else self.clock() + max(0.0, timeout)

@@ -298,12 +298,17 @@ def jump_touches(settings: SimSettings, line: np.ndarray, t0: float, rng: np.ran
     return touches
 
 
-def extra_touches(settings: SimSettings, line: np.ndarray, t0: float, t1: float, rng: np.random.Generator) -> list[SimTouch]:
+def extra_touches(
+    settings: SimSettings, line: np.ndarray, fingers: list[SimTouch], rng: np.random.Generator
+) -> list[SimTouch]:
     """Palms resting beside the walking fingers and stray taps far away, as configured."""
     extras: list[SimTouch] = []
+    t0, t1 = fingers[0].t_down, max(t.t_up for t in fingers)
     if rng.random() < settings.palm:
-        centre = line[len(line) // 2] + rng.normal(0, 1, 2) * 0.6 * settings.finger_mm
         t_down = t0 + rng.uniform(0.1, 0.5) * (t1 - t0)
+        recent = [t for t in fingers if t.t_down <= t_down][-1]
+        hand = np.array(recent.samples[0][1:3])
+        centre = hand + rng.normal(0, 1, 2) * 0.4 * settings.finger_mm
         samples = contact_samples(t_down, t_down + 0.4, centre, np.array([1.0, 0.0]), settings, 0.0, False, rng)
         samples = [(t, x, y, a * 3.5, b * 3.5, g, p) for t, x, y, a, b, g, p in samples]
         extras.append(SimTouch(samples[0][0], samples[-1][0], samples, confidence=False, role="palm"))
@@ -336,7 +341,7 @@ def simulate_performance(settings: SimSettings, t0: float, rng: np.random.Genera
     make = cyclic_touches if settings.type in CYCLIC_TYPES else jump_touches
     touches = make(settings, line, t0, rng)
     t_end = max(t.t_up for t in touches)
-    touches += extra_touches(settings, line, t0, t_end, rng)
+    touches += extra_touches(settings, line, touches, rng)
     return SimPerformance(settings.type, shape, t0, t_end, line, sorted(touches, key=lambda t: t.t_down))
 
 

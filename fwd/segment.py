@@ -180,12 +180,7 @@ class Segmenter:
                 pending.pop(0)
                 continue
             if b.id in performer.live:
-                overlap = a.t_up - b.t_down
-                if overlap < ratio * a.duration:
-                    break  # depends on how long b stays down
-                out += self._emit(performer, merged_footprint(a, b))
-                del pending[:2]
-                continue
+                break  # decided by b's duration; the merged footprint's t_up needs b's lift too
             if should_merge(a, b, ratio):
                 out += self._emit(performer, merged_footprint(a, b))
                 del pending[:2]

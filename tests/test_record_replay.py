@@ -1,0 +1,128 @@
+"""Recordings: crash-safe writing, torn lines, malformed input, and faithful replay."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from driver_contract import DriverContract
+from fwd.cli import main
+from fwd.drivers.registry import open_driver
+from fwd.drivers.replay import ReplayDriver
+from fwd.drivers.uri import DeviceURI
+from fwd.errors import RecordingError
+from fwd.pipeline import performances_from_source
+from fwd.record import RecordingHeader, RecordingReader, RecordingWriter
+
+SIM = "sim:?type=jog&path=turn45&count=2&seed=9&subject=ana"
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("rec") / "jog.fwdrec"
+    assert main(["record", SIM, "-o", str(path), "--label", "subject=bo", "--label", "finger_mm=81"]) == 0
+    return path
+
+
+class TestReplayContract(DriverContract):
+    path: Path | None = None
+
+    @pytest.fixture(autouse=True)
+    def _recording(self, recording: Path) -> None:
+        type(self).path = recording
+
+    def make_driver(self) -> ReplayDriver:
+        return open_driver(f"replay:{self.path}")
+
+
+def view(perfs) -> list:
+    return [(p.t_begin, p.t_end, [(f.x, f.y, f.t_down, f.t_up, f.touches, f.merged) for f in p.footprints]) for p in perfs]
+
+
+def test_replay_reproduces_touches_and_performances(recording: Path) -> None:
+    assert view(performances_from_source(f"replay:{recording}")) == view(performances_from_source(SIM))
+
+
+def test_header_has_device_and_labels(recording: Path) -> None:
+    header = json.loads(recording.read_text().splitlines()[0])
+    assert header["fwdrec"] == 1 and header["driver"] == "sim"
+    assert header["device"]["width_mm"] == 1000.0 and header["device"]["height_mm"] == 620.0
+    assert header["labels"] == {"type": "jog", "subject": "bo", "finger_mm": 81.0, "path": "turn45"}
+    first = json.loads(recording.read_text().splitlines()[1])
+    assert set(first) == {"t", "contacts"}
+    assert set(first["contacts"][0]) == {"id", "x", "y", "major", "minor", "angle", "pressure"}
+
+
+def test_torn_last_line_is_ignored_with_a_warning(recording: Path, tmp_path: Path, caplog) -> None:
+    torn = tmp_path / "torn.fwdrec"
+    text = recording.read_text()
+    torn.write_text(text + '{"t": 99.0, "contacts": [{"id": 1, "x"')
+    reader = RecordingReader(torn)
+    count = sum(1 for _ in reader.records())
+    assert count == len(text.splitlines()) - 1 and reader.torn_last_line
+    assert "torn last line" in caplog.text
+    assert view(performances_from_source(f"replay:{torn}")) == view(performances_from_source(f"replay:{recording}"))
+
+
+def test_malformed_line_names_file_and_line(recording: Path, tmp_path: Path) -> None:
+    bad = tmp_path / "bad.fwdrec"
+    lines = recording.read_text().splitlines()
+    lines[5] = '{"t": 1.0, "contacts": [{"id": 1}]}'
+    bad.write_text("\n".join(lines) + "\n")
+    with pytest.raises(RecordingError, match=r"bad\.fwdrec:6: bad record: missing key 'x'"):
+        performances_from_source(f"replay:{bad}")
+    driver = open_driver(f"replay:{bad}?strict=0")
+    with driver:
+        while driver.read(None) is not None:
+            pass
+    assert driver.stats.frames == len(lines) - 2
+
+
+def test_cli_reports_malformed_recording_in_one_line(recording: Path, tmp_path: Path, capsys) -> None:
+    bad = tmp_path / "bad.fwdrec"
+    lines = recording.read_text().splitlines()
+    lines[3] = "not json at all"
+    bad.write_text("\n".join(lines) + "\n")
+    assert main(["analyze", str(bad)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"fwd analyze: error: {bad}:4: not JSON (Expecting value at column 1)"]
+
+
+def test_not_a_recording(tmp_path: Path) -> None:
+    other = tmp_path / "x.fwdrec"
+    other.write_text('{"hello": 1}\n')
+    with pytest.raises(RecordingError, match="not a .fwdrec file"):
+        open_driver(f"replay:{other}").open()
+    with pytest.raises(RecordingError, match="no such file"):
+        open_driver(f"replay:{tmp_path / 'missing.fwdrec'}").open()
+
+
+def test_realtime_replay_is_paced_by_the_injected_clock(recording: Path) -> None:
+    now = [100.0]
+    slept: list[float] = []
+
+    def sleep(seconds: float) -> None:
+        slept.append(seconds)
+        now[0] += seconds
+
+    driver = ReplayDriver(DeviceURI.parse(f"replay:{recording}?realtime=1"), clock=lambda: now[0], sleep=sleep)
+    with driver:
+        first = driver.read(None)
+        times = [first.t] + [driver.read(None).t for _ in range(30)]
+    assert now[0] - 100.0 == pytest.approx(times[-1] - times[0], abs=1e-6)
+
+
+def test_writer_flushes_every_record(tmp_path: Path) -> None:
+    from fwd.model import Contact, DeviceInfo, Frame
+
+    path = tmp_path / "live.fwdrec"
+    writer = RecordingWriter(path, RecordingHeader("sim", DeviceInfo("d", "sim:")))
+    writer.write_frame(Frame(0.5, "d", (Contact(1, 0.5, 1.0, 2.0),)))
+    # readable before close: what a crash would leave behind
+    reader = RecordingReader(path)
+    assert [r.t for r in reader.records()] == [0.5]
+    writer.write_raw(0.6, "hid", b"\x01\x02")
+    writer.close()
+    assert json.loads(path.read_text().splitlines()[-1]) == {"t": 0.6, "hid": "0102"}

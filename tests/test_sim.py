@@ -1,0 +1,123 @@
+"""The simulated finger walker: contract, reproducibility, and the paper's irregularities."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from driver_contract import DriverContract
+from fwd.drivers.registry import open_driver
+from fwd.drivers.sim import SimDriver
+from fwd.drivers.simgen import SimSettings, simulate
+from fwd.errors import InvalidParameter
+from fwd.pipeline import performances_from_source
+
+
+class TestSimContract(DriverContract):
+    def make_driver(self) -> SimDriver:
+        return open_driver("sim:?type=walk&seed=2")
+
+
+class TestRealtimeSimContract(DriverContract):
+    def make_driver(self) -> SimDriver:
+        now = [0.0]
+        return SimDriver(
+            __import__("fwd.drivers.uri", fromlist=["DeviceURI"]).DeviceURI.parse("sim:?type=run&realtime=1"),
+            clock=lambda: now[0], sleep=lambda s: now.__setitem__(0, now[0] + s),
+        )
+
+
+def test_seeded_runs_are_reproducible_and_seeds_differ() -> None:
+    def xs(uri: str) -> list[float]:
+        return [f.x for p in performances_from_source(uri) for f in p.footprints]
+
+    assert xs("sim:?type=walk&seed=4") == xs("sim:?type=walk&seed=4")
+    assert xs("sim:?type=walk&seed=4") != xs("sim:?type=walk&seed=5")
+
+
+def test_bad_parameters_are_clear_errors() -> None:
+    with pytest.raises(InvalidParameter, match="unknown parameter 'colour'"):
+        open_driver("sim:?colour=red")
+    with pytest.raises(InvalidParameter, match="'finger_mm'.*positive"):
+        open_driver("sim:?finger_mm=-3")
+    with pytest.raises(InvalidParameter, match="'path'.*turn90"):
+        open_driver("sim:?path=zigzag")
+
+
+def _contact_proportions(perf) -> np.ndarray:
+    """Time fractions with 0, 1, 2 fingers down, on a 1 ms grid."""
+    t = np.arange(perf.t_begin, perf.t_end, 0.001)
+    active = sum(((t >= tc.t_down) & (t < tc.t_up)).astype(int) for tc in perf.touches)
+    return np.array([(active == k).mean() for k in (0, 1, 2)])
+
+
+def _stats(kind: str, seeds: range = range(6)) -> dict[str, float]:
+    props, rates, steps = [], [], []
+    for seed in seeds:
+        for perf in simulate(SimSettings(type=kind, seed=seed, subject=f"s{seed}"), 1, 1.5):
+            props.append(_contact_proportions(perf))
+            downs = sorted(t.t_down for t in perf.touches)
+            rates.append((len(downs) - 1) / (downs[-1] - downs[0]))
+    p = np.mean(props, axis=0)
+    return {"p0": p[0], "p1": p[1], "p2": p[2], "rate": float(np.mean(rates))}
+
+
+def test_types_differ_the_way_the_paper_reports() -> None:
+    walk, run, jog, sneak = (_stats(k) for k in ("walk", "run", "jog", "sneak"))
+    # running is over-performed: faster than full-body running (3.0-3.7 strikes/s)
+    assert run["rate"] > 3.8 > jog["rate"] > walk["rate"] > sneak["rate"]
+    # finger walks hold zero-contact time that full-body walks do not (FACTS: 0.00)
+    assert walk["p0"] > 0.05
+    # runs have no double stance and much flight; sneaks have the most double stance
+    assert run["p2"] < 0.02 and run["p0"] > 0.3
+    assert sneak["p2"] > walk["p2"] > run["p2"]
+    jump = _stats("jump_long")
+    assert jump["p2"] > 0.5
+
+
+def test_contacts_stomp_then_roll_forward_accelerating() -> None:
+    [perf] = simulate(SimSettings(type="walk", seed=3, noise_mm=0.0), 1, 1.5)
+    ratios = []
+    for touch in perf.touches:
+        xy = np.array([(s[1], s[2]) for s in touch.samples])
+        if len(xy) < 12:
+            continue
+        direction = (xy[-1] - xy[0]) / (np.linalg.norm(xy[-1] - xy[0]) + 1e-9)
+        progress = (xy - xy[0]) @ direction
+        n = len(progress)
+        first = progress[n // 4] - progress[0]
+        later = progress[3 * n // 4] - progress[n // 2]
+        ratios.append(later > 2 * max(first, 0.05))
+    assert np.mean(ratios) > 0.8
+
+
+def test_double_stances_are_merged_and_steps_go_missing_sometimes() -> None:
+    merged = total = 0
+    missing = 0
+    for seed in range(20):
+        [perf] = performances_from_source(f"sim:?type=walk&seed={seed}")
+        merged += sum(f.merged for f in perf.footprints)
+        total += len(perf.footprints)
+        touches = len([t for t in perf.touches if not t.excluded])
+        missing += touches < 10
+    assert 0 < merged < total / 4
+    assert 0 < missing < 20
+
+
+def test_turns_turn() -> None:
+    [perf] = simulate(SimSettings(type="walk", path="turn90", seed=1), 1, 1.5)
+    d0 = perf.true_path[20] - perf.true_path[0]
+    d1 = perf.true_path[-1] - perf.true_path[-21]
+    angle = np.degrees(np.arccos(np.dot(d0, d1) / np.linalg.norm(d0) / np.linalg.norm(d1)))
+    assert abs(angle - 90) < 3
+    inside = (perf.true_path >= 0).all() and (perf.true_path[:, 0] <= 1000).all() and (perf.true_path[:, 1] <= 620).all()
+    assert inside
+
+
+def test_palm_and_stray_contacts_are_excluded() -> None:
+    excluded: dict[str, int] = {}
+    for seed in range(6):
+        for perf in performances_from_source(f"sim:?type=walk&palm=1&stray=1&seed={seed}"):
+            for key, value in perf.excluded.items():
+                excluded[key] = excluded.get(key, 0) + value
+    assert excluded.get("palm", 0) >= 5
