@@ -101,11 +101,14 @@ def _walk_bundle(data: bytes, depth: int, out: list[OscItem]) -> int:
             raise TuioDatagramError("osc_truncated", f"bundle element size cut off at byte {index}")
         (size,) = _INT32.unpack_from(data, index)
         index += 4
-        if size <= 0 or size % 4 or index + size > len(data):
+        if size <= 0 or size % 4:
             raise TuioDatagramError(
-                "osc_framing",
-                f"bundle element at byte {index - 4} claims {size} bytes; "
-                f"{len(data) - index} remain",
+                "osc_framing", f"bundle element at byte {index - 4} has impossible size {size}"
+            )
+        if index + size > len(data):
+            raise TuioDatagramError(
+                "osc_truncated",
+                f"bundle element at byte {index - 4} claims {size} bytes; {len(data) - index} remain",
             )
         element = data[index : index + size]
         index += size

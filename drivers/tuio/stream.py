@@ -135,5 +135,5 @@ class SourceStream:
         return Placement(x, y, shape, sample.pressure, sample.hover)
 
     def _frame_time(self, t: float, sender_time: float | None) -> float:
-        frame_t = t if sender_time is None else self.clock.map(sender_time, t)
+        frame_t = t if sender_time is None else min(t, self.clock.map(sender_time, t))
         return max(frame_t, self._last_t)

@@ -1,0 +1,186 @@
+"""The tuio: driver on real loopback sockets: python-tuio as a foreign live sender, a TCP
+TUIO server written here, the driver contract, URIs and the missing-extra error."""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+import threading
+from collections.abc import Iterator
+
+import pytest
+from driver_contract import DriverContract
+from test_tuio_wire import touches, tuio1_frame, tuio2_frame
+
+from fwd.drivers.base import Driver
+from fwd.drivers.registry import open_driver
+from fwd.drivers.tuio import TuioDriver, decoder_params
+from fwd.drivers.tuio.transport import frame_tcp_packet
+from fwd.drivers.uri import DeviceURI
+from fwd.errors import DeviceGone, InvalidParameter, InvalidURI
+from fwd.model import Frame
+
+
+def read_frames(driver: Driver, count: int, timeout: float = 2.0) -> list[Frame]:
+    frames: list[Frame] = []
+    while len(frames) < count:
+        frame = driver.read(timeout)
+        if frame is None:
+            break
+        frames.append(frame)
+    return frames
+
+
+# -- URIs ---------------------------------------------------------------------------------
+def test_default_uri_listens_on_loopback_3333() -> None:
+    driver = open_driver("tuio:")
+    assert driver.address == ("127.0.0.1", 3333)
+    assert driver.transport_kind == "udp"
+    assert driver.info.width_mm == 600.0 and driver.info.bus == "udp"
+
+
+def test_uri_parameters_reach_the_decoder() -> None:
+    uri = DeviceURI.parse("tuio:tcp://192.168.1.5:4444?width_mm=800&height_mm=450&flip_y=1&source=REAC&release_timeout=0.3")
+    driver = TuioDriver(uri)
+    assert driver.address == ("192.168.1.5", 4444) and driver.transport_kind == "tcp"
+    assert decoder_params(uri) == {
+        "width_mm": 800.0, "height_mm": 450.0, "flip_x": False, "flip_y": True,
+        "source_filter": "REAC", "release_timeout": 0.3,
+    }
+    assert driver.decoder.geometry.flip_y and driver.decoder.source_filter == "REAC"
+
+
+@pytest.mark.parametrize("text", ["tuio:ws://127.0.0.1:1", "tuio:udp://127.0.0.1:99999", "tuio:/dev/x"])
+def test_bad_endpoints_are_rejected(text: str) -> None:
+    with pytest.raises(InvalidURI):
+        open_driver(text)
+
+
+def test_bad_parameter_is_rejected() -> None:
+    with pytest.raises(InvalidParameter, match="width_mm"):
+        open_driver("tuio:?width_mm=-3")
+
+
+def test_missing_python_osc_raises_driver_unavailable() -> None:
+    code = (
+        "import sys; sys.modules['pythonosc'] = None\n"
+        "from fwd.errors import DriverUnavailable\n"
+        "from fwd.drivers.registry import resolve_driver\n"
+        "try:\n    resolve_driver('tuio')\n"
+        "except DriverUnavailable as e:\n    print('UNAVAILABLE', e.scheme, e.extra)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert result.stdout.strip() == "UNAVAILABLE tuio tuio", result.stderr
+
+
+# -- python-tuio as a live foreign sender --------------------------------------------------
+def test_python_tuio_server_cursors_arrive_with_down_move_up() -> None:
+    from pythontuio import Cursor, TuioServer
+
+    with open_driver("tuio:udp://127.0.0.1:0?width_mm=1000&height_mm=1000") as driver:
+        server = TuioServer(*driver.address)
+        first, second = Cursor(7), Cursor(8)
+        first.position = (0.2, 0.5)
+        server.cursors.append(first)
+        server.send_bundle()  # frame 1: first down
+        for step in range(1, 6):  # frames 2-6: first moves right
+            first.position = (0.2 + 0.02 * step, 0.5)
+            server.send_bundle()
+        second.position = (0.6, 0.4)
+        server.cursors.append(second)
+        server.send_bundle()  # frame 7: second down, double stance
+        server.cursors.remove(first)
+        server.send_bundle()  # frame 8: first up
+        second.position = (0.62, 0.4)
+        server.send_bundle()  # frame 9
+        server.cursors.remove(second)
+        server.send_bundle()  # frame 10: second up
+        frames = read_frames(driver, 10)
+    samples, order = touches(frames)
+    assert order == ["down0", "down1", "up0", "up1"]
+    device = "tuio-default"
+    assert [round(x) for _, x, _ in samples[device, 0]] == [200, 220, 240, 260, 280, 300, 300]
+    assert [round(x) for _, x, _ in samples[device, 1]] == [600, 600, 620]
+    assert {round(y) for _, _, y in samples[device, 1]} == {400}
+    times = [f.t for f in frames]
+    assert times == sorted(times)
+    assert driver.stats.reports == 10 and driver.stats.frames == 10
+    assert driver.decoder.counters["ignored_profiles"] == 10  # python-tuio's empty 2Dobj alive
+    assert not driver.stats.parse_errors
+
+
+# -- TCP ----------------------------------------------------------------------------------
+@pytest.fixture
+def tcp_server() -> Iterator[socket.socket]:
+    with socket.create_server(("127.0.0.1", 0)) as server:
+        yield server
+
+
+def test_tcp_length_prefixed_frames_decode(tcp_server: socket.socket) -> None:
+    port = tcp_server.getsockname()[1]
+    packets = [tuio2_frame(i, {3: (0.1 * i, 0.5)}, source="tcp_tracker") for i in range(1, 5)]
+    packets.append(tuio2_frame(5, {}, source="tcp_tracker"))
+    wire = b"".join(frame_tcp_packet(p) for p in packets)
+    with open_driver(f"tuio:tcp://127.0.0.1:{port}?width_mm=100&height_mm=100") as driver:
+        connection, _ = tcp_server.accept()
+        with connection:
+            for start in range(0, len(wire), 37):  # split across packet boundaries
+                connection.sendall(wire[start : start + 37])
+            frames = read_frames(driver, 5)
+            assert [f.device for f in frames] == ["tuio2-tcp_tracker"] * 5
+            assert [[round(c.x) for c in f.contacts] for f in frames] == [[10], [20], [30], [40], []]
+        with pytest.raises(DeviceGone, match="closed"):
+            driver.read(2.0)
+
+
+def test_tcp_desynchronised_stream_is_counted_and_reconnected(tcp_server: socket.socket) -> None:
+    port = tcp_server.getsockname()[1]
+    with open_driver(f"tuio:tcp://127.0.0.1:{port}") as driver:
+        first, _ = tcp_server.accept()
+        first.sendall(b"\x7f\xff\xff\xff garbage")
+        for _ in range(20):  # the bad prefix arrives, is counted, the driver reconnects
+            assert driver.read(0.1) is None
+            if driver.stats.parse_errors:
+                break
+        assert driver.stats.parse_errors["tcp_framing"] == 1
+        second, _ = tcp_server.accept()  # the driver connected again
+        with first, second:
+            second.sendall(frame_tcp_packet(tuio1_frame(1, {1: (0.5, 0.5)}, source="again")))
+            frame = driver.read(2.0)
+        assert frame is not None and frame.device == "tuio-again"
+
+
+# -- the driver contract, fed by a loopback sender thread ------------------------------------
+class TestTuioDriverContract(DriverContract):
+    min_frames = 5
+
+    @pytest.fixture(autouse=True)
+    def _cleanup(self) -> Iterator[None]:
+        self._threads: list[threading.Thread] = []
+        self._sockets: list[socket.socket] = []
+        yield
+        for thread in self._threads:
+            thread.join(5.0)
+        for sock in self._sockets:
+            sock.close()
+
+    def make_driver(self) -> Driver:
+        listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        listener.bind(("127.0.0.1", 0))
+        self._sockets.append(listener)
+        address = listener.getsockname()
+        uri = DeviceURI.parse(f"tuio:udp://127.0.0.1:{address[1]}?width_mm=300&height_mm=200")
+        thread = threading.Thread(target=self._send_walk, args=(address,), daemon=True)
+        thread.start()
+        self._threads.append(thread)
+        return TuioDriver(uri, sock=listener)
+
+    @staticmethod
+    def _send_walk(address: tuple[str, int]) -> None:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sender:
+            for i in range(12):
+                cursors = {1: (0.3 + 0.01 * i, 0.5)}
+                if 4 <= i < 8:
+                    cursors[2] = (0.35, 0.55)
+                sender.sendto(tuio1_frame(i, cursors, source="contract"), address)
