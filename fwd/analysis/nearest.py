@@ -18,20 +18,24 @@ def nearest_parameters(
     ``windows`` (M x 2, inclusive segment ranges) restricts each search to its own stretch of
     path; None searches the whole spline (the literal reading of Appendix A).
     """
-    segments = spline.segments
     u = np.linspace(0.0, 1.0, SAMPLES_PER_SEGMENT + 1)
-    seg_grid = np.repeat(np.arange(segments), len(u))
-    u_grid = np.tile(u, segments)
-    samples = spline.evaluate(seg_grid, u_grid)  # (S, 2)
-    d2 = ((points[:, None, :] - samples[None, :, :]) ** 2).sum(axis=2)  # (M, S)
-    if windows is not None:
-        lo = windows[:, 0:1] * len(u)
-        hi = (windows[:, 1:2] + 1) * len(u)
-        index = np.arange(len(samples))[None, :]
-        d2 = np.where((index >= lo) & (index < hi), d2, np.inf)
+    if windows is None:
+        segs = np.arange(spline.segments)[None, :]
+        segs = np.broadcast_to(segs, (len(points), spline.segments))
+    else:
+        width = int((windows[:, 1] - windows[:, 0]).max()) + 1
+        segs = np.minimum(windows[:, 0:1] + np.arange(width)[None, :], windows[:, 1:2])
+    seg_grid = np.repeat(segs, len(u), axis=1)  # (M, S)
+    u_grid = np.broadcast_to(np.tile(u, segs.shape[1]), seg_grid.shape)
+    if windows is None:
+        samples = spline.evaluate(seg_grid[0], u_grid[0])[None, :, :]
+    else:
+        samples = spline.evaluate(seg_grid, u_grid)  # (M, S, 2)
+    d2 = ((points[:, None, :] - samples) ** 2).sum(axis=2)
     best = np.argmin(d2, axis=1)
-    seg = seg_grid[best]
-    local = u_grid[best] + _parabolic_offset(d2, best, seg_grid) / SAMPLES_PER_SEGMENT
+    rows = np.arange(len(points))
+    seg = seg_grid[rows, best]
+    local = u_grid[rows, best] + _parabolic_offset(d2, best, seg_grid) / SAMPLES_PER_SEGMENT
     return seg, np.clip(local, 0.0, 1.0)
 
 
@@ -41,7 +45,8 @@ def _parabolic_offset(d2: np.ndarray, best: np.ndarray, seg_grid: np.ndarray) ->
     last = d2.shape[1] - 1
     left = np.clip(best - 1, 0, last)
     right = np.clip(best + 1, 0, last)
-    inside = (left < best) & (right > best) & (seg_grid[left] == seg_grid[best]) & (seg_grid[right] == seg_grid[best])
+    same = seg_grid[rows, best]
+    inside = (left < best) & (right > best) & (seg_grid[rows, left] == same) & (seg_grid[rows, right] == same)
     f0, f1, f2 = d2[rows, left], d2[rows, best], d2[rows, right]
     with np.errstate(invalid="ignore", divide="ignore"):
         denom = f0 - 2.0 * f1 + f2

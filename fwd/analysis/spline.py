@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve_banded
+from scipy.linalg.lapack import dgtsv
 
 # Knots closer than this (mm) are one knot: the chord between them has no direction.
 COINCIDENT_MM = 1e-6
@@ -72,38 +72,50 @@ def fit_natural_spline(points: np.ndarray) -> NaturalSpline:
 def _interior_second_derivatives(knots: np.ndarray, h: np.ndarray) -> np.ndarray:
     slopes = np.diff(knots, axis=0) / h[:, None]
     rhs = 6.0 * np.diff(slopes, axis=0)
-    inner = len(rhs)
-    bands = np.zeros((3, inner))
-    bands[0, 1:] = h[1:-1]  # super-diagonal
-    bands[1] = 2.0 * (h[:-1] + h[1:])  # diagonal
-    bands[2, :-1] = h[1:-1]  # sub-diagonal
-    return solve_banded((1, 1), bands, rhs, check_finite=False)
+    off = h[1:-1].copy()
+    diagonal = 2.0 * (h[:-1] + h[1:])
+    if len(diagonal) == 1:
+        return rhs / diagonal[:, None]
+    # LAPACK's tridiagonal solver directly: the general wrappers cost more than the solve
+    _, _, _, solution, info = dgtsv(off, diagonal, off.copy(), rhs)
+    if info != 0:
+        raise ValueError(f"natural spline system is singular (LAPACK dgtsv info {info})")
+    return solution
 
 
 def sample_spline(spline: NaturalSpline, max_step_mm: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
-    """Points along the spline at most ``max_step_mm`` apart, and the knot's index in them.
+    """Points along the spline at most ``max_step_mm`` apart, and each knot's index in them.
 
-    Each segment gets enough samples for its chord; a segment whose curve bulges beyond that
-    (its speed exceeds the chord rate) is resampled more finely.
+    Each segment gets samples for its estimated arc length; segments whose samples still
+    end up too far apart (a bulge the estimate missed) are resampled more finely.
     """
     if spline.segments == 0:
         return spline.knots.copy(), np.zeros(len(spline.knots), dtype=int)
-    pieces: list[np.ndarray] = []
-    knot_index = [0]
-    for seg in range(spline.segments):
-        h = spline.params[seg + 1] - spline.params[seg]
-        count = max(int(np.ceil(h / (0.8 * max_step_mm))), 1)
-        while True:
-            u = np.linspace(0.0, 1.0, count + 1)
-            pts = spline.evaluate(np.full(u.shape, seg), u)
-            gap = np.linalg.norm(np.diff(pts, axis=0), axis=1).max()
-            if gap <= max_step_mm:
-                break
-            count = int(np.ceil(count * gap / (0.8 * max_step_mm))) + 1
-        pieces.append(pts[:-1])
-        knot_index.append(knot_index[-1] + count)
-    pieces.append(spline.knots[-1:])
-    return np.concatenate(pieces), np.asarray(knot_index)
+    h = np.diff(spline.params)
+    probe = np.linspace(0.0, 1.0, 5)
+    seg_probe = np.repeat(np.arange(spline.segments), len(probe))
+    speed = np.linalg.norm(spline.evaluate(seg_probe, np.tile(probe, spline.segments), order=1), axis=1)
+    peak = speed.reshape(spline.segments, len(probe)).max(axis=1)
+    counts = np.maximum(np.ceil(peak * h / (0.9 * max_step_mm)), 1).astype(int)
+    while True:
+        points, knot_index, gaps = _sample_counts(spline, counts)
+        too_far = gaps > max_step_mm
+        if not too_far.any():
+            return points, knot_index
+        counts = np.where(too_far, 2 * counts, counts)
+
+
+def _sample_counts(spline: NaturalSpline, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Sample segment i at counts[i] equal parameter steps; largest gap in each segment."""
+    knot_index = np.concatenate(([0], np.cumsum(counts)))
+    total = int(knot_index[-1])
+    seg = np.repeat(np.arange(spline.segments), counts)
+    u = (np.arange(total) - knot_index[seg]) / counts[seg]
+    points = np.concatenate((spline.evaluate(seg, u), spline.knots[-1:]))
+    step = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    gaps = np.zeros(spline.segments)
+    np.maximum.at(gaps, seg, step)
+    return points, knot_index, gaps
 
 
 def polyline_arc_lengths(points: np.ndarray) -> np.ndarray:

@@ -1,0 +1,179 @@
+"""Path estimation geometry on cases solved by hand (Appendix A)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fwd.analysis.cpa import closest_points, orient_pairs, project_footprints
+from fwd.analysis.path import METHODS, distance_to_polyline, estimate_path, project_onto_path
+from fwd.errors import AnalysisError
+from fwd.model import Footprint
+
+
+def fp(x: float, y: float, t: float, merged: bool = False, dur: float = 0.4) -> Footprint:
+    return Footprint(x, y, t, t + dur, (int(t * 10),), merged)
+
+
+def straight_walk(count: int = 8, step: float = 40.0, half_gap: float = 10.0) -> list[Footprint]:
+    return [fp(step * i, half_gap if i % 2 else -half_gap, 0.5 * i) for i in range(count)]
+
+
+def arc_walk(turn_deg: float, count: int, radius: float = 150.0, half_gap: float = 10.0,
+             dt: float = 20.0) -> list[Footprint]:
+    """Alternate feet at radius R ± half_gap around the origin; slow, so no lean."""
+    out = []
+    for i in range(count):
+        angle = math.radians(turn_deg) * i / (count - 1)
+        r = radius + (half_gap if i % 2 else -half_gap)
+        out.append(fp(r * math.cos(angle), r * math.sin(angle), dt * i))
+    return out
+
+
+def test_cpa_pair_solved_by_hand_lands_on_the_midline() -> None:
+    p, q = np.array([[0.0, 10.0]]), np.array([[40.0, -10.0]])
+    u, v = np.array([[0.0, 1.0]]), np.array([[0.0, 1.0]])
+    u = orient_pairs(p, q, u, v, "paper")  # same sign of u·(p-q) and v·(p-q): negate u
+    assert u.tolist() == [[0.0, -1.0]]
+    a, b = closest_points(p, q, u, v)
+    # minimiser t = -(p-q)·(u-v)/||u-v||² = 10: both points move 10 mm toward y = 0
+    assert a.tolist() == [[0.0, 0.0]] and b.tolist() == [[40.0, 0.0]]
+
+
+def test_paper_sign_rule_fails_when_gap_is_small_against_turn() -> None:
+    # lateral gap 2 mm, step 40 mm, normals differ by 20 degrees: the two signs differ
+    p, q = np.array([[0.0, 1.0]]), np.array([[40.0, -1.0]])
+    ang = math.radians(10.0)
+    u = np.array([[math.sin(ang), math.cos(ang)]])
+    v = np.array([[-math.sin(ang), math.cos(ang)]])
+    paper = orient_pairs(p, q, u, v, "paper")
+    assert np.allclose(paper, u)  # not negated: u and v stay nearly parallel
+    a, _ = closest_points(p, q, paper, v)
+    assert np.linalg.norm(a - p) > 50.0  # flies off far beyond the 1 mm lateral offset
+    anti = orient_pairs(p, q, u, v, "antiparallel")
+    a, b = closest_points(p, q, anti, v)
+    assert np.linalg.norm(a - p) < 5.0 and np.linalg.norm(b - q) < 5.0
+
+
+def test_parallel_directions_keep_points() -> None:
+    p, q = np.array([[0.0, 0.0]]), np.array([[10.0, 3.0]])
+    u = np.array([[0.0, 1.0]])
+    a, b = closest_points(p, q, u, u)
+    assert a.tolist() == p.tolist() and b.tolist() == q.tolist()
+
+
+def test_interior_footprints_average_their_two_estimates() -> None:
+    positions = np.array([[0.0, 10.0], [40.0, -10.0], [80.0, 10.0]])
+    lateral = np.array([[0.0, 1.0]] * 3)
+    projected = project_footprints(positions, lateral, np.zeros(3, dtype=bool), "antiparallel")
+    assert np.allclose(projected, [[0, 0], [40, 0], [80, 0]])
+
+
+@pytest.mark.parametrize("method", ["default", "cpa_paper"])
+def test_straight_walk_gives_straight_midline(method: str) -> None:
+    path = estimate_path(straight_walk(), method)
+    assert path.iterations == 1
+    assert np.abs(path.points[:, 1]).max() < 1e-6
+    assert path.points[0, 0] == pytest.approx(0.0) and path.points[-1, 0] == pytest.approx(280.0)
+    assert path.length_mm == pytest.approx(280.0, abs=1e-6)
+    assert np.allclose(path.projected[:, 1], 0.0, atol=1e-6)
+    assert np.allclose(path.arc_lengths, 40.0 * np.arange(8), atol=1e-6)
+    assert np.linalg.norm(np.diff(path.points, axis=0), axis=1).max() <= 2.0 + 1e-9
+
+
+@pytest.mark.parametrize("turn_deg,count", [(90.0, 9), (180.0, 15)])
+def test_turns_project_onto_the_central_radius(turn_deg: float, count: int) -> None:
+    path = estimate_path(arc_walk(turn_deg, count))
+    radii = np.linalg.norm(path.projected, axis=1)
+    assert np.abs(radii[2:-2] - 150.0).max() < 0.1
+    # the natural end condition (zero curvature) tilts the end normals a little
+    assert np.abs(radii - 150.0).max() < 1.5
+    arcs = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(path.points, axis=0), axis=1))))
+    middle = (arcs >= path.arc_lengths[2]) & (arcs <= path.arc_lengths[-3])
+    assert np.abs(np.linalg.norm(path.points[middle], axis=1) - 150.0).max() < 0.5
+    assert path.length_mm == pytest.approx(math.radians(turn_deg) * 150.0, rel=0.01)
+    assert path.iterations <= 5
+
+
+def test_fast_turn_leans_inward() -> None:
+    slow = estimate_path(arc_walk(90.0, 9, dt=20.0))
+    fast = estimate_path(arc_walk(90.0, 9, dt=0.25))  # ~147 mm/s on a 150 mm radius
+    inner = np.linalg.norm(fast.projected[2:-2], axis=1)
+    # lean (h/g)·v²·κ = 0.09·147²/150 ≈ 13 mm toward the centre
+    assert np.all(inner < 150.0 - 8.0)
+    assert np.abs(np.linalg.norm(slow.projected, axis=1) - 150.0).max() < 1.0
+
+
+def test_merged_double_stance_is_passed_exactly() -> None:
+    walk = straight_walk(9)
+    walk[4] = fp(160.0, 3.0, 2.0, merged=True)  # off the midline on purpose
+    path = estimate_path(walk)
+    assert path.projected[4].tolist() == [160.0, 3.0]
+    assert distance_to_polyline(path.points, np.array([[160.0, 3.0]]))[0] < 1e-9
+
+
+def test_zero_one_and_two_footprints() -> None:
+    empty = estimate_path([])
+    assert empty.points.shape == (0, 2) and empty.length_mm == 0.0 and empty.iterations == 0
+    one = estimate_path([fp(5.0, 6.0, 0.0)])
+    assert one.points.tolist() == [[5.0, 6.0]] and one.length_mm == 0.0
+    two = estimate_path([fp(0.0, 0.0, 0.0), fp(30.0, 40.0, 0.5)])
+    assert two.length_mm == pytest.approx(50.0)
+    assert two.arc_lengths.tolist() == pytest.approx([0.0, 50.0])
+    assert two.to_json()["points"][0] == pytest.approx([0.0, 0.0], abs=1e-9)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_all_footprints_on_one_spot(method: str) -> None:
+    path = estimate_path([fp(7.0, 7.0, 0.5 * i) for i in range(4)], method)
+    assert path.points.tolist() == [[7.0, 7.0]]
+    assert path.length_mm == 0.0
+
+
+def test_repeated_positions_are_defined() -> None:
+    walk = straight_walk(6)
+    walk.insert(3, fp(walk[2].x, walk[2].y, walk[2].t_down + 0.1))
+    walk = sorted(walk, key=lambda f: f.t_down)
+    path = estimate_path(walk)
+    assert np.isfinite(path.points).all()
+    assert np.abs(path.points[:, 1]).max() < 10.0
+
+
+def test_back_and_forth_steps_turn_back_at_the_reversal() -> None:
+    forward = [fp(40.0 * i, 10.0 if i % 2 else -10.0, 0.5 * i) for i in range(6)]
+    back = [fp(200.0 - 40.0 * i, 10.0 if i % 2 else -10.0, 3.0 + 0.5 * i) for i in range(1, 6)]
+    path = estimate_path(forward + back)
+    assert np.isfinite(path.points).all()
+    assert path.iterations <= 5
+    assert path.points[:, 0].max() == pytest.approx(200.0, abs=1.0)  # reversal footprint is passed
+    assert distance_to_polyline(path.points, path.footprint_positions).max() <= 10.0 + 1e-6
+
+
+def test_nan_coordinates_raise() -> None:
+    with pytest.raises(AnalysisError, match="footprint 1"):
+        estimate_path([fp(0.0, 0.0, 0.0), fp(float("nan"), 1.0, 0.5), fp(2.0, 2.0, 1.0)])
+
+
+def test_unknown_method_raises() -> None:
+    with pytest.raises(AnalysisError, match="unknown path method"):
+        estimate_path(straight_walk(), "spline")
+
+
+def test_project_onto_path_measures_arc_length() -> None:
+    path = estimate_path(straight_walk())
+    assert project_onto_path(path, (100.0, 7.0)) == pytest.approx(100.0)
+    assert project_onto_path(path, [[0.0, 0.0], [-50.0, 0.0], [400.0, 3.0]]).tolist() == pytest.approx(
+        [0.0, 0.0, 280.0]
+    )
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_every_method_samples_at_most_2_mm(method: str) -> None:
+    path = estimate_path(arc_walk(180.0, 12, dt=0.3), method)
+    steps = np.linalg.norm(np.diff(path.points, axis=0), axis=1)
+    assert steps.max() <= 2.0 + 1e-9
+    assert path.method == method
+    assert len(path.projected) == 12 and len(path.arc_lengths) == 12
+    assert np.all(np.diff(path.arc_lengths) >= -1e-9) or method == "cpa_paper"
