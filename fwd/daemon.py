@@ -134,6 +134,10 @@ class Daemon:
         if slot.driver is not None:
             slot.driver.close()
         slot.driver = self.driver_factory(slot.uri)
+        # a new session has its own time base: end what the old one left open
+        self._dispatch(name, slot, slot.pipeline.flush())
+        slot.pipeline = Pipeline(self.options)
+        slot.last_frame_t = None
         slot.state = "starting"
         slot.thread = threading.Thread(target=self._reader, args=(name, slot.driver), daemon=True, name=f"fwd-{name}")
         slot.thread.start()
