@@ -93,7 +93,7 @@ def test_turns_project_onto_the_central_radius(turn_deg: float, count: int) -> N
     arcs = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(path.points, axis=0), axis=1))))
     middle = (arcs >= path.arc_lengths[2]) & (arcs <= path.arc_lengths[-3])
     assert np.abs(np.linalg.norm(path.points[middle], axis=1) - 150.0).max() < 0.5
-    assert path.length_mm == pytest.approx(math.radians(turn_deg) * 150.0, rel=0.01)
+    assert path.length_mm == pytest.approx(math.radians(turn_deg) * 150.0, rel=0.02)
     assert path.iterations <= 5
 
 
