@@ -6,11 +6,16 @@ import argparse
 import sys
 from typing import Any
 
+import os
+from dataclasses import replace
+from pathlib import Path
+
 from fwd.analyzing import make_analyzer
-from fwd.cli._common import StopFlag, add_seconds_argument, source_uri
-from fwd.daemon import Daemon
-from fwd.publish import DEFAULT_ENDPOINT, Publisher
-from fwd.segment import SegmenterOptions
+from fwd.cli._common import add_seconds_argument, source_uri
+from fwd.publish import DEFAULT_ENDPOINT
+from fwd.service.config import Settings, config_path, load_settings
+from fwd.service.journal import setup_logging
+from fwd.service.supervisor import Service
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -21,37 +26,58 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "ZeroMQ PUB endpoint. Prints what happens, line by line. Stops on Ctrl-C, SIGTERM or --seconds.",
         epilog="examples:\n  fwd run --device 'sim:?type=walk&count=0&realtime=1'\n"
         "  fwd run --device hidraw:/dev/hidraw0 --device tuio: --publish tcp://127.0.0.1:5556\n"
+        "  fwd run --config /etc/fwd/fwd.toml     (what systemd runs; SIGHUP reloads it)\n"
         "subscribe with `fwd listen` or the clients in examples/.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--device", action="append", required=True, metavar="URI", help="a device URI (repeatable)")
-    parser.add_argument("--publish", default=DEFAULT_ENDPOINT, metavar="ENDPOINT",
-                        help=f"ZeroMQ endpoint to bind (default {DEFAULT_ENDPOINT})")
+    parser.add_argument("--config", metavar="FILE",
+                        help="the configuration (default: $CONFIGURATION_DIRECTORY/fwd.toml, else /etc/fwd/fwd.toml; "
+                        "read only when no --device is given, unless named)")
+    parser.add_argument("--device", action="append", metavar="URI", help="a device URI (repeatable), added to the configured ones")
+    parser.add_argument("--publish", metavar="ENDPOINT",
+                        help=f"ZeroMQ endpoint to bind (default from the configuration, else {DEFAULT_ENDPOINT})")
     parser.add_argument("--finger-mm", type=float, metavar="F", help="the performer's finger length in mm")
-    parser.add_argument("--idle-gap", type=float, default=0.8, metavar="S", help="seconds of no contact that end a performance")
+    parser.add_argument("--idle-gap", type=float, metavar="S", help="seconds of no contact that end a performance (default 0.8)")
+    parser.add_argument("--once", action="store_true",
+                        help="stop when every device has ended instead of reconnecting with backoff")
     parser.add_argument("--quiet", action="store_true", help="print only device changes and performance ends")
     add_seconds_argument(parser)
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    stop = StopFlag().install()
-    publisher = Publisher(args.publish)
-    daemon = Daemon(
-        [source_uri(u) for u in args.device], publisher,
-        options=SegmenterOptions(idle_gap=args.idle_gap),
-        on_performance=make_analyzer(args.finger_mm),
+    config_file = _config_file(args)
+    settings = load_settings(config_file) if config_file is not None else Settings()
+    settings = _apply_options(settings, args)
+    setup_logging(settings.service.log_level)
+    service = Service(
+        settings,
+        config_file=config_file,
+        extra_devices=[source_uri(u) for u in args.device or []],
+        performance_hook=lambda s: make_analyzer(args.finger_mm or s.profile.finger_mm),
         on_event=lambda kind, device, body: print_event(kind, device, body, args.quiet),
+        reconnect=not args.once,
     )
-    daemon.stop_event = stop.event
-    print(f"fwd: publishing on {publisher.bound_endpoint}", file=sys.stderr, flush=True)
-    try:
-        daemon.start()
-        daemon.run(args.seconds)
-    finally:
-        publisher.close()
-    print(f"fwd: stopped after {daemon.frames} frames, {daemon.performances} performances", file=sys.stderr)
-    return 0
+    service.install_signals()
+    status = service.run(args.seconds)
+    print(f"fwd: stopped after {service.frames} frames, {service.performances} performances", file=sys.stderr)
+    return status
+
+
+def _config_file(args: argparse.Namespace) -> Path | None:
+    """The configuration to read: named, or the default one when no device is given."""
+    if args.config or not args.device:
+        return config_path(args.config, os.environ)
+    return None
+
+
+def _apply_options(settings: Settings, args: argparse.Namespace) -> Settings:
+    """Command-line options override the configuration."""
+    if args.publish:
+        settings = replace(settings, publish=replace(settings.publish, endpoint=args.publish))
+    if args.idle_gap is not None:
+        settings = replace(settings, segmentation=replace(settings.segmentation, idle_gap_s=args.idle_gap))
+    return settings
 
 
 def print_event(kind: str, device: str, body: dict[str, Any], quiet: bool) -> None:

@@ -30,19 +30,6 @@ CONFIG_NAME = "fwd.toml"
 
 Check = Callable[[Any], str | None]
 
-#: Linux hid-multitouch quirk names (MT_QUIRK_*), the vocabulary for per-device quirks
-HID_QUIRKS = frozenset(
-    {
-        "NOT_SEEN_MEANS_UP", "SLOT_IS_CONTACTID", "CYPRESS", "SLOT_IS_CONTACTNUMBER",
-        "ALWAYS_VALID", "VALID_IS_INRANGE", "VALID_IS_CONFIDENCE", "CONFIDENCE",
-        "SLOT_IS_CONTACTID_MINUS_ONE", "NO_AREA", "IGNORE_DUPLICATES", "HOVERING",
-        "CONTACT_CNT_ACCURATE", "FORCE_GET_FEATURE", "FIX_CONST_CONTACT_ID",
-        "TOUCH_SIZE_SCALING", "STICKY_FINGERS", "ASUS_CUSTOM_UP", "WIN8_PTP_BUTTONS",
-        "SEPARATE_APP_REPORT", "FORCE_MULTI_INPUT", "DISABLE_WAKEUP", "ORIENTATION_INVERT",
-    }
-)
-
-
 class ConfigFileError(ConfigError):
     """A mistake in a configuration file, located by file, line and key."""
 
@@ -98,9 +85,12 @@ def device_name(value: str) -> str | None:
 
 
 def quirk_names(values: tuple[str, ...]) -> str | None:
+    """hid-multitouch quirk names; ``-NAME`` removes one the device's class has."""
+    from fwd.drivers.hid.quirks import QUIRK_NAMES
+
     for name in values:
-        if name.upper().removeprefix("MT_QUIRK_") not in HID_QUIRKS:
-            return f"unknown quirk {name!r}; known quirks: {', '.join(sorted(HID_QUIRKS))}"
+        if name.lstrip("+-").upper().removeprefix("MT_QUIRK_") not in QUIRK_NAMES:
+            return f"unknown quirk {name!r}; known quirks: {', '.join(sorted(QUIRK_NAMES))}"
     return None
 
 
@@ -140,6 +130,7 @@ class DeviceSettings:
     rotation: int = setting(0, one_of(0, 90, 180, 270))
     flip_x: bool = False
     flip_y: bool = False
+    #: hid-multitouch quirk names added to (or with "-NAME" removed from) the device's class
     quirks: tuple[str, ...] = setting((), quirk_names)
     enabled: bool = True
 
@@ -150,9 +141,16 @@ class SegmentationSettings:
     idle_gap_s: float = setting(0.8, positive)
     #: two contacts overlapping by this fraction of either's duration merge into one footprint
     merge_overlap: float = setting(0.5, between(0.01, 1.0))
-    #: contacts farther than this from the walking hand are strays
-    stray_distance_mm: float = setting(150.0, positive)
-    exclude_palms: bool = True
+    #: contacts farther than this from a performer's hand belong to another performer
+    hand_radius_mm: float = setting(200.0, positive)
+    #: shorter touches are bounces, excluded as strays
+    min_touch_s: float = setting(0.02, between(0.0, 1.0))
+    #: fingers of one walking hand (index and middle); more are excluded
+    max_fingers: int = setting(2, between(1, 10))
+    #: a performance with fewer footprints is a stray tap, discarded and counted
+    min_footprints: int = setting(2, between(1, 100))
+    #: contacts this far outside the active area are excluded
+    area_margin_mm: float = setting(10.0, between(0.0, 1000.0))
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,0 +1,154 @@
+"""A configured device: the driver a URI names, with the configuration's overrides applied.
+
+:class:`ConfiguredDriver` wraps the real driver behind the same contract, so the daemon
+loop needs no knowledge of configuration: the device id comes from ``name``, frames are
+rescaled, rotated and flipped into table coordinates, quirks reach HID drivers as their
+``quirks`` URI parameter, and with recording enabled every session is written to a
+``.fwdrec`` file (raw records when the source has them, frames otherwise).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+from urllib.parse import urlencode
+
+from fwd.drivers.base import Driver
+from fwd.drivers.registry import open_driver
+from fwd.drivers.uri import DeviceURI
+from fwd.model import DeviceInfo, Frame
+from fwd.record import RecordingHeader, RecordingWriter
+from fwd.service.config import DeviceSettings
+from fwd.service.orient import Orientation, Orienter
+
+log = logging.getLogger("fwd.service.devices")
+HID_SCHEMES = ("hidraw", "hidapi", "usb")
+DriverFactory = Callable[[str], Driver]
+
+
+def effective_uri(device: DeviceSettings) -> str:
+    """The device URI with the configured quirks added as a parameter (HID schemes only)."""
+    uri = DeviceURI.parse(device.uri)
+    if not device.quirks or uri.scheme not in HID_SCHEMES or "quirks" in uri.params:
+        return device.uri
+    separator = "&" if uri.params else "?"
+    return device.uri + separator + urlencode({"quirks": ",".join(device.quirks)}, safe=",+-")
+
+
+class ConfiguredDriver(Driver):
+    """Delegates to ``inner``; shares its statistics so counters stay the driver's own."""
+
+    scheme = "configured"
+
+    def __init__(
+        self,
+        inner: Driver,
+        settings: DeviceSettings,
+        recording_dir: Path | None = None,
+        wall_clock: Callable[[], float] = time.time,
+    ) -> None:
+        super().__init__(inner.uri, clock=inner.clock)
+        self.inner = inner
+        self.settings = settings
+        self.stats = inner.stats
+        self.recording_dir = recording_dir
+        self.wall_clock = wall_clock
+        self.recording: RecordingWriter | None = None
+        self._orienter: Orienter | None = None
+        self.orientation = Orientation(
+            settings.width_mm, settings.height_mm, settings.rotation, settings.flip_x, settings.flip_y
+        )
+
+    @property
+    def info(self) -> DeviceInfo:
+        info = self.inner.info
+        if self._orienter is not None:
+            return self._orienter.info(info, self.settings.name)
+        return replace(info, name=self.settings.name) if self.settings.name else info
+
+    @property
+    def device_id(self) -> str:
+        return self.settings.name or self.inner.device_id
+
+    @property
+    def exhausted(self) -> bool:
+        return self.inner.exhausted
+
+    @property
+    def hid_descriptor(self) -> bytes | None:
+        return self.inner.hid_descriptor
+
+    @property
+    def labels(self) -> dict[str, Any]:
+        return self.inner.labels
+
+    @property
+    def decoder_facts(self) -> Any:
+        return getattr(self.inner, "decoder_facts", None)
+
+    def _open(self) -> None:
+        self.inner.raw_sink = self._forward_raw
+        self.inner.open()
+        self._orienter = Orienter(self.orientation, self.inner.info)
+        if self.recording_dir is not None:
+            self._start_recording(self.recording_dir)
+
+    def _close(self) -> None:
+        try:
+            self.inner.close()
+        finally:
+            if self.recording is not None:
+                self.recording.close()
+                log.info("%s: recording %s closed (%d records)", self.device_id, self.recording.path,
+                         self.recording.records)
+
+    def read(self, timeout: float | None = None) -> Frame | None:
+        # the inner driver owns the deadline and counts frames in the shared statistics
+        if not self._opened:
+            self.open()
+        return self._read_internal(timeout)
+
+    def _read_internal(self, timeout: float | None) -> Frame | None:
+        frame = self.inner.read(timeout)
+        if frame is None:
+            return None
+        if self.recording is not None and self.inner.stats.reports == 0:
+            self.recording.write_frame(frame)  # sources without raw records are recorded as frames
+        assert self._orienter is not None
+        return self._orienter.frame(frame, self.device_id)
+
+    def _start_recording(self, directory: Path) -> None:
+        directory.mkdir(parents=True, exist_ok=True)
+        stamp = time.strftime("%Y%m%d-%H%M%S", time.localtime(self.wall_clock()))
+        path = directory / f"{self.device_id}-{stamp}.fwdrec"
+        n = 2
+        while path.exists():
+            path, n = directory / f"{self.device_id}-{stamp}-{n}.fwdrec", n + 1
+        header = RecordingHeader(self.inner.uri.scheme, self.inner.info, self.inner.labels, self.inner.hid_descriptor)
+        self.recording = RecordingWriter(path, header)
+        log.info("%s: recording to %s", self.device_id, path)
+
+    def _forward_raw(self, t: float, kind: str, data: bytes) -> None:
+        if self.recording is not None:
+            self.recording.write_raw(t, kind, data)
+        if self.raw_sink is not None:
+            self.raw_sink(t, kind, data)
+
+
+def configured_driver_factory(
+    devices: tuple[DeviceSettings, ...],
+    recording_dir: Path | None,
+    make: DriverFactory = open_driver,
+) -> DriverFactory:
+    """A factory the daemon calls with a configured URI to get a fresh configured driver."""
+    by_uri = {d.uri: d for d in devices}
+
+    def factory(uri: str) -> Driver:
+        settings = by_uri.get(uri) or DeviceSettings(uri=uri)
+        return ConfiguredDriver(make(effective_uri(settings)), settings, recording_dir)
+
+    return factory

@@ -1,0 +1,321 @@
+"""The service around the daemon loop: what ``fwd run`` does under systemd (DESIGN §9).
+
+:class:`Service` builds a :class:`fwd.daemon.Daemon` from :class:`Settings`, drives its
+work loop, and around each pass: pings the watchdog (only a loop that still works pings),
+retries devices that failed to open, ended or disappeared with backoff while the others
+keep running (their state goes out on the ``device`` topic), refreshes ``STATUS=``,
+reloads the configuration on SIGHUP and stops cleanly on SIGTERM (performances ended,
+recordings closed, subscribers told, ``STOPPING=1``).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import random
+import signal
+import threading
+import time
+import zlib
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import replace
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+from fwd import wire
+from fwd.daemon import Daemon, DeviceSlot, EventHook, PerformanceHook
+from fwd.drivers.registry import open_driver
+from fwd.errors import ConfigError, FwdError
+from fwd.model import DeviceInfo
+from fwd.publish import Publisher
+from fwd.segment import SegmenterOptions
+from fwd.service.backoff import Backoff
+from fwd.service.config import DeviceSettings, PublishSettings, Settings, load_settings
+from fwd.service.devices import DriverFactory, configured_driver_factory
+from fwd.service.notify import Notifier, WatchdogPinger, watchdog_interval
+
+log = logging.getLogger("fwd.service")
+ENDED_STATES = ("closed", "failed", "lost")
+DEFAULT_STATE_DIRECTORY = Path("/var/lib/fwd")
+#: one pass of the work loop waits at most this long for frames
+STEP_S = 0.05
+
+PerformanceHookFactory = Callable[[Settings], PerformanceHook | None]
+PublisherFactory = Callable[[PublishSettings], Publisher]
+
+
+def segmenter_options(settings: Settings) -> SegmenterOptions:
+    s = settings.segmentation
+    return SegmenterOptions(
+        idle_gap=s.idle_gap_s, merge_overlap=s.merge_overlap, hand_radius_mm=s.hand_radius_mm,
+        min_touch_s=s.min_touch_s, max_fingers=s.max_fingers, min_footprints=s.min_footprints,
+        area_margin_mm=s.area_margin_mm,
+    )
+
+
+def recording_directory(settings: Settings, env: Mapping[str, str]) -> Path | None:
+    """Where sessions are recorded: configured, else ``$STATE_DIRECTORY/recordings``."""
+    if not settings.recording.enabled:
+        return None
+    if settings.recording.directory is not None:
+        return settings.recording.directory
+    state = env.get("STATE_DIRECTORY", "").split(":")[0]
+    return (Path(state) if state else DEFAULT_STATE_DIRECTORY) / "recordings"
+
+
+def make_publisher(publish: PublishSettings) -> Publisher:
+    """The ZeroMQ publisher, with CURVE encryption (and client authentication) if configured."""
+    secret = public = None
+    if publish.curve_secret_key is not None:
+        import zmq.auth
+
+        try:
+            public, secret = zmq.auth.load_certificate(publish.curve_secret_key)
+        except (OSError, ValueError) as exc:
+            raise ConfigError(f"publish.curve_secret_key: cannot load {publish.curve_secret_key}: {exc}") from None
+        if secret is None:
+            raise ConfigError(f"publish.curve_secret_key: {publish.curve_secret_key} holds no secret key")
+    publisher = Publisher(publish.endpoint, curve_secret_key=secret, curve_public_key=public)
+    if publish.curve_authorized_keys is not None:
+        _authenticate_clients(publish.curve_authorized_keys)
+    return publisher
+
+
+_authenticator: Any = None
+
+
+def _authenticate_clients(folder: Path) -> None:
+    """Only clients whose public keys are in ``folder`` may subscribe (ZAP handler)."""
+    global _authenticator
+    import zmq
+    from zmq.auth.thread import ThreadAuthenticator
+
+    if not folder.is_dir():
+        raise ConfigError(f"publish.curve_authorized_keys: {folder} is not a folder")
+    if _authenticator is None:
+        _authenticator = ThreadAuthenticator(zmq.Context.instance())
+        _authenticator.start()
+    _authenticator.configure_curve(domain="*", location=str(folder))
+
+
+class Service:
+    """One run of the service; :meth:`run` returns the exit status."""
+
+    def __init__(
+        self,
+        settings: Settings,
+        *,
+        config_file: Path | None = None,
+        extra_devices: Sequence[str] = (),
+        env: Mapping[str, str] | None = None,
+        notifier: Notifier | None = None,
+        make_driver: DriverFactory = open_driver,
+        make_publisher: PublisherFactory = make_publisher,
+        performance_hook: PerformanceHookFactory | None = None,
+        on_event: EventHook | None = None,
+        reconnect: bool = True,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.env = dict(os.environ if env is None else env)
+        self.settings = self._with_extra_devices(settings, extra_devices)
+        self.config_file = config_file
+        self.extra_devices = tuple(extra_devices)
+        self.notifier = notifier or Notifier.from_env(self.env)
+        self.pinger = WatchdogPinger(self.notifier, watchdog_interval(self.env), clock)
+        self.make_driver = make_driver
+        self.make_publisher = make_publisher
+        self.performance_hook = performance_hook
+        self.on_event = on_event
+        self.reconnect = reconnect
+        self.clock = clock
+        self.stop_event = threading.Event()
+        self.reload_event = threading.Event()
+        self.publisher: Publisher | None = None
+        self.daemon: Daemon | None = None
+        self.backoffs: dict[str, Backoff] = {}
+        self._reopened: set[str] = set()  # reopened devices that have not delivered frames yet
+        self.performances = 0
+        self.frames = 0
+        self.reloads = 0
+        self._status_due = 0.0
+
+    # -- signals -------------------------------------------------------------------
+    def install_signals(self) -> None:
+        """SIGTERM/SIGINT stop, SIGHUP reloads; only the main thread may install handlers."""
+        if threading.current_thread() is not threading.main_thread():
+            return
+        signal.signal(signal.SIGTERM, self._on_stop_signal)
+        signal.signal(signal.SIGINT, self._on_stop_signal)
+        signal.signal(signal.SIGHUP, self._on_reload_signal)
+
+    def _on_stop_signal(self, signum: int, frame: FrameType | None) -> None:
+        self.stop_event.set()
+
+    def _on_reload_signal(self, signum: int, frame: FrameType | None) -> None:
+        self.reload_event.set()
+
+    def stop(self) -> None:
+        self.stop_event.set()
+
+    # -- the loop ------------------------------------------------------------------
+    def run(self, seconds: float | None = None) -> int:
+        if not self.settings.enabled_devices:
+            where = self.settings.source or "the command line"
+            raise ConfigError(f"{where}: no devices configured (add a [[devices]] table with a uri)")
+        self.publisher = self.make_publisher(self.settings.publish)
+        try:
+            self.daemon = self._start_daemon(self.settings)
+            log.info("publishing on %s; %d device(s)", self.publisher.bound_endpoint, len(self.daemon.slots))
+            self.notifier.ready(self.status_text())
+            deadline = None if seconds is None else self.clock() + seconds
+            while not self.stop_event.is_set():
+                if deadline is not None and self.clock() >= deadline:
+                    break
+                self.daemon.step(STEP_S)
+                self.pinger.alive()
+                if self._supervise():
+                    break
+                if self.reload_event.is_set():
+                    self._reload()
+                self._refresh_status()
+            self.notifier.stopping()
+            log.info("stopping")
+            self._stop_daemon()
+        finally:
+            if self.daemon is not None and not self.daemon.stop_event.is_set():
+                self._stop_daemon()
+            self.publisher.close()
+            self.notifier.close()
+        log.info("stopped after %d frames, %d performances", self.frames, self.performances)
+        return 0
+
+    def _start_daemon(self, settings: Settings) -> Daemon:
+        factory = configured_driver_factory(
+            settings.enabled_devices, recording_directory(settings, self.env), self.make_driver
+        )
+        hook = self.performance_hook(settings) if self.performance_hook else None
+        daemon = Daemon(
+            [d.uri for d in settings.enabled_devices], self.publisher,
+            options=segmenter_options(settings), on_performance=hook, on_event=self.on_event,
+            clock=self.clock, driver_factory=factory,
+        )
+        daemon.start()
+        self.backoffs = {}
+        self._reopened = set()
+        return daemon
+
+    def _stop_daemon(self) -> None:
+        daemon = self.daemon
+        assert daemon is not None
+        daemon.shutdown()
+        self.frames += daemon.frames
+        self.performances += daemon.performances
+
+    # -- reconnecting --------------------------------------------------------------
+    def _supervise(self) -> bool:
+        """Retry ended devices; True when nothing is left to run (reconnect off)."""
+        daemon = self.daemon
+        assert daemon is not None
+        now = self.clock()
+        for name, slot in daemon.slots.items():
+            if slot.state not in ENDED_STATES and slot.thread is not None and not slot.thread.is_alive():
+                slot.state = "failed"  # the reader died of an unexpected error
+                self._publish_state(name, slot, "failed", "the reader stopped unexpectedly")
+            backoff = self._backoff(name)
+            if backoff.failures and slot.pipeline.frames > 0 and name in self._reopened:
+                log.info("%s: back after %d attempt(s)", name, backoff.failures)
+                backoff.succeeded()  # it delivered frames: the next loss starts the backoff anew
+                self._reopened.discard(name)
+            if slot.state not in ENDED_STATES or not self.reconnect:
+                continue
+            if backoff.retry_at is None:
+                retry_at = backoff.failed(now)
+                log.warning("%s: %s; retrying in %.1f s", name, slot.state, retry_at - now)
+                self._publish_state(name, slot, "retrying", "", retry_in_s=retry_at - now, attempt=backoff.failures)
+            elif backoff.due(now):
+                self._reopen(name, slot, backoff, now)
+        if self.reconnect:
+            return False
+        return all(s.state in ENDED_STATES for s in daemon.slots.values())
+
+    def _reopen(self, name: str, slot: DeviceSlot, backoff: Backoff, now: float) -> None:
+        assert self.daemon is not None
+        try:
+            self.daemon.reopen(name)
+        except FwdError as exc:
+            retry_at = backoff.failed(now)
+            log.warning("%s: cannot reopen: %s; retrying in %.1f s", name, exc, retry_at - now)
+            self._publish_state(name, slot, "retrying", str(exc), retry_in_s=retry_at - now, attempt=backoff.failures)
+            return
+        self._reopened.add(name)
+        backoff.retry_at = None
+
+    def _backoff(self, name: str) -> Backoff:
+        if name not in self.backoffs:
+            service = self.settings.service
+            rng = random.Random(zlib.crc32(name.encode()))  # devices retry out of lockstep
+            self.backoffs[name] = Backoff(service.reconnect_initial_s, service.reconnect_max_s, rng=rng)
+        return self.backoffs[name]
+
+    def _publish_state(self, name: str, slot: DeviceSlot, state: str, error: str, **extra: Any) -> None:
+        info = slot.info or DeviceInfo(name=name, uri=slot.uri)
+        stats = slot.driver.stats.to_json() if slot.driver is not None else {}
+        body = {**wire.device_body(self.clock(), info, state, stats, error), **extra}
+        if self.publisher is not None:
+            self.publisher.publish("device", name, body)
+        if self.on_event is not None:
+            self.on_event("device", name, body)
+
+    # -- reload and status ---------------------------------------------------------
+    def _reload(self) -> None:
+        """SIGHUP: re-read the file; a broken file keeps the running configuration."""
+        self.reload_event.clear()
+        if self.config_file is None:
+            log.warning("SIGHUP: no configuration file to reload (devices came from the command line)")
+            return
+        self.notifier.reloading(time.monotonic_ns() // 1000)
+        try:
+            settings = self._with_extra_devices(load_settings(self.config_file), self.extra_devices)
+        except ConfigError as exc:
+            log.error("reload failed, keeping the running configuration: %s", exc)
+            self.notifier.ready(self.status_text())
+            return
+        self._stop_daemon()
+        if settings.publish != self.settings.publish:
+            assert self.publisher is not None
+            self.publisher.close()
+            self.publisher = self.make_publisher(settings.publish)
+        self.settings = settings
+        self.daemon = self._start_daemon(settings)
+        self.reloads += 1
+        log.info("reloaded %s: %d device(s)", self.config_file, len(self.daemon.slots))
+        self.notifier.ready(self.status_text())
+
+    def _refresh_status(self) -> None:
+        now = self.clock()
+        if now >= self._status_due:
+            self._status_due = now + self.settings.service.status_interval_s
+            self.notifier.status(self.status_text())
+
+    def status_text(self) -> str:
+        """``systemctl status`` line: devices and their states, performances so far."""
+        daemon = self.daemon
+        if daemon is None:
+            return "starting"
+        states = ", ".join(f"{name} {self._state_word(name, slot)}" for name, slot in daemon.slots.items())
+        performances = self.performances + daemon.performances
+        frames = self.frames + daemon.frames
+        return f"{len(daemon.slots)} device(s): {states}; {performances} performance(s), {frames} frames"
+
+    def _state_word(self, name: str, slot: DeviceSlot) -> str:
+        backoff = self.backoffs.get(name)
+        if slot.state in ENDED_STATES and backoff is not None and backoff.failures and self.reconnect:
+            return f"retrying ({backoff.failures})"
+        return slot.state
+
+    @staticmethod
+    def _with_extra_devices(settings: Settings, uris: Sequence[str]) -> Settings:
+        known = {d.uri for d in settings.devices}
+        extra = tuple(DeviceSettings(uri=u) for u in uris if u not in known)
+        return replace(settings, devices=settings.devices + extra) if extra else settings
