@@ -184,3 +184,30 @@ class TestTuioDriverContract(DriverContract):
                 if 4 <= i < 8:
                     cursors[2] = (0.35, 0.55)
                 sender.sendto(tuio1_frame(i, cursors, source="contract"), address)
+
+
+# -- recording and replay of raw datagrams ---------------------------------------------------
+def test_recorded_datagrams_replay_through_the_same_decoder(tmp_path, corpus) -> None:  # type: ignore[no-untyped-def]
+    from fwd.record import RecordingHeader, RecordingWriter
+
+    datagrams = [p.read_bytes() for p in sorted((corpus / "tuio/packets/tuio11_cpp_ref_2cursor_walk").glob("*.bin"))]
+    path = tmp_path / "walk.fwdrec"
+    with open_driver("tuio:udp://127.0.0.1:0?width_mm=500&height_mm=300&flip_x=1") as driver:
+        header = RecordingHeader("tuio", driver.info, decoder=driver.decoder_settings)
+        with RecordingWriter(path, header) as writer, socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sender:
+            driver.raw_sink = writer.write_raw
+            for data in datagrams:
+                sender.sendto(data, driver.address)
+            live = read_frames(driver, 49)
+            for _ in range(40):  # the trailing empty bundles make no frame; let them arrive
+                if driver.stats.reports == len(datagrams):
+                    break
+                assert driver.read(0.05) is None
+    assert driver.stats.reports == len(datagrams)
+    with open_driver(f"replay:{path}") as replay:
+        replayed = read_frames(replay, 100, timeout=0.5)
+    assert len(live) == 49
+    strip = [(f.device, [(c.id, round(c.x, 6), round(c.y, 6)) for c in f.contacts]) for f in live]
+    assert [(f.device, [(c.id, round(c.x, 6), round(c.y, 6)) for c in f.contacts]) for f in replayed] == strip
+    assert [f.t for f in replayed] == pytest.approx([f.t for f in live], abs=1e-6)
+    assert live[0].contacts[0].x == pytest.approx(500 * (1 - 0.5))  # flip_x survived the round trip

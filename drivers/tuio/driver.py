@@ -110,6 +110,11 @@ class TuioDriver(Driver):
         )
 
     @property
+    def decoder_settings(self) -> dict[str, Any]:
+        """What replay passes to ``TuioDecoder(**settings)`` for this driver's records."""
+        return dict(self.decoder_params)
+
+    @property
     def device_id(self) -> str:
         host, port = self.address
         return f"tuio-{self.transport_kind}-{host.replace('.', '-').replace(':', '-')}-{port}"
