@@ -107,7 +107,7 @@ def test_syntax_error_names_line() -> None:
         read_bvh(MINIMAL.replace("YROTATION", "WROTATION"), name="x")
     with pytest.raises(BVHError, match=r"bad motion value 'nan!'"):
         read_bvh(MINIMAL.replace("0 10 0\n", "0 nan! 0\n"), name="x")
-    with pytest.raises(BVHError, match=r"declared but only 1 complete frames"):
+    with pytest.raises(BVHError, match=r"x:30: .Frames: 3. declared but only 2 complete frames"):
         read_bvh(MINIMAL.replace("Frames: 2", "Frames: 3"), name="x")
 
 

@@ -1,0 +1,98 @@
+"""An edited animation: the clip in the animation world plus what it was made from, its
+BVH and JSON forms and its quality figures."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from fwd.model import Footprint
+from fwd.motion.bvh import write_bvh
+from fwd.motion.contacts import ClipGeometry, foot_contacts, stances
+from fwd.motion.metrics import distance_to_polyline, stance_slides, stride_lengths
+from fwd.motion.paths import table_to_world
+from fwd.motion.skeleton import Clip
+
+JSON_DECIMALS = 6
+
+
+@dataclass
+class Animation:
+    """``clip`` is in metres of the table world (X = table x, Z = table y, Y up) at the
+    user's scale; ``scale`` = animation metres per metre of the source clip."""
+
+    clip: Clip
+    path_xy_mm: np.ndarray
+    footprints: tuple[Footprint, ...]
+    locomotion_type: str
+    scale: float
+    human_leg_m: float
+    _geometry: ClipGeometry | None = field(default=None, repr=False)
+
+    @property
+    def geometry(self) -> ClipGeometry:
+        if self._geometry is None:
+            self._geometry = ClipGeometry.of(self.clip)
+        return self._geometry
+
+    def to_bvh(self) -> str:
+        return write_bvh(self.clip)
+
+    def to_json(self) -> dict[str, Any]:
+        clip = self.clip
+        sk = clip.skeleton
+        r = JSON_DECIMALS
+        root = np.round(clip.positions[:, 0], r) + 0.0
+        rotations = np.round(clip.rotations, r) + 0.0
+        return {
+            "format": "fwd-animation",
+            "version": 1,
+            "locomotion_type": self.locomotion_type,
+            "units": "m",
+            "up_axis": "Y",
+            "quaternion_order": "wxyz",
+            "axis_mapping": "X = table x / 1000, Z = table y / 1000 (toward the user), Y up",
+            "skeleton": {
+                "joints": list(sk.names),
+                "parents": list(sk.parents),
+                "offsets": (np.round(sk.offsets, r) + 0.0).tolist(),
+                "end_sites": list(sk.end_sites),
+            },
+            "fps": clip.fps,
+            "frames": [
+                {"root_position": root[f].tolist(), "rotations": rotations[f].tolist()}
+                for f in range(clip.frame_count)
+            ],
+        }
+
+    def summary(self) -> dict[str, Any]:
+        """Frame count, duration and quality: path adherence and foot skate."""
+        g = self.geometry
+        human = self.human_leg_m / g.leg  # animation metres -> source (human) metres
+        path = table_to_world(self.path_xy_mm)
+        deviation = distance_to_polyline(g.root_xz(), path)
+        found = stances(foot_contacts(g))
+        slides = stance_slides(g, found) * human
+        strides = stride_lengths(g, found) * human
+        return {
+            "frames": self.clip.frame_count,
+            "fps": self.clip.fps,
+            "duration_s": self.clip.duration,
+            "leg_mm": g.leg * 1000.0,
+            "scale": self.scale,
+            "path_adherence": {
+                "mean_mm": float(deviation.mean() * 1000.0),
+                "max_mm": float(deviation.max() * 1000.0),
+                "mean_leg": float(deviation.mean() / g.leg),
+                "max_leg": float(deviation.max() / g.leg),
+            },
+            "foot_skate": {
+                "stances": int(len(slides)),
+                "mean_cm_human": float(slides.mean() * 100.0) if len(slides) else 0.0,
+                "max_cm_human": float(slides.max() * 100.0) if len(slides) else 0.0,
+                "human_leg_m": self.human_leg_m,
+            },
+            "stride_m_human": float(strides.mean()) if len(strides) else None,
+        }

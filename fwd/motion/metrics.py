@@ -1,0 +1,82 @@
+"""Quality figures of an animation: path adherence, stride length, foot skate."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fwd.motion.contacts import SIDES, ClipGeometry, Stance, foot_contacts, stances
+
+# a marker counts as planted while within this height (leg lengths) of its lowest point in
+# the stance: 1 cm for a 0.82 m leg; the horizontal travel of planted markers is the skate
+PLANTED_BAND_LEG = 0.01 / 0.82
+
+
+def distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+    """(N,) distance of each 2-D point to the polyline (M, 2)."""
+    if len(polyline) == 1:
+        return np.linalg.norm(points - polyline[0], axis=1)
+    a, b = polyline[:-1], polyline[1:]
+    ab = b - a
+    length2 = np.maximum(np.sum(ab * ab, axis=1), 1e-18)
+    rel = points[:, None, :] - a[None]
+    t = np.clip(np.sum(rel * ab[None], axis=2) / length2[None], 0.0, 1.0)
+    nearest = a[None] + t[..., None] * ab[None]
+    return np.min(np.linalg.norm(points[:, None, :] - nearest, axis=2), axis=1)
+
+
+def arc_length_on_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+    """(N,) arc length along the polyline (M, 2) of each point's closest point on it."""
+    if len(polyline) == 1:
+        return np.zeros(len(points))
+    a, b = polyline[:-1], polyline[1:]
+    ab = b - a
+    seg = np.sqrt(np.sum(ab * ab, axis=1))
+    start = np.concatenate([[0.0], np.cumsum(seg)[:-1]])
+    rel = points[:, None, :] - a[None]
+    t = np.clip(np.sum(rel * ab[None], axis=2) / np.maximum(seg * seg, 1e-18)[None], 0.0, 1.0)
+    nearest = a[None] + t[..., None] * ab[None]
+    best = np.argmin(np.linalg.norm(points[:, None, :] - nearest, axis=2), axis=1)
+    rows = np.arange(len(points))
+    return start[best] + t[rows, best] * seg[best]
+
+
+def stance_slides(geometry: ClipGeometry, found: list[Stance] | None = None) -> np.ndarray:
+    """Horizontal travel (clip units) of the planted marker(s) of each stance."""
+    found = stances(foot_contacts(geometry)) if found is None else found
+    slides = []
+    for stance in found:
+        markers = geometry.markers(stance.side)[stance.start : stance.stop]
+        if len(markers) < 2:
+            continue
+        worst = 0.0
+        for m in range(markers.shape[1]):
+            track = markers[:, m]
+            low = track[:, 1] < track[:, 1].min() + PLANTED_BAND_LEG * geometry.leg
+            both = low[1:] & low[:-1]
+            steps = np.linalg.norm(np.diff(track[:, [0, 2]], axis=0), axis=1)
+            worst = max(worst, float(np.sum(steps[both])))
+        slides.append(worst)
+    return np.asarray(slides)
+
+
+def stride_lengths(
+    geometry: ClipGeometry, found: list[Stance] | None = None, path: np.ndarray | None = None
+) -> np.ndarray:
+    """Distances between consecutive plants of the same foot (clip units), interior stances
+    only; measured along ``path`` (a ground polyline) when given, so that on a curve the
+    inner and outer foot both count the distance the body travelled."""
+    found = stances(foot_contacts(geometry)) if found is None else found
+    n = geometry.clip.frame_count
+    result = []
+    for side in SIDES:
+        plants = [
+            geometry.markers(side)[s.middle].mean(axis=0)[[0, 2]]
+            for s in found
+            if s.side == side and s.start > 0 and s.stop < n
+        ]
+        if path is not None and len(plants) > 1:
+            along = arc_length_on_polyline(np.asarray(plants), path)
+            result += [float(d) for d in np.diff(along)]
+        else:
+            result += [float(np.linalg.norm(b - a)) for a, b in zip(plants, plants[1:])]
+    return np.asarray(result)

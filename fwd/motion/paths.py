@@ -1,0 +1,130 @@
+"""Ground paths: table-to-world axis mapping, arc-length curves and handle placement.
+
+Axis mapping: table millimetres (x right, y toward the user, seen from above) map to the
+animation's BVH ground plane in metres as X = x / 1000, Z = y / 1000, Y up. Seen from
+above (+Y), BVH +X is right and +Z toward the user, so the mapping neither mirrors nor
+rotates: a character walking up the table (toward -y) walks toward -Z.
+Headings are angles about +Y: 0 faces +Z, positive turns toward +X.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+
+from fwd.errors import MotionError
+
+
+def table_to_world(xy_mm: np.ndarray) -> np.ndarray:
+    """(N, 2) table mm -> (N, 2) ground-plane (X, Z) metres."""
+    return np.asarray(xy_mm, dtype=float) / 1000.0
+
+
+def world_to_table(xz_m: np.ndarray) -> np.ndarray:
+    return np.asarray(xz_m, dtype=float) * 1000.0
+
+
+def heading_of(vectors: np.ndarray) -> np.ndarray:
+    """Heading angle of ground vectors (..., 2) given as (x, z)."""
+    return np.arctan2(vectors[..., 0], vectors[..., 1])
+
+
+def rotate_ground(vectors: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Rotate ground vectors (..., 2) about +Y by ``angle`` (same sense as quat.yaw)."""
+    c, s = np.cos(angle), np.sin(angle)
+    x, z = vectors[..., 0], vectors[..., 1]
+    return np.stack([x * c + z * s, -x * s + z * c], axis=-1)
+
+
+class GroundCurve:
+    """A polyline resampled by arc length and lightly smoothed; evaluated at any arc
+    length, extended straight along its end tangents beyond either end."""
+
+    def __init__(self, points: np.ndarray, spacing: float, smoothing: float = 0.0) -> None:
+        points = np.asarray(points, dtype=float)
+        if points.ndim != 2 or points.shape[1] != 2 or len(points) == 0:
+            raise MotionError(f"a path must be an (N, 2) array of points, got shape {points.shape}")
+        if not np.all(np.isfinite(points)):
+            raise MotionError("path has non-finite coordinates")
+        keep = np.concatenate([[True], np.linalg.norm(np.diff(points, axis=0), axis=1) > 1e-12])
+        points = points[keep]
+        self.raw = points
+        if len(points) == 1:
+            self.samples = points.copy()
+            self.arc = np.zeros(1)
+            self.length = 0.0
+            return
+        seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+        cumulative = np.concatenate([[0.0], np.cumsum(seg)])
+        count = max(2, int(np.ceil(cumulative[-1] / spacing)) + 1)
+        s = np.linspace(0.0, cumulative[-1], count)
+        samples = np.stack([np.interp(s, cumulative, points[:, i]) for i in (0, 1)], axis=1)
+        if smoothing > 0 and count > 3:
+            sigma = smoothing / (s[1] - s[0])
+            # pad with straight extensions so the ends keep their place and direction
+            pad = int(np.ceil(3 * sigma)) + 1
+            start_dir = samples[1] - samples[0]
+            end_dir = samples[-1] - samples[-2]
+            before = samples[0] - start_dir * np.arange(pad, 0, -1)[:, None]
+            after = samples[-1] + end_dir * np.arange(1, pad + 1)[:, None]
+            padded = np.concatenate([before, samples, after])
+            samples = gaussian_filter1d(padded, sigma, axis=0, mode="nearest")[pad:-pad]
+            samples[0], samples[-1] = points[0], points[-1]
+        seg = np.linalg.norm(np.diff(samples, axis=0), axis=1)
+        self.samples = samples
+        self.arc = np.concatenate([[0.0], np.cumsum(seg)])
+        self.length = float(self.arc[-1])
+
+    def _end_directions(self) -> tuple[np.ndarray, np.ndarray]:
+        if len(self.samples) < 2:
+            default = np.array([0.0, -1.0])  # away from the user, up the table
+            return default, default
+        first = self.samples[min(2, len(self.samples) - 1)] - self.samples[0]
+        last = self.samples[-1] - self.samples[max(0, len(self.samples) - 3)]
+        return first / np.linalg.norm(first), last / np.linalg.norm(last)
+
+    def point(self, s: np.ndarray) -> np.ndarray:
+        s = np.asarray(s, dtype=float)
+        start_dir, end_dir = self._end_directions()
+        if len(self.samples) == 1:
+            return self.samples[0] + s[..., None] * start_dir
+        inside = np.stack([np.interp(s, self.arc, self.samples[:, i]) for i in (0, 1)], axis=-1)
+        before = self.samples[0] + np.minimum(s, 0.0)[..., None] * start_dir
+        after = self.samples[-1] + np.maximum(s - self.length, 0.0)[..., None] * end_dir
+        return np.where((s < 0)[..., None], before, np.where((s > self.length)[..., None], after, inside))
+
+    def heading(self, s: np.ndarray) -> np.ndarray:
+        """Unwrapped tangent heading at arc lengths ``s``."""
+        s = np.asarray(s, dtype=float)
+        start_dir, end_dir = self._end_directions()
+        if len(self.samples) < 2:
+            return np.full(np.shape(s), float(heading_of(start_dir)))
+        tangents = np.gradient(self.samples, axis=0)
+        angles = np.unwrap(heading_of(tangents))
+        return np.interp(s, self.arc, angles)
+
+    def total_turn(self) -> float:
+        """Signed heading change from start to end (radians)."""
+        return float(self.heading(np.array(self.length)) - self.heading(np.array(0.0)))
+
+
+def place_by_chords(curve: GroundCurve, chords: np.ndarray, start: float = 0.0) -> np.ndarray:
+    """Arc lengths of handles laid along ``curve`` from ``start`` so that consecutive
+    handles are ``chords`` apart in straight-line distance ("bend, don't stretch")."""
+    placed = [start]
+    for chord in chords:
+        s0 = placed[-1]
+        if chord <= 1e-12:
+            placed.append(s0)
+            continue
+        probe = s0 + np.linspace(0.0, 3.0 * chord, 121)
+        dist = np.linalg.norm(curve.point(probe) - curve.point(np.array(s0)), axis=-1)
+        reached = np.flatnonzero(dist >= chord)
+        if len(reached) == 0:
+            placed.append(s0 + chord)  # the path doubles back within one chord
+            continue
+        i = int(reached[0])
+        d0, d1 = dist[i - 1], dist[i]
+        w = (chord - d0) / (d1 - d0) if d1 > d0 else 1.0
+        placed.append(float(probe[i - 1] + w * (probe[i] - probe[i - 1])))
+    return np.asarray(placed)
