@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from typing import Any
 
 import os
@@ -59,9 +58,7 @@ def run(args: argparse.Namespace) -> int:
         reconnect=not args.once,
     )
     service.install_signals()
-    status = service.run(args.seconds)
-    print(f"fwd: stopped after {service.frames} frames, {service.performances} performances", file=sys.stderr)
-    return status
+    return service.run(args.seconds)  # it logs what it did, journald-prefixed under systemd
 
 
 def _config_file(args: argparse.Namespace) -> Path | None:

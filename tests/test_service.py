@@ -1,0 +1,298 @@
+"""The service: systemd notifications, the watchdog, reconnect, reload and clean stop.
+
+In-process tests run :class:`Service` in a thread against sim devices and a datagram
+socket bound as ``$NOTIFY_SOCKET``; the subprocess test runs ``fwd run`` for real.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+import zmq
+
+from fwd import wire
+from fwd.drivers.registry import open_driver
+from fwd.model import Frame
+from fwd.record import RecordingHeader, RecordingReader, RecordingWriter
+from fwd.service.config import DeviceSettings, parse_settings
+from fwd.service.devices import ConfiguredDriver, effective_uri
+from fwd.service.supervisor import Service
+
+WALKER = "sim:?type=walk&count=0&realtime=1&name=walker&seed=1"
+RECV_TIMEOUT = 5.0
+
+
+@pytest.fixture
+def notify_socket(tmp_path: Path) -> Iterator[tuple[socket.socket, str]]:
+    path = str(tmp_path / "notify.sock")
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+    sock.bind(path)
+    sock.settimeout(RECV_TIMEOUT)
+    yield sock, path
+    sock.close()
+
+
+def wait_for(sock: socket.socket, predicate: Any) -> list[str]:
+    """Receive notifications until one satisfies ``predicate``; all of them, in order."""
+    seen: list[str] = []
+    while True:
+        message = sock.recv(4096).decode()
+        seen.append(message)
+        if predicate(message):
+            return seen
+
+
+def config_text(devices: list[tuple[str, str]], extra: str = "") -> str:
+    tables = "".join(f'[[devices]]\nuri = "{uri}"\nname = "{name}"\n' for name, uri in devices)
+    return f'{tables}[publish]\nendpoint = "tcp://127.0.0.1:0"\n[service]\nstatus_interval_s = 0.2\n{extra}'
+
+
+def start(service: Service) -> threading.Thread:
+    thread = threading.Thread(target=service.run, daemon=True)
+    thread.start()
+    return thread
+
+
+def test_ready_status_watchdog_stopping(notify_socket: tuple[socket.socket, str]) -> None:
+    sock, path = notify_socket
+    settings = parse_settings(config_text([("walker", WALKER)]), "test.toml")
+    service = Service(settings, env={"NOTIFY_SOCKET": path, "WATCHDOG_USEC": "200000"})
+    thread = start(service)
+    seen = wait_for(sock, lambda m: m.startswith("READY=1"))
+    assert seen[-1].startswith("READY=1\nSTATUS=1 device(s): walker ")
+    wait_for(sock, lambda m: m == "WATCHDOG=1")
+    status = wait_for(sock, lambda m: m.startswith("STATUS=1 device(s): walker open"))[-1]
+    assert status.endswith(" frames") and "performance(s)" in status
+    service.stop()
+    assert wait_for(sock, lambda m: m == "STOPPING=1")[-1] == "STOPPING=1"
+    thread.join(RECV_TIMEOUT)
+    assert not thread.is_alive()
+
+
+def test_a_wedged_pipeline_stops_the_watchdog_pings(notify_socket: tuple[socket.socket, str]) -> None:
+    sock, path = notify_socket
+    wedge, wedged, release = threading.Event(), threading.Event(), threading.Event()
+
+    def stage(kind: str, device: str, body: dict[str, Any]) -> None:
+        if wedge.is_set() and kind == "contact":
+            wedged.set()
+            release.wait(RECV_TIMEOUT)  # a pipeline stage that hangs
+
+    settings = parse_settings(config_text([("walker", WALKER)]), "test.toml")
+    service = Service(settings, env={"NOTIFY_SOCKET": path, "WATCHDOG_USEC": "100000"}, on_event=stage)
+    thread = start(service)
+    wait_for(sock, lambda m: m == "WATCHDOG=1")
+    wait_for(sock, lambda m: m == "WATCHDOG=1")  # pinging steadily
+    wedge.set()
+    assert wedged.wait(RECV_TIMEOUT)
+    sock.settimeout(0.05)
+    try:  # drain what was sent before the wedge
+        while True:
+            sock.recv(4096)
+    except TimeoutError:
+        pass
+    sock.settimeout(0.5)  # ten ping intervals
+    with pytest.raises(TimeoutError):
+        sock.recv(4096)
+    wedge.clear()
+    release.set()
+    sock.settimeout(RECV_TIMEOUT)
+    wait_for(sock, lambda m: m == "WATCHDOG=1")  # unwedged: pings resume
+    service.stop()
+    thread.join(RECV_TIMEOUT)
+
+
+def test_sighup_reload_switches_devices_and_a_broken_file_keeps_running(
+    tmp_path: Path, notify_socket: tuple[socket.socket, str]
+) -> None:
+    sock, path = notify_socket
+    config = tmp_path / "fwd.toml"
+    config.write_text(config_text([("a", WALKER.replace("name=walker", "name=a"))]))
+    events: list[tuple[str, str]] = []
+    service = Service(
+        parse_settings(config.read_text(), str(config)), config_file=config,
+        env={"NOTIFY_SOCKET": path}, on_event=lambda k, d, b: events.append((d, b["state"])) if k == "device" else None,
+    )
+    thread = start(service)
+    wait_for(sock, lambda m: m.startswith("STATUS=1 device(s): a open"))
+    config.write_text(config_text([("b", WALKER.replace("name=walker", "name=b").replace("seed=1", "seed=2"))]))
+    service.reload_event.set()
+    seen = wait_for(sock, lambda m: m.startswith("READY=1"))
+    assert any(m.startswith("RELOADING=1\nMONOTONIC_USEC=") for m in seen)
+    wait_for(sock, lambda m: m.startswith("STATUS=1 device(s): b open"))
+    assert ("a", "closed") in events and ("b", "open") in events
+    config.write_text("[service]\nlog_level = 'loud'\n")
+    service.reload_event.set()
+    wait_for(sock, lambda m: m.startswith("READY=1"))
+    assert service.reloads == 1
+    assert wait_for(sock, lambda m: m.startswith("STATUS="))[-1].startswith("STATUS=1 device(s): b open")
+    service.stop()
+    thread.join(RECV_TIMEOUT)
+
+
+def test_a_device_that_cannot_open_is_retried_while_the_other_runs(notify_socket: tuple[socket.socket, str]) -> None:
+    sock, path = notify_socket
+    events: list[tuple[str, dict[str, Any]]] = []
+    text = config_text(
+        [("walker", WALKER), ("gone", "replay:/nonexistent/table.fwdrec")],
+        "reconnect_initial_s = 0.05\nreconnect_max_s = 0.2\n",
+    )
+    service = Service(parse_settings(text, "t.toml"), env={"NOTIFY_SOCKET": path},
+                      on_event=lambda k, d, b: events.append((d, b)) if k in ("device", "contact") else None)
+    thread = start(service)
+    wait_for(sock, lambda m: "gone retrying (3)" in m)
+    service.stop()
+    thread.join(RECV_TIMEOUT)
+    gone = [b for d, b in events if d == "gone"]
+    states = [b["state"] for b in gone]
+    assert states[:4] == ["failed", "retrying", "failed", "retrying"]
+    assert "no such file" in gone[0]["error"]
+    assert [b["attempt"] for b in gone if b["state"] == "retrying"][:3] == [1, 2, 3]
+    delays = [b["retry_in_s"] for b in gone if b["state"] == "retrying"][:3]
+    assert delays[0] < delays[1] < delays[2]  # backing off
+    walker = [b for d, b in events if d == "walker"]
+    assert sum(1 for b in walker if "contacts" in b) > 3  # kept publishing meanwhile
+
+
+def test_configured_driver_applies_name_rotation_and_records(tmp_path: Path) -> None:
+    device = DeviceSettings(uri="sim:?seed=4&width_mm=400&height_mm=300", name="table", rotation=90, flip_y=True)
+    plain = open_driver(device.uri)
+    configured = ConfiguredDriver(open_driver(device.uri), device, recording_dir=tmp_path)
+    with plain, configured:
+        a, b = plain.read(1.0), configured.read(1.0)
+        assert configured.info.name == "table" and configured.device_id == "table"
+        assert (configured.info.width_mm, configured.info.height_mm) == (300.0, 400.0)
+    assert a is not None and b is not None and b.device == "table"
+    (ca,), (cb,) = a.contacts, b.contacts
+    # rotate 90 clockwise: (x, y) -> (H - y, x); then flip y in the rotated 300 x 400 area
+    assert cb.x == pytest.approx(300.0 - ca.y) and cb.y == pytest.approx(400.0 - ca.x)
+    assert configured.stats.frames == 1
+    recordings = list(tmp_path.glob("table-*.fwdrec"))
+    assert len(recordings) == 1
+    with RecordingReader(recordings[0]) as reader:
+        records = list(reader.records())
+    assert len(records) == 1 and isinstance(records[0], Frame)
+    assert records[0].contacts[0].x == ca.x  # recorded as the device gave it
+
+
+def test_quirks_reach_hid_uris_only() -> None:
+    assert effective_uri(DeviceSettings(uri="hidraw:/dev/hidraw0", quirks=("NOT_SEEN_MEANS_UP", "-HOVERING"))) == (
+        "hidraw:/dev/hidraw0?quirks=NOT_SEEN_MEANS_UP,-HOVERING"
+    )
+    assert effective_uri(DeviceSettings(uri="hidraw:/dev/hidraw0?x=1", quirks=("NO_AREA",))) == (
+        "hidraw:/dev/hidraw0?x=1&quirks=NO_AREA"
+    )
+    assert effective_uri(DeviceSettings(uri="sim:", quirks=("NO_AREA",))) == "sim:"
+
+
+# -- the real thing ------------------------------------------------------------------
+def short_recording(path: Path) -> Path:
+    """A few seconds of simulated walking, as a .fwdrec of frames."""
+    with open_driver("sim:?type=walk&count=1&seed=5&name=rec") as driver:
+        header = RecordingHeader("sim", driver.info)
+        with RecordingWriter(path, header) as writer:
+            while (frame := driver.read(None)) is not None:
+                writer.write_frame(frame)
+    return path
+
+
+class Subscriber:
+    def __init__(self, endpoint: str) -> None:
+        self.socket = zmq.Context.instance().socket(zmq.SUB)
+        self.socket.setsockopt(zmq.SUBSCRIBE, b"fwd.v1.")
+        self.socket.setsockopt(zmq.RCVTIMEO, int(RECV_TIMEOUT * 1000))
+        self.socket.connect(endpoint)
+        self.messages: list[tuple[str, str, dict[str, Any]]] = []
+
+    def until(self, predicate: Any) -> None:
+        while True:
+            topic, body = self.socket.recv_multipart()
+            kind, device = wire.parse_topic(topic)
+            self.messages.append((kind, device, json.loads(body)))
+            if predicate(kind, device, self.messages[-1][2]):
+                return
+
+    def drain(self) -> None:
+        self.socket.setsockopt(zmq.RCVTIMEO, 300)
+        try:
+            self.until(lambda *_: False)
+        except zmq.Again:
+            pass
+
+    def states(self, device: str) -> list[str]:
+        return [b["state"] for k, d, b in self.messages if k == "device" and d == device]
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def test_fwd_run_keeps_one_device_going_while_the_other_is_retried_and_stops_cleanly(tmp_path: Path) -> None:
+    recording = short_recording(tmp_path / "rec.fwdrec")
+    endpoint = f"tcp://127.0.0.1:{free_port()}"
+    config = tmp_path / "fwd.toml"
+    config.write_text(
+        f'[[devices]]\nuri = "{WALKER}"\nname = "walker"\n'
+        f'[[devices]]\nuri = "replay:{recording}?realtime=1&speed=4"\nname = "rec"\n'
+        f'[service]\nreconnect_initial_s = 0.2\n[publish]\nendpoint = "{endpoint}"\n'
+        f'[recording]\nenabled = true\ndirectory = "{tmp_path / "recordings"}"\n'
+    )
+    stderr_path = tmp_path / "stderr"
+    with open(stderr_path, "w") as stderr:
+        status = os.fstat(stderr.fileno())
+        env = {**os.environ, "JOURNAL_STREAM": f"{status.st_dev}:{status.st_ino}", "PYTHONUNBUFFERED": "1"}
+        env.pop("NOTIFY_SOCKET", None)
+        subscriber = Subscriber(endpoint)
+        process = subprocess.Popen(
+            [sys.executable, "-m", "fwd", "run", "--config", str(config), "--quiet"],
+            stdout=subprocess.DEVNULL, stderr=stderr, env=env,
+        )
+        try:
+            # the recording ends, is reported, retried and plays again...
+            subscriber.until(lambda k, d, b: k == "device" and d == "rec" and b["state"] == "retrying")
+            count_at_loss = sum(1 for k, d, _ in subscriber.messages if k == "contact" and d == "walker")
+            subscriber.until(lambda k, d, b: k == "device" and d == "rec" and b["state"] == "open")
+            # ... while the walker keeps publishing
+            subscriber.until(lambda k, d, b: k == "contact" and d == "walker")
+            assert sum(1 for k, d, _ in subscriber.messages if k == "contact" and d == "walker") > count_at_loss
+            sent = time.monotonic()
+            process.send_signal(signal.SIGTERM)
+            returncode = process.wait(timeout=5)
+            took = time.monotonic() - sent
+        finally:
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+    subscriber.drain()
+    assert returncode == 0
+    assert took < 1.0, f"SIGTERM took {took:.2f} s"
+    rec_states = subscriber.states("rec")
+    assert rec_states[rec_states.index("closed"):][:3] == ["closed", "retrying", "open"]
+    assert subscriber.states("walker")[-1] == "closed"  # subscribers are told
+    retrying = next(b for k, d, b in subscriber.messages if k == "device" and d == "rec" and b["state"] == "retrying")
+    assert retrying["attempt"] == 1 and retrying["retry_in_s"] > 0
+    # the session recordings are complete: every line parses, none torn
+    recordings = sorted((tmp_path / "recordings").glob("walker-*.fwdrec"))
+    assert len(recordings) == 1
+    with RecordingReader(recordings[0]) as reader:
+        frames = list(reader.records())
+        assert not reader.torn_last_line
+    assert len(frames) > 10
+    assert recordings[0].read_text().endswith("\n")
+    lines = stderr_path.read_text().splitlines()
+    assert lines and all(line.startswith("<") for line in lines)
+    assert any(line.startswith("<4>fwd.service: rec: closed; retrying in") for line in lines)
+    assert any(line.startswith("<6>fwd.service: stopping") for line in lines)
