@@ -51,15 +51,14 @@ def project_footprints(
 ) -> np.ndarray:
     """Project every footprint onto the path: CPA per consecutive pair, interior ones averaged.
 
-    ``fixed`` footprints (merged double stances) stay where they are; the partner of a fixed
-    footprint moves along its lateral direction to the fixed point's lateral level.
+    ``fixed`` footprints (merged double stances) stay where they are; their partners keep the
+    symmetric CPA estimate (moving a partner the whole way to the fixed point's lateral
+    level lets an end footprint slide along the path from one iteration to the next).
     """
     p, q = positions[:-1], positions[1:]
     v = lateral[1:]
     u = orient_pairs(p, q, lateral[:-1], v, rule)
     first, second = closest_points(p, q, u, v)
-    fixed_p, fixed_q = fixed[:-1], fixed[1:]
-    first, second = _hold_fixed(p, q, u, v, first, second, fixed_p, fixed_q)
     sums = np.zeros_like(positions)
     counts = np.zeros(len(positions))
     sums[:-1] += first
@@ -69,31 +68,3 @@ def project_footprints(
     projected = sums / counts[:, None]
     projected[fixed] = positions[fixed]
     return projected
-
-
-def _hold_fixed(
-    p: np.ndarray,
-    q: np.ndarray,
-    u: np.ndarray,
-    v: np.ndarray,
-    first: np.ndarray,
-    second: np.ndarray,
-    fixed_p: np.ndarray,
-    fixed_q: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """With one end of a pair fixed, only the other moves: to the fixed end's lateral level."""
-    if not (fixed_p.any() or fixed_q.any()):
-        return first, second
-    first, second = first.copy(), second.copy()
-    only_p = fixed_p & ~fixed_q
-    only_q = fixed_q & ~fixed_p
-    both = fixed_p & fixed_q
-    t_q = np.einsum("ij,ij->i", p - q, v) / np.maximum(np.einsum("ij,ij->i", v, v), PARALLEL_EPS)
-    t_p = np.einsum("ij,ij->i", q - p, u) / np.maximum(np.einsum("ij,ij->i", u, u), PARALLEL_EPS)
-    first[only_p] = p[only_p]
-    second[only_p] = q[only_p] + t_q[only_p, None] * v[only_p]
-    second[only_q] = q[only_q]
-    first[only_q] = p[only_q] + t_p[only_q, None] * u[only_q]
-    first[both] = p[both]
-    second[both] = q[both]
-    return first, second

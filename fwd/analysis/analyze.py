@@ -1,0 +1,24 @@
+"""One performance through path estimation, features and classification (JSON-ready)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fwd.analysis.features import compute_features
+from fwd.analysis.model import LocomotionModel, load_default_model
+from fwd.analysis.path import estimate_path
+from fwd.model import Performance
+
+
+def analyze_performance(performance: Performance, finger_mm: float, model: LocomotionModel | None = None) -> dict[str, Any]:
+    """``{"path": {...}, "features": {variant: [6 floats]}, "type": str, "probabilities": {type: p}}``."""
+    path = estimate_path(performance.footprints)
+    features = compute_features(performance, path, finger_mm)
+    chosen = model if model is not None else load_default_model()
+    kind, probabilities = chosen.classify(features)
+    return {
+        "path": path.to_json(),
+        "features": {name: [float(v) for v in values] for name, values in features.items()},
+        "type": kind,
+        "probabilities": probabilities,
+    }
