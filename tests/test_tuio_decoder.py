@@ -245,3 +245,36 @@ def test_nested_bundles_decode_like_flat_ones() -> None:
                         tuio1_frame(2, {1: (0.4, 0.3)}, source="tracker"))
     frames = make().feed(0.0, two_frames)
     assert [round(f.contacts[0].x) for f in frames] == [120, 160]
+
+
+def test_sources_whose_ids_collide_stay_separate_devices() -> None:
+    decoder = make()
+    frames = feed_all(decoder, [
+        tuio1_frame(1, {1: (0.1, 0.1)}, source="cam@a"),
+        tuio1_frame(1, {1: (0.2, 0.2)}, source="cam-a"),
+    ])
+    assert [f.device for f in frames] == ["tuio-cam-a", "tuio-cam-a-2"]
+
+
+def test_a_flood_of_contacts_is_capped_and_counted() -> None:
+    from fwd.drivers.tuio.decoder import MAX_CONTACTS
+
+    cursors = {s: (s / 100, 0.5) for s in range(MAX_CONTACTS + 10)}
+    decoder = make()
+    (frame,) = decoder.feed(0.0, tuio1_frame(1, cursors, source="flood"))
+    assert [c.id for c in frame.contacts] == list(range(MAX_CONTACTS))
+    assert decoder.counters["too_many_contacts"] == 10
+
+
+def test_a_flood_of_sources_forgets_idle_ones_and_keeps_busy_ones() -> None:
+    from fwd.drivers.tuio.decoder import MAX_SOURCES
+
+    decoder = make()
+    busy = [decoder.feed(0.0, tuio1_frame(1, {1: (0.5, 0.5)}, source=f"busy{i}")) for i in range(MAX_SOURCES)]
+    assert all(len(frames) == 1 for frames in busy)
+    # every tracked source has a finger down: a new source cannot displace any of them
+    assert decoder.feed(0.01, tuio1_frame(1, {1: (0.5, 0.5)}, source="newcomer")) == []
+    assert decoder.counters["too_many_sources"] == 1
+    decoder.feed(0.02, tuio1_frame(2, {}, source="busy0"))  # busy0 lifts: now idle
+    (frame,) = decoder.feed(0.03, tuio1_frame(2, {1: (0.5, 0.5)}, source="newcomer"))
+    assert frame.device == "tuio-newcomer"

@@ -23,6 +23,10 @@ ErrorSink = Callable[[ParseError], None]
 
 DEFAULT_RELEASE_TIMEOUT = 1.0
 DEFAULT_SOURCE = "default"
+#: contacts kept per frame and device (more is a broken or hostile sender)
+MAX_CONTACTS = 32
+#: sources tracked at once; idle ones are forgotten first when a new one appears
+MAX_SOURCES = 64
 _NOT_ID_CHARS = re.compile(r"[^A-Za-z0-9_-]+")
 
 
@@ -31,7 +35,8 @@ class TuioDecoder:
 
     ``counters`` counts what was dropped or repaired: ``late_frames``, ``restarts``,
     ``ignored_profiles``, ``duplicate_ids``, ``out_of_range``, ``timeout_releases``,
-    ``filtered_sources``, and ``malformed:<kind>`` for malformed datagrams or messages.
+    ``filtered_sources``, ``too_many_contacts``, ``too_many_sources``, and
+    ``malformed:<kind>`` for malformed datagrams or messages.
     Whole-datagram problems raise :class:`TuioDatagramError`; problems with single
     messages are counted and passed to ``on_error`` while the rest of the frame is used.
     """
@@ -95,6 +100,9 @@ class TuioDecoder:
         if not update.decodable and (update.protocol, source) not in self._streams:
             return None  # e.g. a 2Dobj-only bundle: no device to create
         stream = self._stream(update.protocol, source)
+        if stream is None:
+            self.counters["too_many_sources"] += 1
+            return None
         verdict = stream.order.judge(update.fseq, t)
         stream.last_seen = t
         if verdict == "late":
@@ -105,15 +113,38 @@ class TuioDecoder:
             stream.restart()
         if not update.decodable:
             return None
-        return stream.apply(t, update)
+        frame = stream.apply(t, update)
+        if frame is not None and len(frame.contacts) > MAX_CONTACTS:
+            self.counters["too_many_contacts"] += len(frame.contacts) - MAX_CONTACTS
+            frame = Frame(frame.t, frame.device, frame.contacts[:MAX_CONTACTS])
+        return frame
 
-    def _stream(self, protocol: str, source: str) -> SourceStream:
+    def _stream(self, protocol: str, source: str) -> SourceStream | None:
         key = (protocol, source)
         stream = self._streams.get(key)
         if stream is None:
-            stream = SourceStream(device_id(protocol, source), self.geometry, self.release_timeout)
+            if len(self._streams) >= MAX_SOURCES and not self._forget_an_idle_source():
+                return None
+            stream = SourceStream(self._unique_device(protocol, source), self.geometry, self.release_timeout)
             self._streams[key] = stream
         return stream
+
+    def _forget_an_idle_source(self) -> bool:
+        idle = [(s.last_seen, key) for key, s in self._streams.items() if not s.has_contacts]
+        if not idle:
+            return False
+        del self._streams[min(idle)[1]]
+        return True
+
+    def _unique_device(self, protocol: str, source: str) -> str:
+        """Distinct sources whose ids reduce to the same text get a numeric suffix."""
+        base = device_id(protocol, source)
+        taken = {s.device for s in self._streams.values()}
+        name, number = base, 1
+        while name in taken:
+            number += 1
+            name = f"{base}-{number}"
+        return name
 
     def _wanted(self, source: str, protocol: str) -> bool:
         wanted = self.source_filter

@@ -15,7 +15,7 @@ from typing import Any, ClassVar
 from urllib.parse import urlsplit
 
 from fwd.drivers.base import Clock, Driver
-from fwd.drivers.tuio.decoder import DEFAULT_RELEASE_TIMEOUT, TuioDecoder
+from fwd.drivers.tuio.decoder import DEFAULT_RELEASE_TIMEOUT, MAX_CONTACTS, TuioDecoder
 from fwd.drivers.tuio.osc import TuioDatagramError
 from fwd.drivers.tuio.transport import TcpTransport, Transport, UdpTransport
 from fwd.drivers.uri import DeviceURI, boolean, positive, take_params
@@ -27,7 +27,6 @@ DEFAULT_PORT = 3333
 #: a 27-inch 16:9 panel; set width_mm/height_mm to the real table
 DEFAULT_WIDTH_MM = 600.0
 DEFAULT_HEIGHT_MM = 340.0
-MAX_CONTACTS = 20
 
 PARAMETERS = {
     "width_mm": positive(float),
