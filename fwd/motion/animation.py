@@ -11,7 +11,13 @@ import numpy as np
 from fwd.model import Footprint
 from fwd.motion.bvh import write_bvh
 from fwd.motion.contacts import ClipGeometry, foot_contacts, stances
-from fwd.motion.metrics import distance_to_polyline, stance_slides, stride_lengths
+from fwd.motion.metrics import (
+    body_path_arc,
+    distance_to_polyline,
+    stance_slides,
+    stride_lengths,
+    stride_lengths_along_path,
+)
 from fwd.motion.paths import table_to_world
 from fwd.motion.skeleton import Clip
 
@@ -75,7 +81,12 @@ class Animation:
         deviation = distance_to_polyline(g.root_xz(), path)
         found = stances(foot_contacts(g))
         slides = stance_slides(g, found) * human
-        strides = stride_lengths(g, found) * human
+        chords = stride_lengths(g, found) * human
+        arc = self.clip.meta.get("path_arc")
+        if arc is None or len(arc) != self.clip.frame_count:
+            window = int(self.clip.meta.get("cycle_frames") or round(self.clip.fps))
+            arc = body_path_arc(g.root_xz(), window)
+        strides = stride_lengths_along_path(g, np.asarray(arc), found) * human
         return {
             "frames": self.clip.frame_count,
             "fps": self.clip.fps,
@@ -95,4 +106,5 @@ class Animation:
                 "human_leg_m": self.human_leg_m,
             },
             "stride_m_human": float(strides.mean()) if len(strides) else None,
+            "stride_chord_m_human": float(chords.mean()) if len(chords) else None,
         }

@@ -2,7 +2,8 @@
 
 The character is scaled so its leg length equals the user's finger length. A cyclic clip
 is repeated until its editing handles (foot plants, at motion extrema) can be laid along
-the whole target path with their original spacing ("bend, don't stretch"); a jump is
+the whole target path with their original spacing along the path ("bend, don't
+stretch"); a jump is
 placed, not repeated. Every frame keeps its offset and heading in the path's moving frame
 at its (handle-mapped) arc length (Gleicher 2001); then each planted foot is held where
 it was put down (Kovar et al. 2002: drift removed, changes blended outside the stance)
@@ -27,7 +28,7 @@ from fwd.motion.gaits import CYCLIC_TYPES, LOCOMOTION_TYPES, canonical_clip
 from fwd.motion.ik import solve_leg
 from fwd.motion.looping import cycle_clip
 from fwd.motion.metrics import PLANTED_BAND_LEG
-from fwd.motion.paths import GroundCurve, heading_of, place_by_chords, rotate_ground, table_to_world
+from fwd.motion.paths import GroundCurve, heading_of, rotate_ground, table_to_world
 from fwd.motion.retime import retime_clip
 from fwd.motion.skeleton import Clip, forward_kinematics
 
@@ -74,6 +75,7 @@ def animate_along_path(
     if retime and footprints:
         edited = retime_clip(edited, footprints, locomotion_type)
     result = edited.scaled(scale)
+    result.meta["path_arc"] = np.asarray(edited.meta["path_arc"]) * scale
     result.name = f"{locomotion_type}_along_path"
     return Animation(
         clip=result,
@@ -155,11 +157,11 @@ def _edit_with_path(
     contacts = foot_contacts(geometry)
     found = stances(contacts)
     handles = _handles(found, contacts, clip.fps, first, n)
-    target_arc = _map_arc_lengths(arc, centre, handles, target)
+    target_arc = _map_arc_lengths(arc, handles)
     last = n
     if stop_at_end:
         beyond = np.flatnonzero(target_arc >= target.length)
-        last = int(beyond[0]) + 1 if len(beyond) else n
+        last = max(first + 2, int(beyond[0])) if len(beyond) else n
     frames = np.arange(first, last)
     delta = target.heading(target_arc) - source_heading
     anchor = target.point(target_arc)
@@ -174,6 +176,9 @@ def _edit_with_path(
     _replant_feet(edited, geometry, found, place, delta)
     out = edited.frames(first, last)
     out.meta.pop("loop", None)
+    out.meta["path_arc"] = target_arc[first:last].copy()
+    if "cycle_frames" not in out.meta:
+        out.meta["cycle_frames"] = int(round(clip.fps))
     return out
 
 
@@ -196,27 +201,22 @@ def _handles(found: list[Stance], contacts: dict, fps: float, first: int, n: int
     return np.asarray(sorted(f for f in frames if 0 <= f < n))
 
 
-def _map_arc_lengths(arc: np.ndarray, centre: np.ndarray, handles: np.ndarray, target: GroundCurve) -> np.ndarray:
-    """Target arc length of every frame: handles keep their chord spacing along the target."""
-    order = np.argsort(arc[handles], kind="stable")
-    handles = handles[order]
-    keep = np.concatenate([[True], np.diff(arc[handles]) > 1e-9])
-    handles = handles[keep]
-    origin = int(np.argmin(np.abs(arc[handles])))
-    after = handles[origin:]
-    before = handles[: origin + 1][::-1]
-    chords_after = np.linalg.norm(np.diff(centre[after], axis=0), axis=1)
-    placed_after = place_by_chords(target, chords_after, float(arc[after[0]]))
-    # handles before the path start lie on the straight extension behind it
-    placed_before = arc[before]
-    knots_src = np.concatenate([arc[before[::-1]][:-1], arc[after]])
-    knots_dst = np.concatenate([placed_before[::-1][:-1], placed_after])
-    if len(knots_src) == 1:
-        return arc - knots_src[0] + knots_dst[0]
-    mapped = np.interp(arc, knots_src, knots_dst)
-    lo, hi = arc < knots_src[0], arc > knots_src[-1]
-    mapped[lo] = knots_dst[0] + (arc[lo] - knots_src[0])
-    mapped[hi] = knots_dst[-1] + (arc[hi] - knots_src[-1])
+def _map_arc_lengths(arc: np.ndarray, handles: np.ndarray) -> np.ndarray:
+    """Target arc length of every frame. The path between consecutive handles bends but
+    keeps its length (as-rigid-as-possible on a curve: segments rotate, never stretch), so
+    handle spacing measured along the path is the source's; the first handle sits on the
+    path start and frames between handles follow their handles linearly."""
+    handles = np.unique(handles)
+    knots = arc[handles]
+    keep = np.concatenate([[True], np.diff(knots) > 1e-9])
+    knots = knots[keep]
+    placed = knots - knots[np.argmin(np.abs(knots))]
+    if len(knots) == 1:
+        return arc - knots[0] + placed[0]
+    mapped = np.interp(arc, knots, placed)
+    lo, hi = arc < knots[0], arc > knots[-1]
+    mapped[lo] = placed[0] + (arc[lo] - knots[0])
+    mapped[hi] = placed[-1] + (arc[hi] - knots[-1])
     return mapped
 
 

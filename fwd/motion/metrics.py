@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.ndimage import uniform_filter1d
 
 from fwd.motion.contacts import SIDES, ClipGeometry, Stance, foot_contacts, stances
 
@@ -59,12 +60,37 @@ def stance_slides(geometry: ClipGeometry, found: list[Stance] | None = None) -> 
     return np.asarray(slides)
 
 
+def body_path_arc(root_xz: np.ndarray, window: int) -> np.ndarray:
+    """(F,) distance travelled along the body's path: the root ground track with the gait's
+    sway averaged out over ``window`` frames (one gait cycle)."""
+    if len(root_xz) < 2:
+        return np.zeros(len(root_xz))
+    centre = uniform_filter1d(root_xz, size=max(1, window), axis=0, mode="nearest")
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(centre, axis=0), axis=1))])
+
+
+def stride_lengths_along_path(
+    geometry: ClipGeometry, arc: np.ndarray, found: list[Stance] | None = None
+) -> np.ndarray:
+    """Stride length as the distance the body travels along its path between mid-stances
+    of consecutive plants of the same foot (interior stances only): on a curve the inner
+    and the outer foot count the same travel, as a stride does on a straight line.
+    ``arc`` (F,) is the distance along the path per frame (e.g. :func:`body_path_arc`)."""
+    found = stances(foot_contacts(geometry)) if found is None else found
+    n = geometry.clip.frame_count
+    result = []
+    for side in SIDES:
+        mids = [s.middle for s in found if s.side == side and s.start > 0 and s.stop < n]
+        result += [float(arc[b] - arc[a]) for a, b in zip(mids, mids[1:])]
+    return np.asarray(result)
+
+
 def stride_lengths(
     geometry: ClipGeometry, found: list[Stance] | None = None, path: np.ndarray | None = None
 ) -> np.ndarray:
     """Distances between consecutive plants of the same foot (clip units), interior stances
-    only; measured along ``path`` (a ground polyline) when given, so that on a curve the
-    inner and outer foot both count the distance the body travelled."""
+    only; measured along ``path`` (a ground polyline, projected to its closest points) when
+    given."""
     found = stances(foot_contacts(geometry)) if found is None else found
     n = geometry.clip.frame_count
     result = []

@@ -33,4 +33,9 @@ def retime_clip(clip: Clip, footprints: Sequence[Footprint], locomotion_type: st
     times = np.linspace(0.0, (clip.frame_count - 1) / clip.fps, count)
     result = resample(clip, times)
     result.meta["retime_factor"] = factor
+    if "path_arc" in clip.meta:
+        old = np.arange(clip.frame_count) / clip.fps
+        result.meta["path_arc"] = np.interp(times, old, clip.meta["path_arc"])
+    if "cycle_frames" in result.meta:
+        result.meta["cycle_frames"] = int(round(result.meta["cycle_frames"] / factor))
     return result
