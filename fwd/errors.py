@@ -98,3 +98,12 @@ class MotionError(FwdError):
 
 class BVHError(MotionError):
     """A BVH file is malformed; names file and line."""
+
+
+class ExtraMissing(FwdError, ImportError):
+    """An optional extra (e.g. "plot" for matplotlib) is needed but not installed."""
+
+    def __init__(self, what: str, extra: str, reason: str = "") -> None:
+        self.extra = extra
+        detail = f" ({reason})" if reason else ""
+        super().__init__(f"{what} needs the optional extra {extra!r}{detail}; install it with: pip install 'fwd[{extra}]'")
