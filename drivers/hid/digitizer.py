@@ -50,6 +50,7 @@ class Value:
     physical_max: int
     unit: int
     unit_exponent: int
+    relative: bool = False
 
     @property
     def signed(self) -> bool:
@@ -82,6 +83,7 @@ class Value:
             f.physical_max,
             f.unit,
             f.unit_exponent,
+            f.is_relative,
         )
 
 

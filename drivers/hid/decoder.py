@@ -1,0 +1,438 @@
+"""HID input reports to frames of contacts (pure; DESIGN §4).
+
+One :class:`HidDecoder` per device. It routes each report by its report id to a finger or
+pen layout, reads every slot with shifts and masks on the payload taken as one integer,
+applies the device's hid-multitouch quirks, assembles frames spread over several reports
+(hybrid mode: the first report carries the total Contact Count, the others 0), maps device
+contact ids to stable touch ids, and releases contacts not reported for ``release_timeout``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from fwd.drivers.hid.descriptor import ReportDescriptor
+from fwd.drivers.hid.digitizer import MAX_MAX_CONTACTS, Digitizer, InputLayout, SlotLayout, Value
+from fwd.drivers.hid.geometry import Geometry, build_geometry, check_overrides
+from fwd.drivers.hid.quirks import quirks_for
+from fwd.drivers.hid.timebase import Timebase
+from fwd.errors import DescriptorError, ReportError
+from fwd.model import NAN, Contact, ContactKind, DeviceInfo, Frame
+
+RELEASE_TIMEOUT_S = 0.1  # STICKY_FINGERS: device silent this long releases every contact
+IDLE_RELEASE_S = 30.0  # other devices may go quiet while a finger rests; not forever
+MIN_MISSED_FRAMES = 20  # a contact absent from this many frames that update others is lost
+BUS_NUMBERS = {"usb": 0x03, "bluetooth": 0x05, "i2c": 0x18, "virtual": 0x06}
+BUS_NAMES = {number: name for name, number in BUS_NUMBERS.items()}
+
+
+def bus_number(bus: str | int) -> int:
+    if isinstance(bus, int):
+        return bus
+    text = bus.strip().lower()
+    if text in BUS_NUMBERS:
+        return BUS_NUMBERS[text]
+    try:
+        return int(text, 16) if text.startswith("0x") else int(text)
+    except ValueError:
+        return 0
+
+
+@dataclass(slots=True)
+class HidDecoderStats:
+    reports: int = 0
+    frames: int = 0
+    undecodable: Counter[int] = field(default_factory=Counter)  # unknown id or too short
+    other_reports: Counter[int] = field(default_factory=Counter)  # declared, but not contacts
+    continued_frames: int = 0  # reports that left their frame open for the next one
+    duplicates: int = 0
+    timeout_releases: int = 0
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "reports": self.reports,
+            "frames": self.frames,
+            "undecodable": {str(k): v for k, v in sorted(self.undecodable.items())},
+            "other_reports": {str(k): v for k, v in sorted(self.other_reports.items())},
+            "continued_frames": self.continued_frames,
+            "duplicates": self.duplicates,
+            "timeout_releases": self.timeout_releases,
+        }
+
+
+@dataclass(slots=True)
+class _Live:
+    touch_id: int
+    layout_id: int
+    x: float
+    y: float
+    major: float
+    minor: float
+    angle: float
+    pressure: float
+    confidence: bool
+    kind: ContactKind
+    last_host: float
+    missed: int = 0
+
+
+@dataclass(slots=True)
+class _FrameState:
+    expected: int = 0
+    received: int = 0
+    prev_scan: int | None = None
+    frame_host: float = 0.0
+    frame_scan: int | None = None
+    seen: set[int] = field(default_factory=set)
+
+
+@dataclass(slots=True)
+class _Compiled:
+    layout: InputLayout
+    geometry: Geometry
+    kind: ContactKind
+    state: _FrameState
+    scan_modulus: int
+
+
+class HidDecoder:
+    """A RawDecoder for one HID digitizer; build it with :func:`make_hid_decoder`."""
+
+    def __init__(
+        self,
+        digitizer: Digitizer,
+        device_id: str,
+        quirks: frozenset[str],
+        overrides: Mapping[str, Any],
+        max_contacts: int,
+    ) -> None:
+        self.digitizer = digitizer
+        self.device_id = device_id
+        self.quirks = quirks
+        self.max_contacts = max_contacts
+        self.release_timeout = float(overrides.get("release_timeout", RELEASE_TIMEOUT_S))
+        # the kernel's release timer exists for Win8 devices, which must report while touched;
+        # Win7 panels (Cando, IRTOUCH) stay silent while a finger rests (kernel parity tests)
+        self.silence_timeout = self.release_timeout if "STICKY_FINGERS" in quirks else IDLE_RELEASE_S
+        self.stats = HidDecoderStats()
+        self.timebase = Timebase(float(overrides.get("scan_time_unit_s", 100e-6)))
+        self._uses_ids = digitizer.descriptor.uses_report_ids
+        self._declared = {rid for (kind, rid) in digitizer.descriptor.reports if kind == "input"}
+        self._layouts: dict[int, _Compiled] = {}
+        single_touch = not any(lay.kind != "mouse" and lay.slots for lay in digitizer.inputs.values())
+        for rid, layout in digitizer.inputs.items():
+            if not layout.slots or (layout.kind == "mouse" and not _absolute_pointer(layout, single_touch)):
+                continue  # as hid-multitouch: mouse emulation beside touch is not a contact source
+            first = layout.slots[0]
+            assert first.x is not None and first.y is not None
+            modulus = _scan_modulus(layout.scan_time)
+            kind: ContactKind = "finger" if layout.kind == "mouse" else layout.kind  # a single-touch screen
+            self._layouts[rid] = _Compiled(layout, build_geometry(first.x, first.y, overrides), kind, _FrameState(), modulus)
+        self._live: dict[tuple[int, int], _Live] = {}
+        self._last_report_host: float | None = None
+        self._next_id = 1
+        self._last_frame_nonempty = False
+        q = quirks
+        self._always_valid = "ALWAYS_VALID" in q
+        self._valid_inrange = "VALID_IS_INRANGE" in q
+        self._valid_confidence = "VALID_IS_CONFIDENCE" in q
+        self._nsmu = "NOT_SEEN_MEANS_UP" in q
+        self._cnt_accurate = "CONTACT_CNT_ACCURATE" in q
+        self._ignore_duplicates = "IGNORE_DUPLICATES" in q
+        self._win8_ptp = "WIN8_PTP_BUTTONS" in q
+        self._no_area = "NO_AREA" in q
+        self._size_scale = 0.5 if "TOUCH_SIZE_SCALING" in q else 1.0
+        slot_quirks = ("SLOT_IS_CONTACTID", "SLOT_IS_CONTACTID_MINUS_ONE", "SLOT_IS_CONTACTNUMBER", "CYPRESS")
+        self._slot_rule = next((name for name in slot_quirks if name in q), "KEY")
+
+    # -- RawDecoder --------------------------------------------------------------------
+    def feed(self, t: float, data: bytes) -> list[Frame]:
+        self.stats.reports += 1
+        if self._uses_ids:
+            if not data:
+                self.stats.undecodable[-1] += 1
+                raise ReportError(f"{self.device_id}: empty report")
+            rid, payload = data[0], data[1:]
+        else:
+            rid, payload = 0, data
+        compiled = self._layouts.get(rid)
+        if compiled is None:
+            counter = self.stats.other_reports if rid in self._declared else self.stats.undecodable
+            counter[rid] += 1
+            return self._expire(t)
+        need = compiled.layout.payload_bytes
+        if len(payload) < need:
+            self.stats.undecodable[rid] += 1
+            raise ReportError(f"{self.device_id}: report {rid} has {len(payload)} payload bytes, its layout needs {need}")
+        frames = self._expire(t)
+        self._last_report_host = t
+        value = int.from_bytes(payload, "little")
+        frames.extend(self._process(compiled, rid, value, t))
+        return frames
+
+    def tick(self, t: float) -> list[Frame]:
+        return self._expire(t)
+
+    @property
+    def decodable_report_ids(self) -> list[int]:
+        return sorted(self._layouts)
+
+    # -- frame assembly ----------------------------------------------------------------
+    def _process(self, compiled: _Compiled, rid: int, value: int, t: float) -> list[Frame]:
+        layout, st = compiled.layout, compiled.state
+        frames: list[Frame] = []
+        scan = layout.scan_time.read(value) if layout.scan_time is not None else None
+        count = layout.contact_count.read(value) if layout.contact_count is not None else None
+        if count is not None:
+            if self._win8_ptp and st.received == 0 and scan != st.prev_scan:
+                st.expected = count
+            elif count > 0:
+                if self.max_contacts < count <= MAX_MAX_CONTACTS:
+                    self.max_contacts = count  # the firmware understated Contact Count Maximum
+                # as the kernel: a non-zero count sets the frame size but does not restart
+                # the frame (CVTouch repeats the total count in every packet of a frame)
+                st.expected = count
+        st.prev_scan = scan
+        if st.received == 0:
+            st.frame_host, st.frame_scan = t, scan
+        for slot in layout.slots:
+            if self._cnt_accurate and count is not None and st.received >= st.expected:
+                break
+            self._complete_slot(compiled, rid, slot, value, t)
+            st.received += 1
+        if count is None or st.received >= st.expected:
+            frames.extend(self._sync(compiled, rid))
+        else:
+            self.stats.continued_frames += 1
+        return frames
+
+    def _complete_slot(self, compiled: _Compiled, rid: int, slot: SlotLayout, value: int, t: float) -> None:
+        st = compiled.state
+        tip = slot.tip.read(value) if slot.tip is not None else None
+        in_range = slot.in_range.read(value) if slot.in_range is not None else None
+        confidence = slot.confidence.read(value) if slot.confidence is not None else None
+        if not self._is_valid(tip, in_range, confidence):
+            return
+        key = self._slot_key(slot, value, st.received)
+        if key is None:
+            return
+        if key in st.seen and self._ignore_duplicates:
+            self.stats.duplicates += 1
+            return
+        st.seen.add(key)
+        if compiled.kind == "pen":
+            active = bool(tip) if tip is not None else bool(in_range)
+        elif compiled.layout.kind == "mouse":
+            active = bool(slot.button.read(value)) if slot.button is not None else False
+        else:
+            active = bool(tip) if tip is not None else (bool(in_range) if in_range is not None else True)
+        live_key = (rid, key)
+        if not active:
+            self._live.pop(live_key, None)
+            return
+        assert slot.x is not None and slot.y is not None
+        x, y = compiled.geometry.to_mm(slot.x.read(value), slot.y.read(value))
+        major, minor, angle = self._shape(compiled.geometry, slot, value)
+        pressure = _fraction(slot.pressure, value)
+        live = self._live.get(live_key)
+        if live is None:
+            live = _Live(self._next_id, rid, x, y, major, minor, angle, pressure, True, compiled.kind, t)
+            self._next_id += 1
+            self._live[live_key] = live
+        live.x, live.y, live.major, live.minor, live.angle = x, y, major, minor, angle
+        live.pressure, live.last_host, live.missed = pressure, t, 0
+        live.confidence = bool(confidence) if confidence is not None else True
+
+    def _is_valid(self, tip: int | None, in_range: int | None, confidence: int | None) -> bool:
+        if self._always_valid:
+            return True
+        valid = True  # no quirk decides: the slot counts
+        if self._valid_inrange and in_range is not None:
+            valid = bool(in_range)
+        if self._nsmu and tip is not None:
+            valid = bool(tip)
+        if self._valid_confidence and confidence is not None:
+            valid = bool(confidence)
+        return valid
+
+    def _slot_key(self, slot: SlotLayout, value: int, position: int) -> int | None:
+        contact_id = slot.contact_id.read(value) if slot.contact_id is not None else None
+        rule = self._slot_rule
+        if contact_id is None or rule == "SLOT_IS_CONTACTNUMBER":
+            key = position
+        elif rule == "SLOT_IS_CONTACTID_MINUS_ONE":
+            key = contact_id - 1
+        elif rule == "CYPRESS":
+            key = contact_id if contact_id != 0 or position == 0 else -1
+        else:
+            key = contact_id
+        if key < 0 or (rule != "KEY" and key >= self.max_contacts):
+            return None
+        return key
+
+    def _shape(self, geometry: Geometry, slot: SlotLayout, value: int) -> tuple[float, float, float]:
+        if self._no_area or slot.width is None:
+            return NAN, NAN, NAN
+        width = _size_mm(slot.width, value, geometry.mm_per_unit_x) * self._size_scale
+        height = _size_mm(slot.height, value, geometry.mm_per_unit_y) * self._size_scale if slot.height else width
+        if slot.azimuth is not None:
+            span = slot.azimuth.logical_max - slot.azimuth.logical_min + 1
+            angle = ((slot.azimuth.read(value) - slot.azimuth.logical_min) / span * 2 * math.pi) % math.pi
+            return max(width, height), min(width, height), angle
+        angle = 0.0 if width >= height else math.pi / 2
+        return max(width, height), min(width, height), angle
+
+    def _sync(self, compiled: _Compiled, rid: int) -> list[Frame]:
+        st = compiled.state
+        t = self.timebase.frame_time(st.frame_host, st.frame_scan, compiled.scan_modulus)
+        count_is_exact = self._cnt_accurate and compiled.layout.contact_count is not None
+        unseen = [k for k in self._live if k[0] == rid and k[1] not in st.seen]
+        if self._nsmu or count_is_exact:
+            # a complete frame of a Win8-style device lists every contact: the unlisted are
+            # gone (fwd's guard against the kernel's ghost fingers when an up is lost)
+            for live_key in unseen:
+                del self._live[live_key]
+        elif st.seen:
+            self._drop_neglected(unseen, st.frame_host)
+        st.received = 0
+        st.seen = set()
+        return self._emit(t)
+
+    def _drop_neglected(self, unseen: list[tuple[int, int]], t: float) -> None:
+        """Serial devices report their contacts in turn, so a contact may miss frames; one
+        missing from many frames that update others lost its up report."""
+        limit = max(MIN_MISSED_FRAMES, 2 * self.max_contacts)
+        for key in unseen:
+            live = self._live[key]
+            live.missed += 1
+            if live.missed > limit and t - live.last_host > self.release_timeout:
+                del self._live[key]
+                self.stats.timeout_releases += 1
+
+    def flush(self, t: float) -> list[Frame]:
+        """The stream ended at ``t``: release every contact."""
+        if not self._live:
+            return []
+        self.stats.timeout_releases += len(self._live)
+        self._live.clear()
+        return self._emit(self.timebase.advance(t))
+
+    def _expire(self, t: float) -> list[Frame]:
+        """Release every contact once the device has been silent for its timeout."""
+        last = self._last_report_host
+        if not self._live or last is None or t - last <= self.silence_timeout:
+            return []
+        expiry = last + self.silence_timeout
+        self.stats.timeout_releases += len(self._live)
+        self._live.clear()
+        for compiled in self._layouts.values():
+            compiled.state.received = 0
+            compiled.state.seen = set()
+        return self._emit(self.timebase.advance(expiry))
+
+    def _emit(self, t: float) -> list[Frame]:
+        contacts = tuple(
+            Contact(live.touch_id, t, live.x, live.y, live.major, live.minor, live.angle, live.pressure, live.confidence, live.kind)
+            for live in self._live.values()
+        )
+        if not contacts and not self._last_frame_nonempty:
+            return []
+        self._last_frame_nonempty = bool(contacts)
+        self.stats.frames += 1
+        return [Frame(t, self.device_id, contacts)]
+
+
+def _absolute_pointer(layout: InputLayout, single_touch: bool) -> bool:
+    first = layout.slots[0]
+    return single_touch and first.x is not None and first.button is not None and not first.x.relative
+
+
+def _scan_modulus(scan: Value | None) -> int:
+    if scan is None:
+        return 0
+    if scan.logical_max > 0:
+        return scan.logical_max + 1
+    return 1 << scan.size
+
+
+def _fraction(v: Value | None, payload: int) -> float:
+    if v is None or v.logical_max <= v.logical_min:
+        return NAN
+    return (v.read(payload) - v.logical_min) / (v.logical_max - v.logical_min)
+
+
+def _size_mm(v: Value, payload: int, fallback_mm_per_unit: float) -> float:
+    extent = v.extent_mm
+    span = v.logical_max - v.logical_min
+    per_unit = extent / span if extent and span > 0 else fallback_mm_per_unit
+    return v.read(payload) * per_unit
+
+
+def make_hid_decoder(
+    descriptor: bytes,
+    info: DeviceInfo,
+    device_id: str,
+    overrides: dict | None = None,
+) -> HidDecoder:
+    """A decoder for the device with this report descriptor.
+
+    ``overrides`` may hold ``width_mm``, ``height_mm``, ``rotation``, ``flip_x``,
+    ``flip_y``, ``x_min``/``x_max``/``y_min``/``y_max``, ``calibration`` (6 numbers),
+    ``quirks`` (names, ``-NAME`` to drop one), ``release_timeout``, ``scan_time_unit_s``
+    and ``max_contacts``. Raises DescriptorError when the device has no contact report.
+    """
+    options = dict(overrides or {})
+    check_overrides(options)
+    digitizer = Digitizer.from_descriptor(ReportDescriptor.parse(descriptor))
+    extra = options.get("quirks", ())
+    if isinstance(extra, str):
+        extra = extra.replace(",", " ").split()
+    quirks = quirks_for(digitizer, bus_number(info.bus), info.vendor_id, info.product_id, extra)
+    max_contacts = int(options.get("max_contacts", digitizer.max_contacts))
+    decoder = HidDecoder(digitizer, device_id, quirks, options, max_contacts)
+    if not decoder.decodable_report_ids:
+        raise DescriptorError(f"{info.name}: the descriptor has no touch, pen or single-touch report fwd can decode")
+    return decoder
+
+
+def hid_device_info(
+    descriptor: bytes,
+    *,
+    name: str,
+    uri: str,
+    bus: str | int = "usb",
+    vendor_id: int = 0,
+    product_id: int = 0,
+    node: str | None = None,
+    backends: tuple[str, ...] = (),
+    overrides: Mapping[str, Any] | None = None,
+) -> DeviceInfo:
+    """DeviceInfo for a HID digitizer: size in mm and max contacts from its descriptor."""
+    digitizer = Digitizer.from_descriptor(ReportDescriptor.parse(descriptor))
+    options = dict(overrides or {})
+    width = height = NAN
+    main = digitizer.main_finger_layout() or next(
+        (lay for kind in ("pen", "mouse") for lay in digitizer.inputs.values() if lay.kind == kind and lay.slots), None
+    )
+    if main is not None:
+        first = main.slots[0]
+        assert first.x is not None and first.y is not None
+        geometry = build_geometry(first.x, first.y, options)
+        width, height = geometry.width_mm, geometry.height_mm
+    bus_name = BUS_NAMES.get(bus, f"0x{bus:02x}") if isinstance(bus, int) else bus
+    return DeviceInfo(
+        name=name,
+        uri=uri,
+        bus=bus_name,
+        vendor_id=vendor_id,
+        product_id=product_id,
+        width_mm=width,
+        height_mm=height,
+        max_contacts=int(options.get("max_contacts", digitizer.max_contacts)),
+        node=node,
+        backends=backends,
+    )
