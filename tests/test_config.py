@@ -139,6 +139,14 @@ def test_bad_device_uri_and_quirk() -> None:
         "/etc/fwd/fwd.toml:2: devices[0].uri: device URI 'hidraw' has no scheme "
         "(expected e.g. 'sim:' or 'replay:FILE')"
     )
+    assert error_of('[[devices]]\nuri = "sim:?type=fly"\n') == (
+        "/etc/fwd/fwd.toml:2: devices[0].uri: 'sim:?type=fly': bad value for 'type': expected one of "
+        "walk, jog, run, sneak, march, jump_up, jump_short, jump_long; got 'fly'"
+    )
+    assert error_of('[[devices]]\nuri = "replay:x.fwdrec?sped=2"\n') == (
+        "/etc/fwd/fwd.toml:2: devices[0].uri: 'replay:x.fwdrec?sped=2': unknown parameter 'sped'; "
+        "replay: accepts device, realtime, speed, strict"
+    )
     message = error_of('[[devices]]\nuri = "sim:"\nquirks = ["NOT_SEEN_MEANS_UP", "WOBBLY"]\n')
     assert message.startswith("/etc/fwd/fwd.toml:3: devices[0].quirks: unknown quirk 'WOBBLY'; known quirks: ")
     assert parse_settings('[[devices]]\nuri = "sim:"\nquirks = ["MT_QUIRK_NO_AREA"]\n').devices[0].quirks == (

@@ -48,7 +48,7 @@ def test_missing_frames_while_touched_are_late_and_counted() -> None:
     report = stream(times).report()
     assert report.late_frames == 1
     assert report.dropped_frames == 3
-    assert "PROBLEM: 1 late frame(s) while touched, about 3 frame(s) lost" in "\n".join(report.lines())
+    assert "PROBLEM: 1 late frame(s) with one or two contacts, about 3 frame(s) lost in all" in "\n".join(report.lines())
 
 
 def test_idle_gaps_are_not_late_frames() -> None:
@@ -136,11 +136,12 @@ def test_driver_counters_and_decoder_facts_are_reported() -> None:
     report = stream([i * 0.01 for i in range(10)]).report(
         parse_errors={"report": 3, "descriptor": 1},
         driver_drops=2,
-        decoder={"hybrid_frames": 40, "scan_time_wraps": 2, "scan_time_gaps": 5},
+        decoder={"hybrid_frames": 40, "scan_time_wraps": 2, "scan_time_gaps": 5, "scan_time_resyncs": 1},
     )
     lines = report.lines()
     assert "parse errors: descriptor: 1, report: 3" in lines
-    assert "decoder: hybrid_frames: 40, scan_time_gaps: 5, scan_time_wraps: 2" in lines
+    assert "decoder: hybrid_frames: 40, scan_time_gaps: 5, scan_time_resyncs: 1, scan_time_wraps: 2" in lines
+    assert any(line.startswith("WARNING: 1 Scan Time resync(s): device time disagreed") for line in lines)
     assert "PROBLEM: 4 malformed record(s) (descriptor: 1, report: 3)" in lines
     assert "PROBLEM: the driver dropped 2 late or out-of-sequence frame(s)" in lines
     assert "PROBLEM: 5 scan time gaps (frames the device made but fwd never saw)" in lines
@@ -151,6 +152,17 @@ def test_no_frames() -> None:
     assert [v.line() for v in report.verdicts] == [
         "PROBLEM: no frames: the source sent nothing (touch the table while diagnosing)"
     ]
+
+
+def test_late_frames_with_many_contacts_are_only_a_warning() -> None:
+    diagnostics = Diagnostics(INFO)
+    t = 0.0
+    for i in range(60):
+        t += 0.03 if i == 30 else 0.01
+        diagnostics.add_frame(frame(t, (1, 10, 10), (2, 20, 20), (3, 30, 30)))
+    report = diagnostics.report()
+    assert (report.late_frames, report.late_frames_walking) == (1, 0)
+    assert [v.level for v in report.verdicts if "late frame" in v.text] == ["warning"]
 
 
 def test_out_of_order_frames() -> None:

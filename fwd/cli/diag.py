@@ -11,6 +11,7 @@ from typing import Any
 from fwd.drivers.base import Driver
 from fwd.drivers.registry import open_driver
 from fwd.service.diag import Diagnostics, DiagReport
+from fwd.service.diag_hid import HidObserver
 
 #: exit status when the diagnosis found a problem (1 is an error of fwd itself)
 PROBLEMS_FOUND = 3
@@ -53,9 +54,18 @@ def decoder_facts(driver: Driver) -> dict[str, Any]:
 def diagnose(driver: Driver, seconds: float | None, poll: float = 0.25) -> tuple[Diagnostics, DiagReport]:
     """Read ``driver`` until it is exhausted or ``seconds`` pass (host or stream time)."""
     diagnostics = Diagnostics()
-    driver.raw_sink = diagnostics.add_raw
+    observer: HidObserver | None = None
+
+    def sink(t: float, kind: str, data: bytes) -> None:
+        diagnostics.add_raw(t, kind, data)
+        if observer is not None:
+            observer.feed(t, kind, data)
+
+    driver.raw_sink = sink
     with driver:
         diagnostics.info = driver.info
+        if driver.hid_descriptor is not None:
+            observer = HidObserver(driver.hid_descriptor, driver.info, driver.device_id)
         live_limit = 10.0 if seconds is None else seconds
         started = time.monotonic()
         first_t: float | None = None
@@ -68,9 +78,8 @@ def diagnose(driver: Driver, seconds: float | None, poll: float = 0.25) -> tuple
                     break
             if time.monotonic() - started >= live_limit and not _is_recording(driver):
                 break
-        report = diagnostics.report(
-            driver.stats.parse_errors, driver.stats.drops, decoder_facts(driver)
-        )
+        facts = decoder_facts(driver) or (observer.facts() if observer is not None else {})
+        report = diagnostics.report(driver.stats.parse_errors, driver.stats.drops, facts)
     return diagnostics, report
 
 

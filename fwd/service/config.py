@@ -75,6 +75,28 @@ def device_uri(value: str) -> str | None:
         return str(exc)
     if uri.scheme not in available_schemes():
         return f"unknown device scheme {uri.scheme!r}; known schemes: {', '.join(available_schemes())}"
+    return _driver_accepts(uri)
+
+
+def _driver_accepts(uri: Any) -> str | None:
+    """Construct (never open) the driver so its parameters are checked now, not at run time.
+
+    A driver whose optional dependency is missing is left to run time, where opening it
+    reports the extra to install.
+    """
+    from fwd.drivers.registry import resolve_driver
+    from fwd.errors import DriverUnavailable, FwdError
+
+    try:
+        driver_class = resolve_driver(uri.scheme)
+    except DriverUnavailable:
+        return None
+    try:
+        driver_class(uri)
+    except FwdError as exc:
+        return str(exc)
+    except (TypeError, ValueError) as exc:
+        return f"{uri.text!r}: {exc}"
     return None
 
 

@@ -87,6 +87,7 @@ class DiagReport:
     jitter_ms: float
     interval_p99_ms: float
     late_frames: int
+    late_frames_walking: int
     dropped_frames: int
     out_of_order_frames: int
     driver_drops: int
@@ -134,7 +135,8 @@ class DiagReport:
             f"p99 {self.interval_p99_ms:.2f} ms"
         )
         out.append(
-            f"late frames: {self.late_frames} (about {self.dropped_frames} lost), out of order: "
+            f"late frames: {self.late_frames} ({self.late_frames_walking} with 1-2 contacts; about "
+            f"{self.dropped_frames} lost), out of order: "
             f"{self.out_of_order_frames}, dropped by the driver: {self.driver_drops}"
         )
         errors = ", ".join(f"{k}: {v}" for k, v in sorted(self.parse_errors.items()))
@@ -271,6 +273,7 @@ class Diagnostics:
             jitter_ms=timing["jitter"] * 1000,
             interval_p99_ms=timing["p99"] * 1000,
             late_frames=int(timing["late"]),
+            late_frames_walking=int(timing["late_walking"]),
             dropped_frames=int(timing["dropped"]),
             out_of_order_frames=self.out_of_order,
             driver_drops=driver_drops,
@@ -311,7 +314,7 @@ class Diagnostics:
 
 def _timing(times: np.ndarray, counts: np.ndarray) -> dict[str, float]:
     """Nominal interval, jitter, p99, late and dropped frames, over touched intervals."""
-    empty = {"nominal": math.nan, "jitter": math.nan, "p99": math.nan, "late": 0, "dropped": 0}
+    empty = {"nominal": math.nan, "jitter": math.nan, "p99": math.nan, "late": 0, "dropped": 0, "late_walking": 0}
     if times.size < 3:
         return empty
     intervals = np.diff(times)
@@ -321,12 +324,15 @@ def _timing(times: np.ndarray, counts: np.ndarray) -> dict[str, float]:
     nominal = float(np.median(touched))
     regular = touched[touched <= LATE_FACTOR * nominal]
     late = touched[touched > LATE_FACTOR * nominal]
+    held = counts[:-1][(counts[:-1] > 0) & (intervals > 0)]
     return {
         "nominal": nominal,
         "jitter": float(np.std(regular)),
         "p99": float(np.percentile(touched, 99)),
         "late": float(late.size),
         "dropped": float(np.sum(np.maximum(np.round(late / nominal) - 1, 1))),
+        # late intervals while at most two fingers were down: what finger walking uses
+        "late_walking": float(np.sum((touched > LATE_FACTOR * nominal) & (held <= 2))),
     }
 
 
@@ -361,9 +367,13 @@ def verdicts(report: DiagReport) -> list[Verdict]:
     if math.isfinite(nominal) and report.jitter_ms > MAX_JITTER_FRACTION * nominal:
         add("warning", f"timing jitter {report.jitter_ms:.2f} ms is over {MAX_JITTER_FRACTION:.0%} of the "
                        f"{nominal:.2f} ms frame interval (busy host or USB hub?)")
-    if report.late_frames:
-        add("problem", f"{report.late_frames} late frame(s) while touched, about {report.dropped_frames} "
-                       "frame(s) lost (USB bandwidth, a busy host, or the device skipping scans)")
+    if report.late_frames_walking:
+        add("problem", f"{report.late_frames_walking} late frame(s) with one or two contacts, about "
+                       f"{report.dropped_frames} frame(s) lost in all (USB bandwidth, a busy host, or the device "
+                       "skipping scans)")
+    elif report.late_frames:
+        add("warning", f"{report.late_frames} late frame(s), all with three or more contacts: the device "
+                       "scans slower with many fingers down (finger walking uses two)")
     if report.out_of_order_frames:
         add("problem", f"{report.out_of_order_frames} frame(s) out of time order")
     if report.driver_drops:
@@ -371,6 +381,9 @@ def verdicts(report: DiagReport) -> list[Verdict]:
     for key in ("scan_time_gaps", "fseq_gaps"):
         if report.decoder.get(key):
             add("problem", f"{report.decoder[key]} {key.replace('_', ' ')} (frames the device made but fwd never saw)")
+    if report.decoder.get("scan_time_resyncs"):
+        add("warning", f"{report.decoder['scan_time_resyncs']} Scan Time resync(s): device time disagreed "
+                       "with host time (a wrong Scan Time unit or wrap point, or reports delayed on the way)")
     if report.parse_errors:
         kinds = ", ".join(f"{k}: {v}" for k, v in sorted(report.parse_errors.items()))
         add("problem", f"{sum(report.parse_errors.values())} malformed record(s) ({kinds})")
