@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.calibration import CalibratedClassifierCV
 from sklearn.neighbors import KNeighborsClassifier
 from sklearn.pipeline import Pipeline, make_pipeline
 from sklearn.preprocessing import StandardScaler
@@ -72,6 +73,48 @@ class MahalanobisClassifier(ClassifierMixin, BaseEstimator):
         return self.classes_[np.argmin(self.mahalanobis(X), axis=1)]
 
 
+class SVMClassifier(ClassifierMixin, BaseEstimator):
+    """A support vector machine whose class probabilities come from sigmoid calibration.
+
+    ``predict`` is the SVM's own decision; ``predict_proba`` is a calibrated copy fitted by
+    cross-validation (scikit-learn retires ``SVC(probability=True)``). With too few
+    performances per type to cross-validate, probabilities are one-hot on the prediction.
+    """
+
+    def __init__(self, kernel: str = "rbf", C: float = 1.0, gamma: str | float = "scale") -> None:
+        self.kernel = kernel
+        self.C = C
+        self.gamma = gamma
+
+    def _svc(self) -> SVC:
+        return SVC(kernel=self.kernel, C=self.C, gamma=self.gamma)
+
+    def fit(self, X: Any, y: Any) -> SVMClassifier:
+        X = np.asarray(X, dtype=float)
+        y = np.asarray(y)
+        self.svc_ = self._svc().fit(X, y)
+        self.classes_ = self.svc_.classes_
+        self.n_features_in_ = X.shape[1]
+        smallest = int(np.unique(y, return_counts=True)[1].min())
+        self.calibrated_ = None
+        if smallest >= 2:
+            folds = min(3, smallest)
+            self.calibrated_ = CalibratedClassifierCV(self._svc(), method="sigmoid", cv=folds, ensemble=False).fit(X, y)
+        return self
+
+    def predict(self, X: Any) -> np.ndarray:
+        check_is_fitted(self, "svc_")
+        return self.svc_.predict(np.asarray(X, dtype=float))
+
+    def predict_proba(self, X: Any) -> np.ndarray:
+        check_is_fitted(self, "svc_")
+        X = np.asarray(X, dtype=float)
+        if self.calibrated_ is not None:
+            return self.calibrated_.predict_proba(X)
+        predicted = self.svc_.predict(X)
+        return (predicted[:, None] == self.classes_[None, :]).astype(float)
+
+
 def make_classifier(name: str, **settings: Any) -> Pipeline:
     """A fresh (unfitted) standardise-then-classify pipeline by name (see CLASSIFIERS)."""
     return make_pipeline(StandardScaler(), _estimator(name, settings))
@@ -83,9 +126,9 @@ def _estimator(name: str, settings: dict[str, Any]) -> BaseEstimator:
     if name == "mahalanobis":
         return MahalanobisClassifier(**settings)
     if name == "svm_linear":
-        return SVC(kernel="linear", probability=True, random_state=0, **{"C": 1.0, **settings})
+        return SVMClassifier(kernel="linear", **{"C": 1.0, **settings})
     if name == "svm_rbf":
-        return SVC(kernel="rbf", probability=True, random_state=0, **{"C": 10.0, "gamma": "scale", **settings})
+        return SVMClassifier(kernel="rbf", **{"C": 10.0, "gamma": "scale", **settings})
     raise ModelError(f"unknown classifier {name!r}; known: {', '.join(CLASSIFIERS)}")
 
 

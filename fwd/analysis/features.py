@@ -37,15 +37,16 @@ def compute_features(performance: Performance, path: PathEstimate, finger_mm: fl
     footprints = performance.footprints
     frequency = stride_frequency(footprints)
     duration = span[1] - span[0]
+    steps = {"direct": direct_steps(footprints), "path": path_steps(path, len(footprints))}
+    scales = {"absolute": 1.0, "relative": 1.0 / finger_mm}
     result: dict[str, np.ndarray] = {}
-    for distances_name, steps in (("direct", direct_steps(footprints)), ("path", path_steps(path, len(footprints)))):
-        for units_name, scale in (("absolute", 1.0), ("relative", 1.0 / finger_mm)):
-            travelled = float(steps.sum()) * scale
-            velocity = travelled / duration if duration > 0.0 else 0.0
-            mean_step = float(steps.mean()) * scale if len(steps) else 0.0
-            result[f"{units_name}_{distances_name}"] = np.array(
-                [*proportions, velocity, frequency, mean_step], dtype=float
-            )
+    for variant in VARIANTS:
+        units, distances = variant.split("_")
+        step, scale = steps[distances], scales[units]
+        travelled = float(step.sum()) * scale
+        velocity = travelled / duration if duration > 0.0 else 0.0
+        mean_step = float(step.mean()) * scale if len(step) else 0.0
+        result[variant] = np.array([*proportions, velocity, frequency, mean_step], dtype=float)
     return result
 
 

@@ -72,7 +72,8 @@ class LocomotionModel:
         vector = np.asarray(variants[self.variant], dtype=float).reshape(1, -1)
         probabilities = self.predict_proba(vector)[0]
         predicted = str(self.predict(vector)[0])
-        return predicted, {c: float(p) for c, p in zip(self.classes_, probabilities)}
+        by_class = {c: float(p) for c, p in zip(self.classes_, probabilities)}
+        return predicted, {kind: by_class.get(kind, 0.0) for kind in LOCOMOTION_TYPES}
 
     def predict(self, X: np.ndarray) -> np.ndarray:
         self._check_fitted()
@@ -132,7 +133,7 @@ class LocomotionModel:
             raise ModelError(f"{origin}: {exc}") from None
 
     def save(self, path: str | Path) -> None:
-        Path(path).write_text(json.dumps(self.to_json(), indent=1) + "\n", encoding="utf-8")
+        Path(path).write_text(dumps_model(self.to_json()), encoding="utf-8")
 
     @classmethod
     def load(cls, path: str | Path) -> LocomotionModel:
@@ -145,6 +146,18 @@ class LocomotionModel:
         except json.JSONDecodeError as exc:
             raise ModelError(f"{path}:{exc.lineno}: not JSON ({exc.msg})") from None
         return cls.from_json(data, str(path))
+
+
+def dumps_model(data: dict[str, Any]) -> str:
+    """Model JSON with one key per line and one feature vector per line (small, diffable)."""
+    lines = []
+    for key, value in data.items():
+        if key == "features":
+            rows = ",\n  ".join(json.dumps(row) for row in value)
+            lines.append(f'"features": [\n  {rows}\n]')
+        else:
+            lines.append(f"{json.dumps(key)}: {json.dumps(value)}")
+    return "{\n" + ",\n".join(lines) + "\n}\n"
 
 
 _default: LocomotionModel | None = None

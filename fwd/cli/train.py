@@ -1,0 +1,47 @@
+"""``fwd train DATASET -o MODEL.json`` — fit a locomotion model on labelled recordings."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections import Counter
+from pathlib import Path
+
+from fwd.analysis.classify import CLASSIFIERS
+from fwd.analysis.dataset import load_dataset
+from fwd.analysis.features import VARIANTS
+from fwd.analysis.model import LocomotionModel
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "train", help="train a locomotion classifier on a folder of labelled recordings",
+        description="DATASET is a folder of .fwdrec recordings labelled type, subject and finger_mm "
+        "(fwd record --label ...). The model file is JSON (feature vectors, labels, classifier and "
+        "variant) and is refitted when loaded.",
+        epilog="examples:\n  fwd train recordings/ -o model.json\n"
+        "  fwd train recordings/ -o model.json --classifier knn5 --variant relative_path",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("dataset", type=Path, metavar="DATASET", help="folder of labelled .fwdrec files")
+    parser.add_argument("-o", "--output", type=Path, required=True, metavar="MODEL", help="model JSON to write")
+    parser.add_argument("--classifier", choices=CLASSIFIERS, default="svm_rbf", help="default svm_rbf")
+    parser.add_argument("--variant", choices=VARIANTS, default="relative_path", help="default relative_path")
+    parser.add_argument("--source-note", default="", metavar="TEXT", help="where the data came from (stored)")
+    parser.set_defaults(func=run)
+
+
+def progress(done: int, total: int, name: str) -> None:
+    print(f"\rreading {done}/{total} {name[:40]:<40}", end="" if done < total else "\n", file=sys.stderr, flush=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    dataset = load_dataset(args.dataset, progress if sys.stderr.isatty() else None)
+    note = args.source_note or f"fwd train {args.dataset.name}: {len(dataset)} performances"
+    model = LocomotionModel(args.classifier, args.variant, source=note)
+    model.fit(dataset.features[args.variant], dataset.labels, dataset.subjects)
+    model.save(args.output)
+    counts = ", ".join(f"{k} {v}" for k, v in sorted(Counter(dataset.labels).items()))
+    print(f"trained {args.classifier} on {args.variant}: {len(dataset)} performances of "
+          f"{len(set(dataset.subjects))} subjects ({counts}); wrote {args.output}", file=sys.stderr)
+    return 0
