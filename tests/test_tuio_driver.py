@@ -211,3 +211,16 @@ def test_recorded_datagrams_replay_through_the_same_decoder(tmp_path, corpus) ->
     assert [(f.device, [(c.id, round(c.x, 6), round(c.y, 6)) for c in f.contacts]) for f in replayed] == strip
     assert [f.t for f in replayed] == pytest.approx([f.t for f in live], abs=1e-6)
     assert live[0].contacts[0].x == pytest.approx(500 * (1 - 0.5))  # flip_x survived the round trip
+
+
+def test_driver_releases_contacts_of_a_sender_that_fell_silent() -> None:
+    with open_driver("tuio:udp://127.0.0.1:0?release_timeout=0.2") as driver, socket.socket(
+        socket.AF_INET, socket.SOCK_DGRAM
+    ) as sender:
+        sender.sendto(tuio1_frame(1, {1: (0.5, 0.5)}, source="gone"), driver.address)
+        down = driver.read(2.0)
+        released = driver.read(2.0)  # nothing more is sent: the lift must come from the timeout
+    assert down is not None and len(down.contacts) == 1
+    assert released is not None and released.contacts == () and released.device == "tuio-gone"
+    assert released.t - down.t >= 0.2
+    assert driver.decoder.counters["timeout_releases"] == 1

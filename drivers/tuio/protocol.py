@@ -17,7 +17,7 @@ from fwd.drivers.tuio.geometry import clamp_unit, in_unit_range
 from fwd.drivers.tuio.osc import OscDatagram, OscItem, TuioDatagramError, ntp_seconds
 
 NAN = math.nan
-Protocol = Literal["tuio", "tuio2"]
+Version = Literal["tuio", "tuio2"]  # TUIO 1.1 or 2.0 (also the device id prefix)
 Profile = Literal["cursor", "blob"]
 
 TUIO1_PREFIX = "/tuio/"
@@ -45,7 +45,7 @@ class Sample:
 class FrameUpdate:
     """What one TUIO frame says: alive lists per profile and the samples it sets."""
 
-    protocol: Protocol
+    protocol: Version
     source: str | None = None
     fseq: int = -1
     device_time: float | None = None
@@ -67,7 +67,7 @@ def updates_from(datagram: OscDatagram) -> tuple[list[FrameUpdate], list[TuioDat
     """Interpret a parsed datagram; raise when it holds no TUIO message at all."""
     issues: list[TuioDatagramError] = []
     updates: list[FrameUpdate] = []
-    current: dict[Protocol, FrameUpdate] = {}
+    current: dict[Version, FrameUpdate] = {}
     seen_tuio = False
     for item in datagram.messages:
         if item.address.startswith(TUIO2_PREFIX):
