@@ -1,0 +1,183 @@
+"""``fwd animate SOURCE -o OUT.bvh|OUT.json`` — full-body animation of each performance."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from fwd.cli._common import print_json, source_uri
+from fwd.errors import ConfigError, FwdError, MotionError
+from fwd.model import Footprint, Performance, json_value
+from fwd.motion.gaits import LOCOMOTION_TYPES
+
+DEFAULT_FINGER_MM = 75.0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "animate", help="edit a full-body animation along each performance's path",
+        description="Estimate each performance's path, classify its locomotion type (or take --type), "
+        "edit the canonical clip of that type along the path with the character's leg length equal to "
+        "the finger length, and write BVH (metres, Y up; X = table x, Z = table y) or a JSON clip. "
+        "SOURCE is a recording / device URI or a footprints JSON file {\"footprints\": [{x, y, t_down, t_up}]}. "
+        "With several performances, OUT gets a -2, -3, ... suffix for the second and later ones.",
+        epilog="examples:\n  fwd animate walk.fwdrec -o walk.bvh --preview walk.png\n"
+        "  fwd animate steps.json --type jog --finger-mm 80 -o jog.json",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("source", metavar="SOURCE", help="recording, device URI or footprints JSON file")
+    parser.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.bvh|OUT.json")
+    parser.add_argument("--type", choices=LOCOMOTION_TYPES, help="locomotion type (default: classified)")
+    parser.add_argument("--finger-mm", type=float, metavar="F", help="finger length in mm (default: recording label, else 75)")
+    parser.add_argument("--clip", type=Path, metavar="FILE.bvh", help="edit this BVH clip instead of the canonical one")
+    parser.add_argument("--loop", metavar="START:STOP", help="loop frame range of --clip (default: searched)")
+    parser.add_argument("--clips", type=Path, metavar="FOLDER", help="a clip library folder with clips.json")
+    parser.add_argument("--retime", action="store_true", help="retime toward the performance's duration (within +-30%%)")
+    parser.add_argument("--preview", type=Path, metavar="OUT.png", help="also draw a preview image (needs fwd[plot])")
+    parser.add_argument("--json", action="store_true", help="print each animation's summary as JSON")
+    parser.set_defaults(func=run)
+
+
+@dataclass
+class _Job:
+    performance: Performance
+    path: np.ndarray
+    kind: str
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.output.suffix.lower() not in (".bvh", ".json"):
+        raise ConfigError(f"output {args.output} must end in .bvh or .json")
+    if args.finger_mm is not None and not (math.isfinite(args.finger_mm) and args.finger_mm > 0):
+        raise ConfigError(f"--finger-mm must be a positive number, got {args.finger_mm}")
+    from fwd.motion.edit import animate_along_path
+
+    performances = _performances(args.source)
+    if not performances:
+        raise MotionError(f"{args.source}: no performance with footprints found")
+    library = _library(args)
+    written = 0
+    for number, perf in enumerate(performances, start=1):
+        finger = args.finger_mm or (perf.finger_mm if math.isfinite(perf.finger_mm) else DEFAULT_FINGER_MM)
+        job = _prepare(perf, args.type, finger)
+        clip = library(job.kind)
+        animation = animate_along_path(job.path, job.kind, finger, perf.footprints, clip=clip, retime=args.retime)
+        out = _numbered(args.output, number)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        if out.suffix.lower() == ".bvh":
+            out.write_text(animation.to_bvh())
+        else:
+            out.write_text(json.dumps(json_value(animation.to_json())) + "\n")
+        summary = animation.summary()
+        preview = None
+        if args.preview:
+            from fwd.motion.preview import render_preview
+
+            preview = render_preview(animation, job.path, perf.footprints, _numbered(args.preview, number),
+                                     title=f"{Path(args.source).name} #{number}: {job.kind}")
+        _report(number, job.kind, finger, out, preview, summary, args.json)
+        written += 1
+    return 0 if written else 1
+
+
+def _performances(source: str) -> list[Performance]:
+    path = Path(source)
+    if path.suffix.lower() == ".json":
+        from fwd.analysis.footprints import footprints_from_json
+
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise ConfigError(f"{path}: cannot read: {exc.strerror or exc}") from None
+        except json.JSONDecodeError as exc:
+            raise ConfigError(f"{path}:{exc.lineno}: not valid JSON: {exc.msg}") from None
+        footprints = footprints_from_json(data, str(path))
+        if not footprints:
+            return []
+        finger = data.get("finger_mm") if isinstance(data, dict) else None
+        perf = Performance(
+            index=0, device=str(path), t_begin=min(f.t_down for f in footprints),
+            t_end=max(f.t_up for f in footprints), footprints=list(footprints),
+            finger_mm=float(finger) if isinstance(finger, (int, float)) and not isinstance(finger, bool) else math.nan,
+        )
+        return [perf]
+    from fwd.pipeline import performances_from_source
+
+    return [p for p in performances_from_source(source_uri(source)) if p.footprints]
+
+
+def _prepare(perf: Performance, kind: str | None, finger_mm: float) -> _Job:
+    from fwd.analysis.path import estimate_path
+
+    path = estimate_path(perf.footprints).points
+    if len(path) == 0:
+        raise MotionError(f"performance {perf.index}: no path could be estimated")
+    if kind is None:
+        kind = _classify(perf, finger_mm)
+    return _Job(perf, np.asarray(path, dtype=float), kind)
+
+
+def _classify(perf: Performance, finger_mm: float) -> str:
+    try:
+        from fwd.analysis import analyze_performance
+    except ImportError as exc:
+        raise MotionError(f"no classifier available ({exc}); give --type") from None
+    try:
+        kind = analyze_performance(perf, finger_mm)["type"]
+    except FwdError as exc:
+        raise MotionError(f"performance {perf.index}: cannot classify ({exc}); give --type") from None
+    if kind not in LOCOMOTION_TYPES:
+        raise MotionError(f"performance {perf.index}: classifier returned unknown type {kind!r}; give --type")
+    return kind
+
+
+def _library(args: argparse.Namespace):
+    if args.clip and args.clips:
+        raise ConfigError("give either --clip or --clips, not both")
+    if args.loop and not args.clip:
+        raise ConfigError("--loop applies to --clip")
+    if args.clip:
+        from fwd.motion.library import load_user_clip
+
+        loop = _parse_loop(args.loop) if args.loop else None
+        return lambda kind: load_user_clip(args.clip, kind, loop)
+    if args.clips:
+        from fwd.motion.library import ClipLibrary
+
+        library = ClipLibrary.from_folder(args.clips)
+        return library.clip
+    return lambda kind: None
+
+
+def _parse_loop(text: str) -> tuple[int, int]:
+    try:
+        start, stop = (int(v) for v in text.split(":"))
+    except ValueError:
+        raise ConfigError(f"--loop must be START:STOP frame numbers, got {text!r}") from None
+    return start, stop
+
+
+def _numbered(path: Path, number: int) -> Path:
+    return path if number == 1 else path.with_name(f"{path.stem}-{number}{path.suffix}")
+
+
+def _report(number: int, kind: str, finger: float, out: Path, preview: Path | None, summary: dict, as_json: bool) -> None:
+    if as_json:
+        print_json(json_value({"performance": number, "type": kind, "finger_mm": finger, "output": str(out),
+                               "preview": str(preview) if preview else None, "animation": summary}))
+        return
+    adherence = summary["path_adherence"]
+    skate = summary["foot_skate"]
+    line = (f"#{number} {kind:<10} {summary['frames']:>5} frames {summary['duration_s']:5.1f} s  "
+            f"root to path {adherence['mean_mm']:.1f} mm  foot skate {skate['max_cm_human']:.1f} cm  -> {out}")
+    if preview:
+        line += f", {preview}"
+    print(line)
+
+
+__all__ = ["register", "run", "Footprint"]

@@ -1,0 +1,137 @@
+"""Preview image of an animation: a top view of the table (footprints, estimated path, the
+character's root and feet) and a 3/4 view strobe of the character along its path, as in
+the paper's Figure 9. matplotlib is the optional extra "plot", imported lazily.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from fwd.errors import ExtraMissing, MotionError
+from fwd.model import Footprint
+from fwd.motion.animation import Animation
+
+STROBE_POSES = 9
+VIEW_ELEVATION_DEG = 22.0
+VIEW_AZIMUTH_DEG = 40.0  # camera off the character's front, toward its left
+LEFT, RIGHT, CENTRE = "#1f6fb4", "#c8402e", "#555555"
+
+
+def _pyplot():
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as exc:
+        raise ExtraMissing("the animation preview", "plot", str(exc)) from None
+    return plt
+
+
+def _bone_colours(names: Sequence[str]) -> list[str]:
+    colours = []
+    for name in names:
+        lowered = name.lower()
+        if lowered.startswith(("left", "l_")) or (lowered.startswith("l") and not lowered.startswith("lo")):
+            colours.append(LEFT)
+        elif lowered.startswith(("right", "r_")) or lowered.startswith("r"):
+            colours.append(RIGHT)
+        else:
+            colours.append(CENTRE)
+    return colours
+
+
+def _camera(heading: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Screen right, screen up and toward-camera axes for a 3/4 view of a character
+    travelling with ``heading`` (radians about +Y, 0 = +Z)."""
+    az = heading + np.radians(VIEW_AZIMUTH_DEG)
+    el = np.radians(VIEW_ELEVATION_DEG)
+    toward = np.array([np.sin(az) * np.cos(el), np.sin(el), np.cos(az) * np.cos(el)])
+    right = np.cross(np.array([0.0, 1.0, 0.0]), toward)
+    right /= np.linalg.norm(right)
+    up = np.cross(toward, right)
+    return right, up, toward
+
+
+def render_preview(
+    animation: Animation,
+    path_xy_mm: np.ndarray | None,
+    footprints: Sequence[Footprint] | None,
+    out_png: Path,
+    title: str = "",
+) -> Path:
+    """Write the preview PNG and return its path."""
+    plt = _pyplot()
+    clip = animation.clip
+    if clip.frame_count == 0:
+        raise MotionError("cannot preview an animation without frames")
+    geometry = animation.geometry
+    positions = geometry.global_pos * 1000.0  # mm, table scale
+    path = np.asarray(path_xy_mm if path_xy_mm is not None else animation.path_xy_mm, dtype=float).reshape(-1, 2)
+    prints = list(footprints if footprints is not None else animation.footprints)
+
+    fig, (top, side) = plt.subplots(1, 2, figsize=(11, 5), gridspec_kw={"width_ratios": [1, 1.5]})
+    _draw_top_view(top, positions, geometry, path, prints)
+    _draw_strobe(side, positions, geometry, clip.skeleton.parents, clip.skeleton.names)
+    summary = animation.summary()
+    caption = (
+        f"{animation.locomotion_type}: {summary['frames']} frames, {summary['duration_s']:.1f} s, "
+        f"root to path {summary['path_adherence']['mean_mm']:.1f} mm, "
+        f"foot skate {summary['foot_skate']['max_cm_human']:.1f} cm (human scale)"
+    )
+    fig.suptitle(f"{title}\n{caption}" if title else caption, fontsize=10)
+    fig.tight_layout()
+    out_png = Path(out_png)
+    out_png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out_png, dpi=80)
+    plt.close(fig)
+    return out_png
+
+
+def _draw_top_view(ax, positions, geometry, path, prints) -> None:
+    """Table seen from above: x right, y toward the user (down the image)."""
+    if len(path):
+        ax.plot(path[:, 0], path[:, 1], color="#999999", lw=2.5, alpha=0.6, label="estimated path")
+    if prints:
+        xy = np.array([[f.x, f.y] for f in prints])
+        ax.scatter(xy[:, 0], xy[:, 1], s=60, facecolors="none", edgecolors="#222222", lw=1.2, label="footprints", zorder=4)
+        for i, (x, y) in enumerate(xy):
+            ax.annotate(str(i + 1), (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7)
+    ax.plot(positions[:, 0, 0], positions[:, 0, 2], color=CENTRE, lw=1.2, label="character root")
+    for side, colour in (("left", LEFT), ("right", RIGHT)):
+        ankle = positions[:, geometry.legs[side].ankle]
+        ax.plot(ankle[:, 0], ankle[:, 2], color=colour, lw=0.8, alpha=0.8, label=f"{side} foot")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.invert_yaxis()  # +y toward the user, at the bottom of the image
+    ax.set_xlabel("table x (mm)")
+    ax.set_ylabel("table y (mm, toward user)")
+    ax.set_title("top view", fontsize=9)
+    ax.legend(fontsize=7, loc="best")
+
+
+def _draw_strobe(ax, positions, geometry, parents, names) -> None:
+    root = positions[:, 0, [0, 2]]
+    travel = root[-1] - root[0]
+    heading = float(np.arctan2(travel[0], travel[1])) if np.linalg.norm(travel) > 1e-6 else float(geometry.facing()[0])
+    right, up, toward = _camera(heading)
+    colours = _bone_colours(names)
+    ground = positions.copy()
+    ground[..., 1] = 0.0
+    ax.plot(ground[:, 0] @ right, ground[:, 0] @ up, color="#bbbbbb", lw=1.0)
+    frames = np.unique(np.linspace(0, len(positions) - 1, STROBE_POSES).round().astype(int))
+    # far poses first so near ones are drawn over them
+    depth = positions[frames, 0] @ toward
+    for rank, f in enumerate(frames[np.argsort(depth)]):
+        alpha = 0.35 + 0.65 * (np.flatnonzero(frames == f)[0] + 1) / len(frames)
+        for j, p in enumerate(parents):
+            if p < 0:
+                continue
+            segment = positions[f, [p, j]]
+            ax.plot(segment @ right, segment @ up, color=colours[j], lw=1.6, alpha=alpha, solid_capstyle="round")
+        del rank
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.axis("off")
+    ax.set_title("3/4 view, poses along the path", fontsize=9)
