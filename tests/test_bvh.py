@@ -126,3 +126,21 @@ def test_zero_frames_gives_an_empty_clip_that_round_trips() -> None:
     again = read_bvh(write_bvh(clip), unit_to_m=1.0)
     assert again.frame_count == 0
     assert again.skeleton.names == clip.skeleton.names
+
+
+def test_written_bvh_agrees_with_an_independent_parser(tmp_path: Path) -> None:
+    bvhio = pytest.importorskip("bvhio")
+    from fwd.motion.gaits import canonical_clip
+
+    for kind in ("walk", "jump_long"):
+        clip = canonical_clip(kind)
+        path = tmp_path / f"{kind}.bvh"
+        path.write_text(write_bvh(clip))
+        hierarchy = bvhio.readAsHierarchy(str(path))
+        joints = {joint.Name: joint for joint, _, _ in hierarchy.layout()}
+        _, positions = forward_kinematics(clip)
+        for frame in (0, clip.frame_count // 3, clip.frame_count - 1):
+            hierarchy.loadPose(frame)
+            for name, joint in joints.items():
+                ours = positions[frame, clip.skeleton.index(name)]
+                assert np.abs(np.array(joint.PositionWorld) - ours).max() < 1e-5, (kind, frame, name)
