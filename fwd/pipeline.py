@@ -24,33 +24,66 @@ class Step:
 
 
 class Pipeline:
-    def __init__(self, options: SegmenterOptions | None = None, release_timeout: float = 0.25) -> None:
+    """Tracker plus one segmenter per ``Frame.device`` (one driver may carry several
+    devices, e.g. several TUIO sources on one socket: their performances stay apart).
+
+    ``release_timeout`` is the tracker's last resort for a device that went silent; drivers
+    that know better release contacts themselves (HID ~100 ms, TUIO per sender), and
+    TUIO senders may legitimately say nothing while a finger holds still, hence 1 s.
+    """
+
+    def __init__(self, options: SegmenterOptions | None = None, release_timeout: float = 1.0) -> None:
+        self.options = options
         self.tracker = Tracker(release_timeout)
-        self.segmenter = Segmenter(options)
+        self.segmenters: dict[str, Segmenter] = {}
         self.frames = 0
+        self._next_index = 0
 
     def feed(self, frame: Frame) -> Step:
         self.frames += 1
         step = Step(self.tracker.feed(frame))
-        step.segment_events = self.segmenter.tick(frame.t)
-        for event in step.touch_events:
-            step.segment_events += self.segmenter.feed(event)
+        step.segment_events = self._segmenter(frame.device).tick(frame.t)
+        self._segment(step)
         return step
 
     def tick(self, t: float) -> Step:
         step = Step(self.tracker.tick(t))
-        for event in step.touch_events:
-            step.segment_events += self.segmenter.feed(event)
-        step.segment_events += self.segmenter.tick(t)
+        self._segment(step)
+        for segmenter in self.segmenters.values():
+            step.segment_events += segmenter.tick(t)
         return step
 
     def flush(self) -> Step:
         """End of stream (or end on request): release touches, end performances."""
         step = Step(self.tracker.flush())
-        for event in step.touch_events:
-            step.segment_events += self.segmenter.feed(event)
-        step.segment_events += self.segmenter.flush()
+        self._segment(step)
+        for segmenter in self.segmenters.values():
+            step.segment_events += segmenter.flush()
         return step
+
+    def _segment(self, step: Step) -> None:
+        for event in step.touch_events:
+            step.segment_events += self._segmenter(event.device).feed(event)
+
+    def _segmenter(self, device: str) -> Segmenter:
+        if device not in self.segmenters:
+            segmenter = Segmenter(self.options, device)
+            segmenter.share_index(self)
+            self.segmenters[device] = segmenter
+        return self.segmenters[device]
+
+    def next_index(self) -> int:
+        """Performance numbers unique across this pipeline's devices."""
+        index, self._next_index = self._next_index, self._next_index + 1
+        return index
+
+    @property
+    def excluded(self) -> dict[str, int]:
+        total: dict[str, int] = {}
+        for segmenter in self.segmenters.values():
+            for key, value in segmenter.excluded.items():
+                total[key] = total.get(key, 0) + value
+        return total
 
 
 def ended_performances(step: Step) -> list[Performance]:

@@ -1,8 +1,9 @@
 """ZeroMQ publishing (DESIGN §8): an XPUB socket with a last-value cache.
 
-The pipeline never waits on subscribers: sends are non-blocking, and a message that would
-block (a slow subscriber past the high-water mark) is dropped and counted; subscribers see
-the gap in ``seq``. Late joiners get the latest ``device`` message and the last
+The pipeline never waits on subscribers: sends are non-blocking, and ZeroMQ drops a message
+for a subscriber whose queue is past the high-water mark (that subscriber alone loses it and
+sees the gap in ``seq``; the others are unaffected). ``dropped`` counts the rarer case where
+the socket refuses a send outright. Late joiners get the latest ``device`` message and the last
 ``performance`` state of every device as soon as their subscription arrives.
 """
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -90,6 +91,7 @@ class Segmenter:
         self._performers: list[_Performer] = []
         self._touch_owner: dict[int, _Performer | None] = {}
         self._next_index = 0
+        self._index_source: Callable[[], int] | None = None
         self.excluded: Counter[str] = Counter()
         self.performances_ended = 0
 
@@ -114,6 +116,10 @@ class Segmenter:
         for performer in list(self._performers):
             out += self._end(performer)
         return out
+
+    def share_index(self, owner: object) -> None:
+        """Number performances from ``owner.next_index()`` (unique across segmenters)."""
+        self._index_source = owner.next_index  # type: ignore[attr-defined]
 
     @property
     def active_performances(self) -> list[Performance]:
@@ -217,8 +223,11 @@ class Segmenter:
 
     # -- performers --------------------------------------------------------------------
     def _begin(self, t: float, device: str) -> _Performer:
-        perf = Performance(index=self._next_index, device=device or self.device, t_begin=t, t_end=t)
-        self._next_index += 1
+        if self._index_source is not None:
+            index = self._index_source()
+        else:
+            index, self._next_index = self._next_index, self._next_index + 1
+        perf = Performance(index=index, device=device or self.device, t_begin=t, t_end=t)
         performer = _Performer(perf, last_activity=t)
         self._performers.append(performer)
         return performer
