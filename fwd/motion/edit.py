@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 import numpy as np
-from scipy.ndimage import uniform_filter1d
+from scipy.ndimage import gaussian_filter1d, maximum_filter1d, uniform_filter1d
 
 from fwd.errors import MotionError
 from fwd.model import Footprint
@@ -25,16 +25,17 @@ from fwd.motion import quat
 from fwd.motion.animation import Animation
 from fwd.motion.contacts import SIDES, ClipGeometry, Stance, find_cycle, flights, foot_contacts, stances
 from fwd.motion.gaits import CYCLIC_TYPES, LOCOMOTION_TYPES, canonical_clip
-from fwd.motion.ik import solve_leg
+from fwd.motion.ik import MAX_REACH, solve_leg
 from fwd.motion.looping import cycle_clip
-from fwd.motion.metrics import PLANTED_BAND_LEG
+from fwd.motion.metrics import marker_floors, planted
 from fwd.motion.paths import GroundCurve, heading_of, rotate_ground, table_to_world
 from fwd.motion.retime import retime_clip
 from fwd.motion.skeleton import Clip, forward_kinematics
 
 PATH_SMOOTHING_LEG = 0.25  # target path smoothing (sigma, leg lengths): rounds sharp corners
 PATH_SPACING_LEG = 0.02
-MARGIN_CYCLES = 1  # extra cycle before and after, so smoothing and cutting see whole cycles
+MARGIN_CYCLES = 1
+REACH_BLEND_S = 0.1  # half-width of the root drop that keeps held feet within reach  # extra cycle before and after, so smoothing and cutting see whole cycles
 
 
 def animate_along_path(
@@ -220,9 +221,9 @@ def _map_arc_lengths(arc: np.ndarray, handles: np.ndarray) -> np.ndarray:
     return mapped
 
 
-def _planted_drift(markers: np.ndarray, leg: float) -> np.ndarray:
+def _planted_drift(markers: np.ndarray, floors: np.ndarray, leg: float) -> np.ndarray:
     """(S, 2) accumulated horizontal slide of the planted markers over one stance."""
-    low = markers[:, :, 1] < markers[:, :, 1].min(axis=0) + PLANTED_BAND_LEG * leg
+    low = planted(markers, floors, leg)
     both = low[1:] & low[:-1]
     steps = np.diff(markers[:, :, [0, 2]], axis=0)
     count = both.sum(axis=1)
@@ -239,12 +240,13 @@ def _replant_feet(edited: Clip, geometry: ClipGeometry, found: list[Stance], pla
         leg = geometry.legs[side]
         ankle_src = geometry.global_pos[:, leg.ankle]
         markers = geometry.markers(side)
+        floors = marker_floors(markers)
         follow = place(ankle_src[:, [0, 2]], everything)
         error = np.full((n, 2), np.nan)
         turn = np.full(n, np.nan)
         for stance in (s for s in found if s.side == side):
             span = np.arange(stance.start, stance.stop)
-            drift = _planted_drift(markers[span], geometry.leg)
+            drift = _planted_drift(markers[span], floors, geometry.leg)
             m = stance.middle - stance.start
             held = ankle_src[span][:, [0, 2]] - (drift - drift[m])
             mid = np.full(len(span), stance.middle)
@@ -256,10 +258,35 @@ def _replant_feet(edited: Clip, geometry: ClipGeometry, found: list[Stance], pla
         ankle[:, 0], ankle[:, 2] = follow[:, 0] + error[:, 0], follow[:, 1] + error[:, 1]
         foot = quat.multiply(quat.yaw(delta + turn), geometry.global_rot[:, leg.ankle])
         targets[side] = (ankle, foot)
+    _lower_root_to_reach(edited, geometry, targets)
     global_rot, global_pos = forward_kinematics(edited)
     for side in SIDES:
         ankle, foot = targets[side]
         solve_leg(edited, geometry.legs[side], global_rot, global_pos, ankle, foot, everything)
+
+
+def _lower_root_to_reach(edited: Clip, geometry: ClipGeometry, targets: dict) -> None:
+    """Lower the root where a held foot is out of the leg's reach (Kovar et al. 2002),
+    smoothly: the drop is widened by a max filter and then blurred, so it never pops."""
+    _, pos = forward_kinematics(edited)
+    drop = np.zeros(edited.frame_count)
+    for side in SIDES:
+        leg = geometry.legs[side]
+        reach = MAX_REACH * (
+            np.linalg.norm(edited.skeleton.offsets[leg.knee]) + np.linalg.norm(edited.skeleton.offsets[leg.ankle])
+        )
+        reach = min(reach, MAX_REACH * float(np.linalg.norm(edited.positions[0, leg.knee]) + np.linalg.norm(edited.positions[0, leg.ankle])))
+        ankle = targets[side][0]
+        hip = pos[:, leg.hip]
+        horizontal = np.linalg.norm((ankle - hip)[:, [0, 2]], axis=1)
+        vertical = hip[:, 1] - ankle[:, 1]
+        allowed = np.sqrt(np.maximum(reach**2 - horizontal**2, 0.0))
+        drop = np.maximum(drop, np.clip(vertical - allowed, 0.0, None))
+    if not np.any(drop > 0):
+        return
+    width = max(3, int(round(REACH_BLEND_S * edited.fps)))
+    smooth = gaussian_filter1d(maximum_filter1d(drop, size=2 * width + 1), sigma=width / 2.0)
+    edited.positions[:, 0, 1] -= np.maximum(smooth, drop)
 
 
 def _fill_between(values: np.ndarray) -> np.ndarray:

@@ -7,9 +7,20 @@ from scipy.ndimage import uniform_filter1d
 
 from fwd.motion.contacts import SIDES, ClipGeometry, Stance, foot_contacts, stances
 
-# a marker counts as planted while within this height (leg lengths) of its lowest point in
-# the stance: 1 cm for a 0.82 m leg; the horizontal travel of planted markers is the skate
-PLANTED_BAND_LEG = 0.01 / 0.82
+# a marker counts as planted while within this height (leg lengths) of its floor level
+# (its 3rd-percentile height over the clip, as in the contact rule): 1.5 cm for a 0.82 m
+# leg; the horizontal travel of planted markers during a stance is the foot skate
+PLANTED_BAND_LEG = 0.015 / 0.82
+
+
+def marker_floors(markers: np.ndarray) -> np.ndarray:
+    """(M,) floor level of each marker track in (F, M, 3)."""
+    return np.percentile(markers[:, :, 1], 3, axis=0)
+
+
+def planted(markers: np.ndarray, floors: np.ndarray, leg: float) -> np.ndarray:
+    """(S, M) which markers are planted on each frame."""
+    return markers[:, :, 1] < floors[None, :] + PLANTED_BAND_LEG * leg
 
 
 def distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
@@ -45,14 +56,16 @@ def stance_slides(geometry: ClipGeometry, found: list[Stance] | None = None) -> 
     """Horizontal travel (clip units) of the planted marker(s) of each stance."""
     found = stances(foot_contacts(geometry)) if found is None else found
     slides = []
+    floors = {side: marker_floors(geometry.markers(side)) for side in SIDES}
     for stance in found:
         markers = geometry.markers(stance.side)[stance.start : stance.stop]
         if len(markers) < 2:
             continue
+        low_all = planted(markers, floors[stance.side], geometry.leg)
         worst = 0.0
         for m in range(markers.shape[1]):
             track = markers[:, m]
-            low = track[:, 1] < track[:, 1].min() + PLANTED_BAND_LEG * geometry.leg
+            low = low_all[:, m]
             both = low[1:] & low[:-1]
             steps = np.linalg.norm(np.diff(track[:, [0, 2]], axis=0), axis=1)
             worst = max(worst, float(np.sum(steps[both])))
