@@ -26,7 +26,8 @@ def performance_json(perf: Performance) -> dict[str, Any]:
         "touches": sum(1 for t in perf.touches if not t.excluded),
         "excluded": dict(perf.excluded),
     }
-    body.update({k: v for k, v in perf.analysis.items() if k != "animation_clip"})
+    # the clip itself goes to files and the animation topic; objects starting "_" are in-process only
+    body.update({k: v for k, v in perf.analysis.items() if k != "animation_clip" and not k.startswith("_")})
     return json_value(body)
 
 

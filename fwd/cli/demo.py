@@ -53,9 +53,10 @@ def run(args: argparse.Namespace) -> int:
         record(uri, recording)
         for perf in performances_from_source(f"replay:{recording}"):
             analyze(perf)
+            outputs = write_outputs(perf, args.out, name)
             result = performance_json(perf)
             result["performed"] = {"type": kind, "path": path}
-            result["outputs"] = write_outputs(perf, args.out, name)
+            result["outputs"] = outputs
             (args.out / f"{name}.json").write_text(json.dumps(result, indent=1) + "\n")
             rows.append(result)
     print_table(rows)
