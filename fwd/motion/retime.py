@@ -10,7 +10,7 @@ import numpy as np
 
 from fwd.model import Footprint
 from fwd.motion.gaits import CYCLIC_TYPES
-from fwd.motion.skeleton import Clip, resample
+from fwd.motion.skeleton import Clip
 
 MAX_SPEED_CHANGE = 1.3  # within-gait cadence range (Kuo 2001; Grieve & Gear 1966): about +-30 %
 
@@ -26,16 +26,11 @@ def retime_factor(clip_duration: float, footprints: Sequence[Footprint], locomot
 
 
 def retime_clip(clip: Clip, footprints: Sequence[Footprint], locomotion_type: str) -> Clip:
+    """The same frames played at a changed frame rate: every pose, plant and handle stays
+    exactly where it was (no interpolation can loosen a planted foot); only time changes."""
     factor = retime_factor(clip.duration, footprints, locomotion_type)
     if abs(factor - 1.0) < 1e-6:
         return clip
-    count = max(2, int(round((clip.frame_count - 1) / factor)) + 1)
-    times = np.linspace(0.0, (clip.frame_count - 1) / clip.fps, count)
-    result = resample(clip, times)
+    result = clip.copy(fps=clip.fps * factor)
     result.meta["retime_factor"] = factor
-    if "path_arc" in clip.meta:
-        old = np.arange(clip.frame_count) / clip.fps
-        result.meta["path_arc"] = np.interp(times, old, clip.meta["path_arc"])
-    if "cycle_frames" in result.meta:
-        result.meta["cycle_frames"] = int(round(result.meta["cycle_frames"] / factor))
     return result
