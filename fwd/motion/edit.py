@@ -35,7 +35,8 @@ from fwd.motion.skeleton import Clip, forward_kinematics
 PATH_SMOOTHING_LEG = 0.25  # target path smoothing (sigma, leg lengths): rounds sharp corners
 PATH_SPACING_LEG = 0.02
 MARGIN_CYCLES = 1
-REACH_BLEND_S = 0.1  # half-width of the root drop that keeps held feet within reach  # extra cycle before and after, so smoothing and cutting see whole cycles
+REACH_BLEND_S = 0.1
+PLACE_IN_PLACE_LEG = 0.25  # a jump path shorter than this is a jump on the spot  # half-width of the root drop that keeps held feet within reach  # extra cycle before and after, so smoothing and cutting see whole cycles
 
 
 def animate_along_path(
@@ -69,6 +70,9 @@ def animate_along_path(
         smoothing=PATH_SMOOTHING_LEG * source_geometry.leg,
     )
     cyclic = _is_cyclic(source, locomotion_type)
+    if not cyclic and target.length < PLACE_IN_PLACE_LEG * source_geometry.leg:
+        # a path this short has no meaningful direction: jump where it starts, up the table
+        target = GroundCurve(table_to_world(path[:1]) / scale, spacing=1.0)
     if cyclic:
         edited = _edit_cyclic(source, target)
     else:

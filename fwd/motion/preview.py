@@ -73,9 +73,9 @@ def render_preview(
     path = np.asarray(path_xy_mm if path_xy_mm is not None else animation.path_xy_mm, dtype=float).reshape(-1, 2)
     prints = list(footprints if footprints is not None else animation.footprints)
 
-    fig, (top, side) = plt.subplots(1, 2, figsize=(11, 5), gridspec_kw={"width_ratios": [1, 1.5]})
+    fig, (top, side) = plt.subplots(1, 2, figsize=(10, 4.4), gridspec_kw={"width_ratios": [1, 1.5]})
     _draw_top_view(top, positions, geometry, path, prints)
-    _draw_strobe(side, positions, geometry, clip.skeleton.parents, clip.skeleton.names)
+    _draw_strobe(side, clip, positions, geometry)
     summary = animation.summary()
     caption = (
         f"{animation.locomotion_type}: {summary['frames']} frames, {summary['duration_s']:.1f} s, "
@@ -86,7 +86,7 @@ def render_preview(
     fig.tight_layout()
     out_png = Path(out_png)
     out_png.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out_png, dpi=80)
+    fig.savefig(out_png, dpi=72)
     plt.close(fig)
     return out_png
 
@@ -104,6 +104,7 @@ def _draw_top_view(ax, positions, geometry, path, prints) -> None:
     for side, colour in (("left", LEFT), ("right", RIGHT)):
         ankle = positions[:, geometry.legs[side].ankle]
         ax.plot(ankle[:, 0], ankle[:, 2], color=colour, lw=0.8, alpha=0.8, label=f"{side} foot")
+    _minimum_extent(ax, np.concatenate([positions[:, 0, [0, 2]], path.reshape(-1, 2)]), 3.0 * geometry.leg * 1000.0)
     ax.set_aspect("equal", adjustable="datalim")
     ax.invert_yaxis()  # +y toward the user, at the bottom of the image
     ax.set_xlabel("table x (mm)")
@@ -112,26 +113,61 @@ def _draw_top_view(ax, positions, geometry, path, prints) -> None:
     ax.legend(fontsize=7, loc="best")
 
 
-def _draw_strobe(ax, positions, geometry, parents, names) -> None:
+def _minimum_extent(ax, points: np.ndarray, extent: float) -> None:
+    """Show at least ``extent`` mm around the points, so a jump in place is not a blur."""
+    low, high = points.min(axis=0), points.max(axis=0)
+    centre, half = (low + high) / 2.0, np.maximum((high - low) / 2.0, extent / 2.0) * 1.08
+    ax.set_xlim(centre[0] - half[0], centre[0] + half[0])
+    ax.set_ylim(centre[1] - half[1], centre[1] + half[1])
+
+
+def _strobe_frames(clip, root_xz: np.ndarray, leg_mm: float) -> np.ndarray:
+    """Poses to draw: for a jump its key moments (crouch, take-off, apex, landing, absorb);
+    otherwise poses evenly spaced along the distance travelled, about a leg length apart."""
+    n = len(root_xz)
+    take_off, landing = clip.meta.get("take_off_s"), clip.meta.get("landing_s")
+    if take_off is not None and landing is not None:
+        fps = clip.fps
+        times = [0.0, take_off - 0.3, take_off - 0.05, (take_off + landing) / 2, landing, landing + 0.25, n / fps]
+        return np.unique((np.asarray(times) * fps).round().astype(int).clip(0, n - 1))
+    travelled = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(root_xz, axis=0), axis=1))])
+    if travelled[-1] < 0.5 * leg_mm:
+        return np.unique(np.linspace(0, n - 1, STROBE_POSES).round().astype(int))
+    count = int(np.clip(travelled[-1] / (0.9 * leg_mm) + 1, 3, STROBE_POSES))
+    marks = np.linspace(0.0, travelled[-1], count)
+    return np.unique(np.searchsorted(travelled, marks).clip(0, n - 1))
+
+
+def _draw_strobe(ax, clip, positions, geometry) -> None:
+    parents, names = clip.skeleton.parents, clip.skeleton.names
+    leg_mm = geometry.leg * 1000.0
     root = positions[:, 0, [0, 2]]
     travel = root[-1] - root[0]
-    heading = float(np.arctan2(travel[0], travel[1])) if np.linalg.norm(travel) > 1e-6 else float(geometry.facing()[0])
+    moving = np.linalg.norm(travel) > 0.5 * leg_mm
+    heading = float(np.arctan2(travel[0], travel[1])) if moving else float(geometry.facing()[0])
     right, up, toward = _camera(heading)
     colours = _bone_colours(names)
-    ground = positions.copy()
-    ground[..., 1] = 0.0
-    ax.plot(ground[:, 0] @ right, ground[:, 0] @ up, color="#bbbbbb", lw=1.0)
-    frames = np.unique(np.linspace(0, len(positions) - 1, STROBE_POSES).round().astype(int))
-    # far poses first so near ones are drawn over them
+    frames = _strobe_frames(clip, root, leg_mm)
+    # a pose sequence that stays in place is laid out as a filmstrip, side by side
+    shift = np.zeros(len(positions))
+    if not moving:
+        shift[frames] = np.arange(len(frames)) * 1.1 * leg_mm
+    ground = positions[:, 0].copy()
+    ground[:, 1] = 0.0
+    if moving:
+        ax.plot(ground @ right, ground @ up, color="#bbbbbb", lw=1.0)
     depth = positions[frames, 0] @ toward
-    for rank, f in enumerate(frames[np.argsort(depth)]):
+    for f in frames[np.argsort(depth)]:  # far poses first, near ones drawn over them
         alpha = 0.35 + 0.65 * (np.flatnonzero(frames == f)[0] + 1) / len(frames)
         for j, p in enumerate(parents):
             if p < 0:
                 continue
             segment = positions[f, [p, j]]
-            ax.plot(segment @ right, segment @ up, color=colours[j], lw=1.6, alpha=alpha, solid_capstyle="round")
-        del rank
+            ax.plot(segment @ right + shift[f], segment @ up, color=colours[j], lw=1.6, alpha=alpha,
+                    solid_capstyle="round")
+        if not moving:
+            foot = ground[f] @ right + shift[f]
+            ax.plot([foot - 0.4 * leg_mm, foot + 0.4 * leg_mm], [ground[f] @ up] * 2, color="#bbbbbb", lw=1.0)
     ax.set_aspect("equal", adjustable="datalim")
     ax.axis("off")
-    ax.set_title("3/4 view, poses along the path", fontsize=9)
+    ax.set_title("3/4 view, poses along the path" if moving else "3/4 view, poses in time", fontsize=9)
