@@ -18,11 +18,17 @@ COINCIDENT_MM = 1e-6
 
 @dataclass(frozen=True)
 class NaturalSpline:
-    """Piecewise cubic through ``knots`` with zero second derivative at both ends."""
+    """Piecewise cubic through ``knots`` with zero second derivative at both ends.
+
+    Segment i is c0 + c1·u + c2·u² + c3·u³ for the local parameter u in [0, 1]; derivatives
+    are with respect to chord length (u·h).
+    """
 
     knots: np.ndarray  # (K, 2) distinct consecutive knots
     params: np.ndarray  # (K,) cumulative chord length at each knot
     second: np.ndarray  # (K, 2) second derivatives at the knots
+    coef: np.ndarray  # (K-1, 4, 2) power-basis coefficients per segment
+    inv_h: np.ndarray  # (K-1,) 1 / chord length per segment
 
     @property
     def segments(self) -> int:
@@ -33,19 +39,15 @@ class NaturalSpline:
 
         ``segment`` and ``u`` broadcast together; the result has a trailing axis of 2.
         """
-        seg = np.asarray(segment)
-        u = np.asarray(u, dtype=float)
-        h = (self.params[seg + 1] - self.params[seg])[..., None]
-        p0, p1 = self.knots[seg], self.knots[seg + 1]
-        m0, m1 = self.second[seg], self.second[seg + 1]
-        a = (1.0 - u)[..., None]
-        b = u[..., None]
+        c = self.coef[segment]
+        u = np.asarray(u, dtype=float)[..., None]
         if order == 0:
-            return a * p0 + b * p1 + (h * h / 6.0) * ((a**3 - a) * m0 + (b**3 - b) * m1)
+            return c[..., 0, :] + u * (c[..., 1, :] + u * (c[..., 2, :] + u * c[..., 3, :]))
+        scale = self.inv_h[segment][..., None]
         if order == 1:
-            return (p1 - p0) / h + (h / 6.0) * ((1.0 - 3.0 * a * a) * m0 + (3.0 * b * b - 1.0) * m1)
+            return (c[..., 1, :] + u * (2.0 * c[..., 2, :] + 3.0 * u * c[..., 3, :])) * scale
         if order == 2:
-            return a * m0 + b * m1
+            return (2.0 * c[..., 2, :] + 6.0 * u * c[..., 3, :]) * (scale * scale)
         raise ValueError(f"derivative order {order} is not 0, 1 or 2")
 
 
@@ -66,7 +68,21 @@ def fit_natural_spline(points: np.ndarray) -> NaturalSpline:
     second = np.zeros_like(knots)
     if count >= 3:
         second[1:-1] = _interior_second_derivatives(knots, chords)
-    return NaturalSpline(knots=knots, params=params, second=second)
+    return NaturalSpline(knots, params, second, _power_coefficients(knots, second, chords),
+                         1.0 / np.where(chords > 0.0, chords, 1.0))
+
+
+def _power_coefficients(knots: np.ndarray, second: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """From p0 + u(p1-p0) + h²/6·((A³-A)·m0 + (u³-u)·m1), A = 1-u, expanded in powers of u."""
+    p0, p1 = knots[:-1], knots[1:]
+    m0, m1 = second[:-1], second[1:]
+    h2 = (h * h)[:, None]
+    coef = np.empty((len(h), 4, 2))
+    coef[:, 0] = p0
+    coef[:, 1] = (p1 - p0) - h2 / 6.0 * (2.0 * m0 + m1)
+    coef[:, 2] = h2 * m0 / 2.0
+    coef[:, 3] = h2 / 6.0 * (m1 - m0)
+    return coef
 
 
 def _interior_second_derivatives(knots: np.ndarray, h: np.ndarray) -> np.ndarray:
