@@ -210,3 +210,49 @@ def test_jump_on_a_single_point_is_a_jump_in_place_up_the_table() -> None:
     root = animation.clip.positions[:, 0] * 1000
     assert np.abs(root[:, 0] - 200).max() < 10 and np.abs(root[:, 2] - 300).max() < 10
     assert np.abs(np.abs(np.degrees(animation.geometry.facing()[0])) - 180) < 5
+
+
+def _measured(corpus: Path, kind: str) -> list[dict[str, str]]:
+    """clip_stats.csv rows of one type: straight or in-place clips, no sessions or turns."""
+    import csv
+
+    with open(corpus / "mocap" / "derived" / "clip_stats.csv", newline="") as handle:
+        rows = [r for r in csv.DictReader(handle) if r["type"] == kind]
+    return [r for r in rows if r["tags"].split()[0] in ("straight", "in_place") and "session" not in r["tags"]]
+
+
+@pytest.mark.parametrize("kind", CYCLIC_TYPES)
+def test_canonical_gait_figures_match_measured_human_motion(corpus: Path, kind: str) -> None:
+    from fwd.motion.contacts import foot_contacts
+
+    measured = _measured(corpus, kind)
+    speeds = [float(r["mean_speed_mps"]) / float(r["leg_m"]) for r in measured]
+    cadences = [float(r["footfalls_per_s"]) for r in measured]
+    clip = canonical_clip(kind)
+    geometry = ClipGeometry.of(clip)
+    seconds = (clip.frame_count - 1) / clip.fps
+    speed = float(np.linalg.norm(geometry.root_xz()[-1] - geometry.root_xz()[0])) / seconds / geometry.leg
+    cadence = 2.0 / GAITS[kind].cycle_s
+    assert min(speeds) * 0.85 <= speed <= max(speeds) * 1.15, (speed, speeds)
+    assert min(cadences) * 0.85 <= cadence <= max(cadences) * 1.15, (cadence, cadences)
+    contacts = foot_contacts(geometry)
+    no_foot_down = float(np.mean(~contacts["left"] & ~contacts["right"]))
+    expected = {"walk": 0.0, "jog": 0.39, "run": 0.46, "sneak": 0.0, "march": 0.0}[kind]  # FACTS.md
+    assert no_foot_down == pytest.approx(expected, abs=0.1)
+
+
+@pytest.mark.parametrize("kind", ("jump_up", "jump_short", "jump_long"))
+def test_canonical_jump_figures_match_measured_jumps(corpus: Path, kind: str) -> None:
+    from fwd.motion.contacts import flights, foot_contacts
+
+    measured = _measured(corpus, kind)
+    flight_s = [float(r["max_flight_s"]) for r in measured]
+    distance_leg = [float(r["max_flight_dist_m"]) / float(r["leg_m"]) for r in measured]
+    clip = canonical_clip(kind)
+    geometry = ClipGeometry.of(clip)
+    (a, b), = flights(foot_contacts(geometry), clip.fps)
+    assert min(flight_s) * 0.85 <= (b - a) / clip.fps <= max(flight_s) * 1.15
+    feet = geometry.global_pos[:, geometry.legs["left"].ankle, [0, 2]]
+    jumped = float(np.linalg.norm(feet[b] - feet[a - 1])) / geometry.leg
+    assert min(distance_leg) - 0.15 <= jumped <= max(distance_leg) * 1.15
+

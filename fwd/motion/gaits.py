@@ -114,7 +114,7 @@ class GaitParams:
 # peak-to-peak walking (Saunders et al. 1953), 6-10 cm running (Cavagna et al. 1976).
 GAITS: dict[str, GaitParams] = {
     "walk": GaitParams(1.75, 1.32, 0.62, 0.022, False, 0.0, 0.10, 0.05, 0.075, 0.025, 3, 18, 15, 0),
-    "jog": GaitParams(2.55, 3.45, 0.32, 0.045, True, 0.0, 0.22, 0.10, 0.05, 0.015, 8, 28, 80, 0),
+    "jog": GaitParams(2.55, 3.45, 0.32, 0.06, True, 0.0, 0.22, 0.10, 0.05, 0.015, 8, 28, 80, 0),
     "run": GaitParams(3.0, 4.6, 0.27, 0.050, True, 0.0, 0.32, 0.14, 0.04, 0.012, 12, 40, 90, 0),
     "sneak": GaitParams(0.9, 0.75, 0.76, 0.012, False, 0.12, 0.12, 0.12, 0.10, 0.03, 28, 8, 70, 35),
     "march": GaitParams(1.4, 0.55, 0.6, 0.02, False, 0.0, 0.30, 0.45, 0.08, 0.02, -2, 50, 10, 0),
@@ -138,7 +138,7 @@ class JumpParams:
 JUMPS: dict[str, JumpParams] = {
     "jump_up": JumpParams(0.0, 0.45, 0.30, 0.0, 150),
     "jump_short": JumpParams(1.4, 0.42, 0.30, 0.12, 80),
-    "jump_long": JumpParams(2.1, 0.55, 0.38, 0.20, 100),
+    "jump_long": JumpParams(2.1, 0.55, 0.34, 0.20, 100),
 }
 
 
