@@ -56,3 +56,12 @@ def test_default_beats_every_baseline_on_turning_clips(results: list) -> None:
 def test_default_converges_within_5_iterations_on_every_clip(results: list) -> None:
     worst = {r[0].name: r[1]["default"][1] for r in results}
     assert max(worst.values()) <= 5, worst
+
+
+def test_literal_paper_method_fails_to_converge_in_turns(results: list) -> None:
+    """The printed sign rule picks the wrong case in turns: cpa_paper hits the iteration limit."""
+    turning = [r for r in results if r[0].turning]
+    stuck = [r for r in turning if r[1]["cpa_paper"][1] == 10]
+    assert len(stuck) >= len(turning) // 2
+    straight = [r for r in results if r[0].group == "straight_walk"]
+    assert all(r[1]["cpa_paper"][1] == 1 for r in straight)

@@ -101,10 +101,16 @@ def path_error(clip: MocapClip, estimate: PathEstimate, finger_mm: float = FINGE
     return float(distance_to_polyline(estimate.points, clip.true_path).mean() / finger_mm)
 
 
+NO_LEAN = "default_no_lean"  # ablation: the default estimator without its lean into turns
+
+
 def evaluate_clip(clip: MocapClip, methods: tuple[str, ...]) -> dict[str, tuple[float, int]]:
     """Error (finger lengths) and iterations of each method on one clip."""
     results = {}
     for method in methods:
-        estimate = estimate_path(clip.footprints, method)
+        if method == NO_LEAN:
+            estimate = estimate_path(clip.footprints, "default", lean_time_s2=0.0)
+        else:
+            estimate = estimate_path(clip.footprints, method)
         results[method] = (path_error(clip, estimate), estimate.iterations)
     return results

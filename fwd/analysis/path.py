@@ -71,9 +71,13 @@ class PathEstimate:
 
 
 def estimate_path(
-    footprints: Sequence[Footprint], method: str = "default", max_iterations: int = 10
+    footprints: Sequence[Footprint], method: str = "default", max_iterations: int = 10,
+    lean_time_s2: float = LEAN_TIME_S2,
 ) -> PathEstimate:
-    """Estimate the central path of a sequence of footprints (in order of landing)."""
+    """Estimate the central path of a sequence of footprints (in order of landing).
+
+    ``lean_time_s2`` (h/g, s²) scales the default method's lean into turns; 0 turns it off.
+    """
     if method not in METHODS:
         raise AnalysisError(f"unknown path method {method!r}; known: {', '.join(METHODS)}")
     if max_iterations < 1:
@@ -90,7 +94,7 @@ def estimate_path(
         return _spline_through(positions, positions, method)
     if method == "midpoint_spline":
         return _midpoint_path(positions, method)
-    return _cpa_path(positions, fixed, times, method, max_iterations)
+    return _cpa_path(positions, fixed, times, method, max_iterations, lean_time_s2)
 
 
 def footprint_array(footprints: Sequence[Footprint]) -> np.ndarray:
@@ -221,7 +225,7 @@ class _PieceResult:
 
 
 def _cpa_path(positions: np.ndarray, fixed: np.ndarray, times: np.ndarray, method: str,
-              max_iterations: int) -> PathEstimate:
+              max_iterations: int, lean_time_s2: float) -> PathEstimate:
     literal = method == "cpa_paper"
     pieces = [np.arange(len(positions))] if literal else _split_at_corners(positions, fixed)
     projected = np.empty_like(positions)
@@ -233,7 +237,7 @@ def _cpa_path(positions: np.ndarray, fixed: np.ndarray, times: np.ndarray, metho
             pinned[[0, -1]] |= [piece[0] > 0, piece[-1] < len(positions) - 1]
         result = _iterate_cpa(positions[piece], pinned, literal, max_iterations)
         if not literal:
-            result.projected = _lean_into_turns(result.projected, pinned, times[piece])
+            result.projected = _lean_into_turns(result.projected, pinned, times[piece], lean_time_s2)
         projected[piece] = result.projected
         results.append(result)
         knots_per_piece.append(result.projected)
@@ -403,11 +407,11 @@ def _rotate(vectors: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return np.stack((c * vectors[:, 0] - s * vectors[:, 1], s * vectors[:, 0] + c * vectors[:, 1]), axis=1)
 
 
-def _lean_into_turns(projected: np.ndarray, fixed: np.ndarray, times: np.ndarray) -> np.ndarray:
+def _lean_into_turns(projected: np.ndarray, fixed: np.ndarray, times: np.ndarray, lean_time_s2: float) -> np.ndarray:
     """Move each free projected point toward the centre of its turn by (h/g)·v²·κ."""
     distinct, owner = collapse_coincident(projected)
     spline = fit_natural_spline(distinct)
-    if spline.segments == 0:
+    if spline.segments == 0 or lean_time_s2 == 0.0:
         return projected
     last = spline.segments - 1
     seg = np.clip(owner, 0, last)
@@ -419,7 +423,7 @@ def _lean_into_turns(projected: np.ndarray, fixed: np.ndarray, times: np.ndarray
     curvature = cross / np.maximum(speed**3, 1e-12)  # signed, + turns left (toward +normal)
     normal = np.stack((-first[:, 1], first[:, 0]), axis=1) / np.maximum(speed, 1e-12)[:, None]
     velocity = _speed_along(projected, times)
-    offset = LEAN_TIME_S2 * velocity**2 * curvature
+    offset = lean_time_s2 * velocity**2 * curvature
     limit = MAX_LEAN_OF_RADIUS / np.maximum(np.abs(curvature), 1e-12)
     offset = np.clip(offset, -limit, limit)
     offset[fixed] = 0.0
