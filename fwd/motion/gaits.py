@@ -105,13 +105,15 @@ class GaitParams:
         return self.speed_leg_s * self.cycle_s
 
 
-# Cadence and speed: corpus medians (clip_stats.csv) for walk (CMU 16_15/16_32: 1.7-1.78
-# steps/s, 1.0-1.16 m/s), jog (16_35/16_36: 2.5-2.57 steps/s, 2.8-2.9 m/s), run
+# Cadence and speed: the corpus' straight clips (clip_stats.csv): walk (CMU 16_15/16_32:
+# 1.7-1.78 steps/s, 1.0-1.16 m/s), jog (16_35/16_36: 2.5-2.57 steps/s, 2.8-2.9 m/s), run
 # (16_45/16_55: 2.86-3.1 steps/s, 3.2-4.1 m/s), sneak (120_08: 0.83 steps/s, 0.59 m/s),
-# march (SNU WalkSoldier: 1.38 steps/s, 0.42 m/s). Duty factors: walking stance ~60 % of
-# the cycle (Perry & Burnfield 2010), jogging ~35-40 %, running ~30 % (Novacheck 1998;
-# corpus FACTS.md: 0.39 / 0.46 of the time with no foot down). Pelvis excursion ~4-5 cm
-# peak-to-peak walking (Saunders et al. 1953), 6-10 cm running (Cavagna et al. 1976).
+# march (SNU WalkSoldier: 1.38 steps/s, 0.42 m/s). Duty factor: walking stance is about
+# 60 % of the gait cycle (Perry & Burnfield, Gait Analysis, 2010); running has flight
+# phases and stance well under 50 % (Novacheck 1998); the corpus has no foot down 39 % (jog)
+# and 46 % (run) of the time (FACTS.md). Pelvis: highest at mid-stance when walking
+# (inverted pendulum), lowest when running (spring-mass, Cavagna et al. 1976); corpus
+# peak-to-peak 4 cm walking, 7-10 cm jogging/running.
 GAITS: dict[str, GaitParams] = {
     "walk": GaitParams(1.75, 1.32, 0.62, 0.022, False, 0.0, 0.10, 0.05, 0.075, 0.025, 3, 18, 15, 0),
     "jog": GaitParams(2.55, 3.45, 0.32, 0.06, True, 0.0, 0.22, 0.10, 0.05, 0.015, 8, 28, 80, 0),
@@ -132,9 +134,9 @@ class JumpParams:
     arm_reach: float  # forward/up arm swing at take-off, degrees
 
 
-# Flights of 0.40-0.63 s and distances 1.1-1.2 m (short) and 1.3-2.0 m (long) for 0.82 m
-# legs in the corpus (clip_stats.csv, jump_*); standing broad jumps of untrained adults
-# reach 1.6-2.3 m (Ashby & Heegaard 2002), countermovement depth ~0.25-0.35 m (Linthorne 2001).
+# Corpus jumps (clip_stats.csv and derived flights): flights of 0.40-0.60 s; distances
+# 1.1-1.2 m (short) and 1.3-2.0 m (long) for 0.82-0.87 m legs; the pelvis drops 0.15-0.25 m
+# below standing in the countermovement and rises 0.3-0.5 m at the apex.
 JUMPS: dict[str, JumpParams] = {
     "jump_up": JumpParams(0.0, 0.45, 0.30, 0.0, 150),
     "jump_short": JumpParams(1.4, 0.42, 0.30, 0.12, 80),

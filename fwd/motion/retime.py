@@ -1,6 +1,7 @@
 """Optional retiming toward the performance's duration (the paper's Figure 12 gap),
-limited to what the same gait can do: cadence changes of at most +-30 % for cyclic gaits;
-jumps keep their timing (ballistic flight is fixed by gravity)."""
+limited to what the same gait can plausibly do: a playback speed change of at most +-30 %
+for cyclic gaits (a design limit: much faster a walk would be a run); jumps keep their
+timing (ballistic flight time is fixed by gravity and jump height)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from fwd.model import Footprint
 from fwd.motion.gaits import CYCLIC_TYPES
 from fwd.motion.skeleton import Clip
 
-MAX_SPEED_CHANGE = 1.3  # within-gait cadence range (Kuo 2001; Grieve & Gear 1966): about +-30 %
+MAX_SPEED_CHANGE = 1.3
 
 
 def retime_factor(clip_duration: float, footprints: Sequence[Footprint], locomotion_type: str) -> float:
