@@ -88,6 +88,16 @@ def test_real_straight_walk_along_real_turning_path(corpus: Path, straight_walk,
     assert np.linalg.norm(end - path[-1]) < 0.8 * geometry.leg * 1000.0
 
 
+def test_without_replanting_the_same_edit_skates(corpus: Path, straight_walk, monkeypatch) -> None:
+    import fwd.motion.edit as edit
+
+    clip, geometry = straight_walk
+    path, _ = _true_path(corpus, "turn90R_walk__cmu16_19")
+    monkeypatch.setattr(edit, "_replant_feet", lambda *args, **kwargs: None)
+    summary = edit.animate_along_path(path, "walk", finger_mm=geometry.leg * 1000.0, clip=clip).summary()
+    assert summary["foot_skate"]["max_cm_human"] > 4.0
+
+
 @pytest.mark.parametrize("kind", CYCLIC_TYPES)
 def test_canonical_cyclic_clips_along_paths(kind: str) -> None:
     expected_stride = GAITS[kind].stride * LEG

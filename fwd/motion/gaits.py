@@ -175,7 +175,7 @@ def _cyclic_clip(name: str, p: GaitParams) -> Clip:
 
     feet = {}
     for side, sign, offset in (("left", 1.0, 0.0), ("right", -1.0, 0.5)):
-        feet[side] = _foot_track(phase, offset, p, stride, stance_travel, speed * t, sign)
+        feet[side] = _foot_track(phase, offset, p, stride, stance_travel, sign)
     pelvis_z = speed * t
     mid = p.duty / 2.0
     wave = np.cos(4.0 * math.pi * (phase - mid))
@@ -194,13 +194,14 @@ def _cyclic_clip(name: str, p: GaitParams) -> Clip:
     return clip
 
 
-def _foot_track(phase, offset, p: GaitParams, stride, stance_travel, pelvis_z, sign):
-    """Ankle positions and foot rotations of one foot: planted during stance, a smooth
-    swing (with knee lift) to the next plant."""
+def _foot_track(
+    phase: np.ndarray, offset: float, p: GaitParams, stride: float, stance_travel: float, sign: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Ankle positions, foot rotations and stance flags of one foot: planted during stance
+    (the pelvis passes over it at mid-stance), a smooth swing (with knee lift) to the next."""
     local = (phase - offset) % 1.0
-    cycle_index = np.floor(phase - offset)
-    strike_time = (cycle_index + offset) * 1.0  # in cycles
-    plant = (strike_time * p.cycle_s) * (stride / p.cycle_s) + stance_travel / 2.0
+    strike_cycle = np.floor(phase - offset) + offset  # when this foot last struck, in cycles
+    plant = strike_cycle * stride + stance_travel / 2.0
     stance = local < p.duty
     u = np.clip((local - p.duty) / (1.0 - p.duty), 0.0, 1.0)
     z = np.where(stance, plant, plant + stride * _smoothstep5(u))
@@ -212,7 +213,6 @@ def _foot_track(phase, offset, p: GaitParams, stride, stance_travel, pelvis_z, s
     x = np.full_like(phase, sign * p.step_width * LEG)
     pitch = np.where(stance, 0.0, 35.0 * np.sin(math.pi * u) * (1.0 - u) - 10.0 * np.sin(math.pi * u) * u)
     rot = _rot(X, pitch)
-    del pelvis_z
     return np.stack([x, y, z], axis=1), rot, stance
 
 
@@ -289,7 +289,6 @@ def _jump_clip(name: str, p: JumpParams) -> Clip:
     extended = math.sqrt((0.985 * LEG) ** 2 - lean**2) + ANKLE_HEIGHT + 0.05
     standing = math.sqrt((0.975 * LEG) ** 2) + ANKLE_HEIGHT + 0.05
     depth = p.crouch * LEG
-    rise = GRAVITY * flight**2 / 8.0
     y = standing - depth * np.sin(math.pi * 0.5 * up) ** 2 * (1 - push)
     y = np.where(t >= marks[2], (standing - depth) + (extended - standing + depth) * _smoothstep5(push), y)
     in_air = (t > take_off) & (t < landing)
@@ -328,7 +327,6 @@ def _jump_clip(name: str, p: JumpParams) -> Clip:
         clip.rotations[:, sk.index(f"{side}ForeArm")] = _rot(X, -20.0 * np.ones_like(t))
     _solve_feet(clip, feet)
     clip.meta.update({"cyclic": False, "take_off_s": take_off, "landing_s": landing, "generator": "fwd.motion.gaits"})
-    del rise
     return clip
 
 
