@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 import json
 import math
 from dataclasses import dataclass
@@ -12,8 +14,11 @@ import numpy as np
 
 from fwd.cli._common import print_json, source_uri
 from fwd.errors import ConfigError, FwdError, MotionError
-from fwd.model import Footprint, Performance, json_value
-from fwd.motion.gaits import LOCOMOTION_TYPES
+from fwd.model import Performance, json_value
+from fwd.motion.types import LOCOMOTION_TYPES
+
+if TYPE_CHECKING:
+    from fwd.motion.skeleton import Clip
 
 DEFAULT_FINGER_MM = 75.0
 
@@ -136,7 +141,7 @@ def _classify(perf: Performance, finger_mm: float) -> str:
     return kind
 
 
-def _library(args: argparse.Namespace):
+def _library(args: argparse.Namespace) -> Callable[[str], "Clip | None"]:
     if args.clip and args.clips:
         raise ConfigError("give either --clip or --clips, not both")
     if args.loop and not args.clip:
@@ -179,5 +184,3 @@ def _report(number: int, kind: str, finger: float, out: Path, preview: Path | No
         line += f", {preview}"
     print(line)
 
-
-__all__ = ["register", "run", "Footprint"]

@@ -15,7 +15,7 @@ Editing runs at the source clip's human scale; the result is scaled at the end.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 import numpy as np
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d, uniform_filter1d
 
@@ -197,7 +197,7 @@ def _path_heading(centre: np.ndarray, geometry: ClipGeometry) -> np.ndarray:
     return np.interp(np.arange(len(centre)), idx, heading)
 
 
-def _handles(found: list[Stance], contacts: dict, fps: float, first: int, n: int) -> np.ndarray:
+def _handles(found: list[Stance], contacts: dict[str, np.ndarray], fps: float, first: int, n: int) -> np.ndarray:
     """Frames at motion extrema: mid-stance of every plant, take-off and landing of flights."""
     frames = {first}
     frames.update(s.middle for s in found)
@@ -235,7 +235,13 @@ def _planted_drift(markers: np.ndarray, floors: np.ndarray, leg: float) -> np.nd
     return np.concatenate([np.zeros((1, 2)), np.cumsum(mean, axis=0)])
 
 
-def _replant_feet(edited: Clip, geometry: ClipGeometry, found: list[Stance], place, delta: np.ndarray) -> None:
+def _replant_feet(
+    edited: Clip,
+    geometry: ClipGeometry,
+    found: list[Stance],
+    place: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    delta: np.ndarray,
+) -> None:
     """Hold each planted foot where it was put down; blend the change outside stances."""
     n = edited.frame_count
     everything = np.arange(n)
@@ -269,7 +275,9 @@ def _replant_feet(edited: Clip, geometry: ClipGeometry, found: list[Stance], pla
         solve_leg(edited, geometry.legs[side], global_rot, global_pos, ankle, foot, everything)
 
 
-def _lower_root_to_reach(edited: Clip, geometry: ClipGeometry, targets: dict) -> None:
+def _lower_root_to_reach(
+    edited: Clip, geometry: ClipGeometry, targets: dict[str, tuple[np.ndarray, np.ndarray]]
+) -> None:
     """Lower the root where a held foot is out of the leg's reach (Kovar et al. 2002),
     smoothly: the drop is widened by a max filter and then blurred, so it never pops."""
     _, pos = forward_kinematics(edited)

@@ -21,10 +21,10 @@ from fwd.errors import MotionError
 from fwd.motion import quat
 from fwd.motion.ik import solve_leg
 from fwd.motion.skeleton import Clip, Skeleton, find_legs, forward_kinematics
+from fwd.motion.types import CYCLIC_TYPES, JUMP_TYPES, LOCOMOTION_TYPES
 
-CYCLIC_TYPES = ("walk", "jog", "run", "sneak", "march")
-JUMP_TYPES = ("jump_up", "jump_short", "jump_long")
-LOCOMOTION_TYPES = CYCLIC_TYPES + JUMP_TYPES
+__all__ = ["CYCLIC_TYPES", "JUMP_TYPES", "LOCOMOTION_TYPES", "canonical_clip", "standard_skeleton"]
+
 FPS = 60.0
 GRAVITY = 9.81
 ANKLE_HEIGHT = 0.08
@@ -75,6 +75,8 @@ def standard_skeleton() -> Skeleton:
 
 
 STANDING_HIP = ANKLE_HEIGHT + LEG + 0.05
+# per side: ankle positions (F, 3), foot rotations (F, 4), stance flags (F,)
+FootTracks = dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 
 @dataclass(frozen=True)
@@ -229,7 +231,9 @@ def _blank_clip(frames: int, name: str) -> Clip:
     return Clip(sk, FPS, rotations, positions, name=name)
 
 
-def _reachable_height(clip: Clip, pelvis, pelvis_rot, feet, margin: float) -> float:
+def _reachable_height(
+    clip: Clip, pelvis: np.ndarray, pelvis_rot: np.ndarray, feet: FootTracks, margin: float
+) -> float:
     """Largest pelvis height offset at which both ankles stay within ``margin`` of full reach."""
     sk = clip.skeleton
     legs = find_legs(sk)
@@ -245,7 +249,7 @@ def _reachable_height(clip: Clip, pelvis, pelvis_rot, feet, margin: float) -> fl
     return best
 
 
-def _pose_body(clip: Clip, pelvis, pelvis_rot, phase, p: GaitParams) -> None:
+def _pose_body(clip: Clip, pelvis: np.ndarray, pelvis_rot: np.ndarray, phase: np.ndarray, p: GaitParams) -> None:
     sk = clip.skeleton
     idx = sk.index
     clip.positions[:, 0] = pelvis
@@ -263,7 +267,7 @@ def _pose_body(clip: Clip, pelvis, pelvis_rot, phase, p: GaitParams) -> None:
         clip.rotations[:, idx(f"{side}ForeArm")] = _rot(X, -elbow)
 
 
-def _solve_feet(clip: Clip, feet) -> None:
+def _solve_feet(clip: Clip, feet: FootTracks) -> None:
     legs = find_legs(clip.skeleton)
     everything = np.arange(clip.frame_count)
     rot, pos = forward_kinematics(clip)

@@ -7,12 +7,15 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from fwd.errors import ExtraMissing, MotionError
 from fwd.model import Footprint
 from fwd.motion.animation import Animation
+from fwd.motion.contacts import ClipGeometry
+from fwd.motion.skeleton import Clip
 
 STROBE_POSES = 9
 VIEW_ELEVATION_DEG = 22.0
@@ -20,7 +23,7 @@ VIEW_AZIMUTH_DEG = 40.0  # camera off the character's front, toward its left
 LEFT, RIGHT, CENTRE = "#1f6fb4", "#c8402e", "#555555"
 
 
-def _pyplot():
+def _pyplot() -> Any:
     try:
         import matplotlib
 
@@ -91,7 +94,9 @@ def render_preview(
     return out_png
 
 
-def _draw_top_view(ax, positions, geometry, path, prints) -> None:
+def _draw_top_view(
+    ax: Any, positions: np.ndarray, geometry: ClipGeometry, path: np.ndarray, prints: list[Footprint]
+) -> None:
     """Table seen from above: x right, y toward the user (down the image)."""
     if len(path):
         ax.plot(path[:, 0], path[:, 1], color="#999999", lw=2.5, alpha=0.6, label="estimated path")
@@ -113,7 +118,7 @@ def _draw_top_view(ax, positions, geometry, path, prints) -> None:
     ax.legend(fontsize=7, loc="best")
 
 
-def _minimum_extent(ax, points: np.ndarray, extent: float) -> None:
+def _minimum_extent(ax: Any, points: np.ndarray, extent: float) -> None:
     """Show at least ``extent`` mm around the points, so a jump in place is not a blur."""
     low, high = points.min(axis=0), points.max(axis=0)
     centre, half = (low + high) / 2.0, np.maximum((high - low) / 2.0, extent / 2.0) * 1.08
@@ -121,7 +126,7 @@ def _minimum_extent(ax, points: np.ndarray, extent: float) -> None:
     ax.set_ylim(centre[1] - half[1], centre[1] + half[1])
 
 
-def _strobe_frames(clip, root_xz: np.ndarray, leg_mm: float) -> np.ndarray:
+def _strobe_frames(clip: Clip, root_xz: np.ndarray, leg_mm: float) -> np.ndarray:
     """Poses to draw: for a jump its key moments (crouch, take-off, apex, landing, absorb);
     otherwise poses evenly spaced along the distance travelled, about a leg length apart."""
     n = len(root_xz)
@@ -138,7 +143,7 @@ def _strobe_frames(clip, root_xz: np.ndarray, leg_mm: float) -> np.ndarray:
     return np.unique(np.searchsorted(travelled, marks).clip(0, n - 1))
 
 
-def _draw_strobe(ax, clip, positions, geometry) -> None:
+def _draw_strobe(ax: Any, clip: Clip, positions: np.ndarray, geometry: ClipGeometry) -> None:
     parents, names = clip.skeleton.parents, clip.skeleton.names
     leg_mm = geometry.leg * 1000.0
     root = positions[:, 0, [0, 2]]
