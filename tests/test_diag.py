@@ -84,6 +84,7 @@ def test_frames_made_without_a_report_release_contacts_by_timeout() -> None:
     diagnostics.add_frame(frame(0.15))  # 2 vanished with no report: the decoder's timeout
     report = diagnostics.report()
     assert report.reports == 6
+    assert report.report_rate_hz == pytest.approx(6 / 0.15)  # over the time a contact was down
     assert report.timeout_releases == 1
     assert [t.released_by_timeout for t in diagnostics.finished] == [False, True]
     assert any("1 contact(s) released by timeout" in v.text for v in report.verdicts)

@@ -124,7 +124,7 @@ class DiagReport:
         out.append(
             f"frames: {self.frames} in {self.duration_s:.2f} s ({self.frame_rate_hz:.1f} Hz while touched, "
             f"{self.mean_frame_rate_hz:.1f} Hz overall); "
-            f"raw reports: {self.reports} ({self.report_rate_hz:.1f} Hz)"
+            f"raw reports: {self.reports} ({self.report_rate_hz:.1f} Hz while touched)"
         )
         histogram = ", ".join(f"{k}: {v}" for k, v in sorted(self.contacts_per_frame.items()))
         out.append(f"contacts per frame: {histogram or 'none'}")
@@ -180,7 +180,6 @@ class Diagnostics:
         self.stuck_radius_mm = stuck_radius_mm
         self.frames = 0
         self.reports = 0
-        self.report_times: list[float] = []
         self.frame_times: list[float] = []
         self.frame_counts: list[int] = []
         self.tracks: dict[int, ContactTrack] = {}
@@ -197,7 +196,6 @@ class Diagnostics:
     def add_raw(self, t: float, kind: str, data: bytes) -> None:
         """One raw record (a HID report, an OSC datagram) as the driver received it."""
         self.reports += 1
-        self.report_times.append(t)
         self._raw_since_frame += 1
 
     def add_frame(self, frame: Frame) -> None:
@@ -257,7 +255,8 @@ class Diagnostics:
         timing = _timing(times, np.asarray(self.frame_counts))
         tracks = self.all_tracks
         coverage, outside, extent = self._coverage()
-        report_span = (max(self.report_times) - min(self.report_times)) if self.reports > 1 else 0.0
+        counts = np.asarray(self.frame_counts)
+        touched_s = float(np.diff(times)[counts[:-1] > 0].sum()) if times.size > 1 else 0.0
         timeout_releases = int(decoder.get("timeout_releases", sum(t.released_by_timeout for t in tracks)))
         report = DiagReport(
             device=self.info,
@@ -266,7 +265,7 @@ class Diagnostics:
             duration_s=duration,
             frame_rate_hz=1.0 / timing["nominal"] if math.isfinite(timing["nominal"]) else 0.0,
             mean_frame_rate_hz=(self.frames - 1) / duration if duration > 0 else 0.0,
-            report_rate_hz=(self.reports - 1) / report_span if report_span > 0 else 0.0,
+            report_rate_hz=self.reports / touched_s if touched_s > 0 and self.reports else 0.0,
             contacts_per_frame=dict(sorted(Counter(self.frame_counts).items())),
             time_with_contacts=_time_shares(times, np.asarray(self.frame_counts)),
             nominal_interval_ms=timing["nominal"] * 1000,
