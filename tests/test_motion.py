@@ -266,3 +266,21 @@ def test_canonical_jump_figures_match_measured_jumps(corpus: Path, kind: str) ->
     jumped = float(np.linalg.norm(feet[b] - feet[a - 1])) / geometry.leg
     assert min(distance_leg) - 0.15 <= jumped <= max(distance_leg) * 1.15
 
+
+
+@pytest.mark.parametrize("kind", ("walk", "run", "march"))
+def test_a_reversal_on_the_spot_is_walked_as_a_narrow_loop(kind: str) -> None:
+    out = np.c_[np.zeros(10), -np.linspace(0, 2000, 10)]
+    path = np.r_[out, out[::-1][1:]]  # up the table and straight back: a cusp
+    animation = animate_along_path(path, kind, finger_mm=HUMAN_FINGER_MM)
+    summary = animation.summary()
+    assert summary["foot_skate"]["max_cm_human"] < 2.0
+    from fwd.motion.edit import _turn_radius
+
+    radius_leg = _turn_radius(canonical_clip(kind), LEG) / LEG
+    assert summary["path_adherence"]["max_leg"] < 3.0 * radius_leg  # a loop a few turn radii wide
+    heading = animation.geometry.facing()
+    speed = GAITS[kind].speed_leg_s * LEG
+    turn_rate = speed / (radius_leg * LEG) / animation.clip.fps  # radians per frame on the loop
+    assert np.abs(np.diff(heading)).max() < 2.0 * turn_rate + np.radians(3.0)  # no pivot
+    assert abs(heading[-1] - heading[0]) == pytest.approx(np.pi, abs=0.5)  # once round, not circling

@@ -34,6 +34,8 @@ from fwd.motion.skeleton import Clip, forward_kinematics
 
 PATH_SMOOTHING_LEG = 0.25  # target path smoothing (sigma, leg lengths): rounds sharp corners
 PATH_SPACING_LEG = 0.02
+HAIRPIN_RADIUS_LEG = 0.2  # reversals tighter than this turn radius are walked as a loop
+HAIRPIN_STRIDE_FRACTION = 0.15  # ... or than this fraction of the stride, for long strides
 MARGIN_CYCLES = 1
 REACH_BLEND_S = 0.1
 PLACE_IN_PLACE_LEG = 0.25  # a jump path shorter than this is a jump on the spot  # half-width of the root drop that keeps held feet within reach  # extra cycle before and after, so smoothing and cutting see whole cycles
@@ -68,6 +70,7 @@ def animate_along_path(
         table_to_world(path) / scale,
         spacing=PATH_SPACING_LEG * source_geometry.leg,
         smoothing=PATH_SMOOTHING_LEG * source_geometry.leg,
+        hairpin_radius=_turn_radius(source, source_geometry.leg),
     )
     cyclic = _is_cyclic(source, locomotion_type)
     if not cyclic and target.length < PLACE_IN_PLACE_LEG * source_geometry.leg:
@@ -90,6 +93,12 @@ def animate_along_path(
         scale=scale,
         human_leg_m=source_geometry.leg,
     )
+
+
+def _turn_radius(clip: Clip, leg: float) -> float:
+    """Tightest turn the gait takes: faster gaits with longer strides turn wider."""
+    stride = float(clip.meta.get("stride_m", 0.0))
+    return max(HAIRPIN_RADIUS_LEG * leg, HAIRPIN_STRIDE_FRACTION * stride)
 
 
 def _is_cyclic(clip: Clip, locomotion_type: str) -> bool:

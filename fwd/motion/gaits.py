@@ -192,7 +192,7 @@ def _cyclic_clip(name: str, p: GaitParams) -> Clip:
     pelvis[:, 1] += height
     _pose_body(clip, pelvis, pelvis_rot, phase, p)
     _solve_feet(clip, feet)
-    clip.meta.update({"loop": (0, frames), "cyclic": True, "generator": "fwd.motion.gaits"})
+    clip.meta.update({"loop": (0, frames), "cyclic": True, "generator": "fwd.motion.gaits", "stride_m": stride})
     return clip
 
 
