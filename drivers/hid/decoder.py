@@ -129,6 +129,8 @@ class HidDecoder:
                 continue  # as hid-multitouch: mouse emulation beside touch is not a contact source
             first = layout.slots[0]
             assert first.x is not None and first.y is not None
+            if not _has_range(first.x, first.y, overrides):
+                continue  # empty logical ranges: no position can be read from this report
             modulus = _scan_modulus(layout.scan_time)
             kind: ContactKind = "finger" if layout.kind == "mouse" else layout.kind  # a single-touch screen
             self._layouts[rid] = _Compiled(layout, build_geometry(first.x, first.y, overrides), kind, _FrameState(), modulus)
@@ -346,6 +348,12 @@ class HidDecoder:
         return [Frame(t, self.device_id, contacts)]
 
 
+def _has_range(x: Value, y: Value, overrides: Mapping[str, Any]) -> bool:
+    x_ok = x.logical_max > x.logical_min or ("x_min" in overrides and "x_max" in overrides)
+    y_ok = y.logical_max > y.logical_min or ("y_min" in overrides and "y_max" in overrides)
+    return x_ok and y_ok
+
+
 def _absolute_pointer(layout: InputLayout, single_touch: bool) -> bool:
     first = layout.slots[0]
     return single_touch and first.x is not None and first.button is not None and not first.x.relative
@@ -421,8 +429,9 @@ def hid_device_info(
     if main is not None:
         first = main.slots[0]
         assert first.x is not None and first.y is not None
-        geometry = build_geometry(first.x, first.y, options)
-        width, height = geometry.width_mm, geometry.height_mm
+        if _has_range(first.x, first.y, options):
+            geometry = build_geometry(first.x, first.y, options)
+            width, height = geometry.width_mm, geometry.height_mm
     bus_name = BUS_NAMES.get(bus, f"0x{bus:02x}") if isinstance(bus, int) else bus
     return DeviceInfo(
         name=name,

@@ -8,6 +8,8 @@ current, luminous intensity. Digitizers use length only. As recent kernels do
 
 from __future__ import annotations
 
+import math
+
 SYSTEM_SI_LINEAR = 1
 SYSTEM_SI_ROTATION = 2
 SYSTEM_ENGLISH_LINEAR = 3
@@ -35,9 +37,10 @@ def is_length(unit: int) -> bool:
 def extent_mm(physical_min: int, physical_max: int, unit: int, exponent: int) -> float | None:
     """The physical extent in mm, or None when the descriptor does not give one."""
     extent = physical_max - physical_min
-    if extent <= 0 or not is_length(unit):
-        return None
-    return extent * (10.0**exponent) * _MM_PER_UNIT[unit_system(unit)]
+    if extent <= 0 or not is_length(unit) or not -15 <= exponent <= 15:
+        return None  # a nibble exponent is -8..7; wider values are firmware garbage
+    mm = extent * (10.0**exponent) * _MM_PER_UNIT[unit_system(unit)]
+    return mm if math.isfinite(mm) and mm > 0 else None
 
 
 def unit_label(unit: int) -> str | None:
