@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.ndimage import uniform_filter1d
 
 from fwd.errors import MotionError
@@ -284,3 +286,39 @@ def test_a_reversal_on_the_spot_is_walked_as_a_narrow_loop(kind: str) -> None:
     turn_rate = speed / (radius_leg * LEG) / animation.clip.fps  # radians per frame on the loop
     assert np.abs(np.diff(heading)).max() < 2.0 * turn_rate + np.radians(3.0)  # no pivot
     assert abs(heading[-1] - heading[0]) == pytest.approx(np.pi, abs=0.5)  # once round, not circling
+
+
+def _turning_path(leg: float, lead: float, radius: float, degrees: float, tail: float, rotation: float) -> np.ndarray:
+    """Straight, an arc of ``degrees`` (signed) of ``radius``, straight; rotated; table mm."""
+    first = np.c_[np.zeros(20), -np.linspace(0.0, lead, 20)]
+    turn = np.radians(degrees)
+    sign = 1.0 if turn >= 0 else -1.0
+    centre = first[-1] + [sign * radius, 0.0]
+    phi = np.linspace(0.0, abs(turn), 40)
+    arc = np.c_[centre[0] - sign * radius * np.cos(phi), centre[1] - radius * np.sin(phi)]
+    direction = np.array([sign * np.sin(abs(turn)), -np.cos(turn)])  # heading after the arc
+    last = arc[-1] + np.outer(np.linspace(0.0, tail, 20)[1:], direction)
+    c, s = np.cos(rotation), np.sin(rotation)
+    return np.r_[first, arc[1:], last] @ np.array([[c, -s], [s, c]]).T + 500.0
+
+
+@settings(max_examples=20, deadline=None, derandomize=True)
+@given(
+    kind=st.sampled_from(CYCLIC_TYPES),
+    finger=st.floats(55.0, 100.0),
+    lead=st.floats(1.0, 3.0),
+    radius=st.floats(0.8, 3.0),
+    degrees=st.floats(-180.0, 180.0),
+    tail=st.floats(1.0, 3.0),
+    rotation=st.floats(0.0, 2 * np.pi),
+)
+def test_any_turn_at_any_finger_length_keeps_feet_planted_and_on_the_path(
+    kind: str, finger: float, lead: float, radius: float, degrees: float, tail: float, rotation: float
+) -> None:
+    path = _turning_path(finger, lead * finger, radius * finger, degrees, tail * finger, rotation)
+    animation = animate_along_path(path, kind, finger_mm=finger)
+    summary = animation.summary()
+    assert summary["leg_mm"] == pytest.approx(finger)
+    assert summary["foot_skate"]["max_cm_human"] < 2.0
+    assert summary["path_adherence"]["mean_leg"] < 0.04
+    assert np.all(np.isfinite(animation.clip.rotations)) and np.all(np.isfinite(animation.clip.positions))
