@@ -38,7 +38,7 @@ class MocapClip:
 
     @property
     def turning(self) -> bool:
-        return "turn" in self.tags or "curve" in self.tags
+        return any(tag.startswith(("turn", "curve")) for tag in self.tags)
 
 
 def clip_group(kind: str, tags: tuple[str, ...]) -> str:
@@ -48,7 +48,7 @@ def clip_group(kind: str, tags: tuple[str, ...]) -> str:
         return "jog_run"
     if "session" in tags or "curve" in tags:
         return "turn_sessions"
-    if "turn" in tags:
+    if any(tag.startswith("turn") for tag in tags):
         return "turning_walk"
     return "straight_walk"
 
