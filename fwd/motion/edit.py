@@ -264,9 +264,10 @@ def _replant_feet(
         error = np.full((n, 2), np.nan)
         turn = np.full(n, np.nan)
         for stance in (s for s in found if s.side == side):
-            span = np.arange(stance.start, stance.stop)
+            # one frame more each side: the contact rule may see touch-down a frame late
+            span = np.arange(max(0, stance.start - 1), min(n, stance.stop + 1))
             drift = _planted_drift(markers[span], floors, geometry.leg)
-            m = stance.middle - stance.start
+            m = stance.middle - span[0]
             held = ankle_src[span][:, [0, 2]] - (drift - drift[m])
             mid = np.full(len(span), stance.middle)
             error[span] = place(held, mid) - follow[span]
