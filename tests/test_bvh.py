@@ -118,6 +118,12 @@ def test_file_error_names_path(tmp_path: Path) -> None:
         read_bvh(path)
 
 
+def test_missing_file_is_a_clear_error(tmp_path: Path) -> None:
+    missing = tmp_path / "nope.bvh"
+    with pytest.raises(BVHError, match=rf"{missing}: cannot read"):
+        read_bvh(str(missing))
+
+
 def test_zero_frames_gives_an_empty_clip_that_round_trips() -> None:
     text = MINIMAL.split("Frames:")[0] + "Frames: 0\nFrame Time: 0.0333333\n"
     clip = read_bvh(text)

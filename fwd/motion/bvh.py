@@ -86,7 +86,7 @@ class _Builder:
 
 def read_bvh(source: str | Path, unit_to_m: float | None = None, name: str = "") -> Clip:
     """Parse a BVH file (path) or BVH text; ``unit_to_m`` None detects cm/m/inch/mb2 units."""
-    if isinstance(source, Path) or ("\n" not in source and Path(source).exists()):
+    if isinstance(source, Path) or "\n" not in source:  # BVH text always spans lines
         path = Path(source)
         try:
             text = path.read_text(encoding="utf-8", errors="replace")
