@@ -160,3 +160,16 @@ def test_fwd_animate_recording_from_the_simulator(tmp_path: Path) -> None:
     assert main(["animate", "sim:?type=walk&path=turn90", "--finger-mm", "80", "-o", str(out)]) == 0
     clip = read_bvh(out, unit_to_m=1.0)
     assert clip.frame_count > 30
+
+
+def test_retime_factor_uses_duration_and_contact_rate() -> None:
+    from fwd.model import Footprint
+    from fwd.motion.retime import retime_factor
+
+    prints = [Footprint(0, 0, 0.5 * i, 0.5 * i + 0.4, (i,)) for i in range(9)]  # 2 steps/s over 4.4 s
+    assert retime_factor(4.4, prints, "walk") == pytest.approx(1.0)
+    # same duration, clip stepping at 1.6/s: the performance's 2/s pulls it faster
+    assert retime_factor(4.4, prints, "walk", clip_steps_per_s=1.6) == pytest.approx((2.0 / 1.6) ** 0.5)
+    assert retime_factor(20.0, prints, "walk") == pytest.approx(1.3)  # capped
+    assert retime_factor(1.0, prints, "walk") == pytest.approx(1 / 1.3)
+    assert retime_factor(20.0, prints, "jump_long") == 1.0  # ballistic timing stays
