@@ -19,7 +19,7 @@ from typing import Any
 from fwd import wire
 from fwd.drivers.base import Driver
 from fwd.drivers.registry import open_driver
-from fwd.errors import FwdError
+from fwd.errors import DeviceGone, FwdError
 from fwd.model import DeviceInfo, Frame, Performance
 from fwd.pipeline import Pipeline, Step
 from fwd.publish import Publisher
@@ -48,6 +48,8 @@ class DeviceSlot:
     last_frame_host: float = 0.0
     thread: threading.Thread | None = None
     info: DeviceInfo | None = None
+    #: set to stop this device's reader alone (the service drops a silent device)
+    stop: threading.Event = field(default_factory=threading.Event)
 
 
 class Daemon:
@@ -84,8 +86,7 @@ class Daemon:
             name = self._unique_name(driver.device_id)
             slot = DeviceSlot(uri, driver, Pipeline(self.options))
             self.slots[name] = slot
-            slot.thread = threading.Thread(target=self._reader, args=(name, driver), daemon=True, name=f"fwd-{name}")
-            slot.thread.start()
+            self._start_reader(name, slot)
 
     def run(self, seconds: float | None = None) -> int:
         """Process until every device has ended, ``stop()`` is called or ``seconds`` pass."""
@@ -139,7 +140,25 @@ class Daemon:
         slot.pipeline = Pipeline(self.options)
         slot.last_frame_t = None
         slot.state = "starting"
-        slot.thread = threading.Thread(target=self._reader, args=(name, slot.driver), daemon=True, name=f"fwd-{name}")
+        self._start_reader(name, slot)
+
+    def drop(self, name: str, error: str) -> None:
+        """Stop reading device ``name`` and report it lost (e.g. it went silent)."""
+        slot = self.slots[name]
+        slot.stop.set()
+        if slot.thread is not None:
+            slot.thread.join(timeout=1.0)
+        self._dispatch(name, slot, slot.pipeline.flush())
+        if slot.driver is not None:
+            slot.driver.close()
+        self._set_state(name, slot, "lost", error)
+
+    def _start_reader(self, name: str, slot: DeviceSlot) -> None:
+        assert slot.driver is not None
+        slot.stop = threading.Event()
+        slot.thread = threading.Thread(
+            target=self._reader, args=(name, slot.driver, slot.stop), daemon=True, name=f"fwd-{name}"
+        )
         slot.thread.start()
 
     def shutdown(self) -> None:
@@ -158,21 +177,26 @@ class Daemon:
                 self._set_state(name, slot, "closed")
 
     # -- reader threads ----------------------------------------------------------------
-    def _reader(self, name: str, driver: Driver) -> None:
+    def _reader(self, name: str, driver: Driver, stop: threading.Event) -> None:
         try:
             driver.open()
             self._inbox.put(_DeviceMessage(name, state="open"))
-            while not self.stop_event.is_set():
+            while not self.stop_event.is_set() and not stop.is_set():
                 frame = driver.read(0.1)
                 if frame is not None:
                     self._inbox.put(_DeviceMessage(name, frame))
                 elif driver.exhausted:
                     self._inbox.put(_DeviceMessage(name, state="closed"))
                     return
+        except DeviceGone as exc:
+            self._inbox.put(_DeviceMessage(name, state="lost", error=str(exc)))
         except FwdError as exc:
             self._inbox.put(_DeviceMessage(name, state="failed", error=str(exc)))
         except OSError as exc:
             self._inbox.put(_DeviceMessage(name, state="lost", error=f"{driver.uri.text}: {exc}"))
+        except Exception as exc:  # a driver bug must not leave the device silently dead
+            log.exception("%s: reader failed", name)
+            self._inbox.put(_DeviceMessage(name, state="failed", error=f"{type(exc).__name__}: {exc}"))
 
     # -- main thread -------------------------------------------------------------------
     def _handle(self, message: _DeviceMessage) -> None:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import queue
 import signal
 import socket
 import subprocess
@@ -30,7 +31,7 @@ from fwd.service.devices import ConfiguredDriver, effective_uri
 from fwd.service.supervisor import Service
 
 WALKER = "sim:?type=walk&count=0&realtime=1&name=walker&seed=1"
-RECV_TIMEOUT = 5.0
+RECV_TIMEOUT = 20.0  # an upper bound for a loaded machine, never a timing assertion
 
 
 @pytest.fixture
@@ -165,6 +166,60 @@ def test_a_device_that_cannot_open_is_retried_while_the_other_runs(notify_socket
     assert sum(1 for b in walker if "contacts" in b) > 3  # kept publishing meanwhile
 
 
+def tuio_bundle(fseq: int) -> bytes:
+    from pythonosc.osc_bundle_builder import IMMEDIATELY, OscBundleBuilder
+    from pythonosc.osc_message_builder import OscMessageBuilder
+
+    bundle = OscBundleBuilder(IMMEDIATELY)
+    for args in (["source", "test"], ["alive", 1], ["set", 1, 0.5, 0.5, 0.0, 0.0, 0.0], ["fseq", fseq]):
+        message = OscMessageBuilder("/tuio/2Dcur")
+        for arg in args:
+            message.add_arg(arg)
+        bundle.add_content(message.build())
+    return bundle.build().dgram
+
+
+def test_a_tuio_port_that_goes_silent_is_dropped_and_reconnected(notify_socket: tuple[socket.socket, str]) -> None:
+    pytest.importorskip("pythonosc")
+    sock, path = notify_socket
+    port = free_udp_port()
+    events: queue.Queue[tuple[str, dict[str, Any]]] = queue.Queue()
+    text = config_text(
+        [("walker", WALKER), ("tuio", f"tuio:udp://127.0.0.1:{port}")],
+        "reconnect_initial_s = 0.05\n",
+    ).replace('name = "tuio"\n', 'name = "tuio"\nsilence_timeout_s = 0.3\n')
+    service = Service(parse_settings(text, "t.toml"), env={"NOTIFY_SOCKET": path},
+                      on_event=lambda k, d, b: events.put((d, b)) if k == "device" else None)
+    thread = start(service)
+
+    def next_state(device: str) -> dict[str, Any]:
+        while True:
+            name, body = events.get(timeout=RECV_TIMEOUT)
+            if name == device:
+                return body
+
+    assert next_state("tuio")["state"] == "open"
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sender:
+        for fseq in range(1, 6):
+            sender.sendto(tuio_bundle(fseq), ("127.0.0.1", port))
+    lost = next_state("tuio")  # then the tracker goes silent
+    assert lost["state"] == "lost"
+    assert lost["error"] == "silent for 0.3 s (no data from the source)"
+    assert lost["stats"]["reports"] == 5
+    assert next_state("tuio")["state"] == "retrying"
+    assert next_state("tuio")["state"] == "open"  # the port is bound again
+    status = wait_for(sock, lambda m: m.startswith("STATUS=") and "walker open" in m)[-1]
+    assert status.startswith("STATUS=2 device(s): walker open")
+    service.stop()
+    thread.join(RECV_TIMEOUT)
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
 def test_configured_driver_applies_name_rotation_and_records(tmp_path: Path) -> None:
     device = DeviceSettings(uri="sim:?seed=4&width_mm=400&height_mm=300", name="table", rotation=90, flip_y=True)
     plain = open_driver(device.uri)
@@ -278,6 +333,7 @@ def test_fwd_run_keeps_one_device_going_while_the_other_is_retried_and_stops_cle
                 process.wait()
     subscriber.drain()
     assert returncode == 0
+    print(f"SIGTERM to exit: {took:.3f} s")
     assert took < 1.0, f"SIGTERM took {took:.2f} s"
     rec_states = subscriber.states("rec")
     assert rec_states[rec_states.index("closed"):][:3] == ["closed", "retrying", "open"]

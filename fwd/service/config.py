@@ -154,6 +154,9 @@ class DeviceSettings:
     flip_y: bool = False
     #: hid-multitouch quirk names added to (or with "-NAME" removed from) the device's class
     quirks: tuple[str, ...] = setting((), quirk_names)
+    #: no data at all for this long means the source is gone: reconnect (for TUIO trackers,
+    #: which send alive messages even when idle; a HID digitizer is silent when untouched)
+    silence_timeout_s: float | None = setting(None, positive)
     enabled: bool = True
 
 

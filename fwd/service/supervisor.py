@@ -99,6 +99,24 @@ def _authenticate_clients(folder: Path) -> None:
     _authenticator.configure_curve(domain="*", location=str(folder))
 
 
+def warm_up(hook: PerformanceHook) -> None:
+    """Analyse one simulated performance before READY=1.
+
+    The first analysis imports and prepares the analysis stack (seconds on a busy
+    machine); done here, neither the first real performance nor the performances ended
+    by SIGTERM pay for it, so stopping stays well under a second.
+    """
+    from fwd.pipeline import performances_from_source
+
+    started = time.monotonic()
+    try:
+        for performance in performances_from_source("sim:?type=walk&count=1&seed=0"):
+            hook(performance)
+    except FwdError as exc:
+        log.warning("analysis warm-up failed: %s", exc)
+    log.debug("analysis warmed up in %.2f s", time.monotonic() - started)
+
+
 class Service:
     """One run of the service; :meth:`run` returns the exit status."""
 
@@ -135,6 +153,7 @@ class Service:
         self.daemon: Daemon | None = None
         self.backoffs: dict[str, Backoff] = {}
         self._reopened: set[str] = set()  # reopened devices that have not delivered frames yet
+        self._activity: dict[str, tuple[int, float]] = {}  # name -> (reports + frames, when it last changed)
         self.performances = 0
         self.frames = 0
         self.reloads = 0
@@ -195,6 +214,8 @@ class Service:
             settings.enabled_devices, recording_directory(settings, self.env), self.make_driver
         )
         hook = self.performance_hook(settings) if self.performance_hook else None
+        if hook is not None and self.daemon is None:
+            warm_up(hook)
         daemon = Daemon(
             [d.uri for d in settings.enabled_devices], self.publisher,
             options=segmenter_options(settings), on_performance=hook, on_event=self.on_event,
@@ -219,9 +240,7 @@ class Service:
         assert daemon is not None
         now = self.clock()
         for name, slot in daemon.slots.items():
-            if slot.state not in ENDED_STATES and slot.thread is not None and not slot.thread.is_alive():
-                slot.state = "failed"  # the reader died of an unexpected error
-                self._publish_state(name, slot, "failed", "the reader stopped unexpectedly")
+            self._check_silence(name, slot, now)
             backoff = self._backoff(name)
             if backoff.failures and slot.pipeline.frames > 0 and name in self._reopened:
                 log.info("%s: back after %d attempt(s)", name, backoff.failures)
@@ -238,6 +257,27 @@ class Service:
         if self.reconnect:
             return False
         return all(s.state in ENDED_STATES for s in daemon.slots.values())
+
+    def _check_silence(self, name: str, slot: DeviceSlot, now: float) -> None:
+        """Drop an open device that has sent nothing for its ``silence_timeout_s``."""
+        timeout = self._device_settings(slot).silence_timeout_s
+        if timeout is None or slot.state != "open" or slot.driver is None:
+            self._activity.pop(name, None)
+            return
+        activity = slot.driver.stats.reports + slot.driver.stats.frames
+        last = self._activity.get(name)
+        if last is None or last[0] != activity:
+            self._activity[name] = (activity, now)
+        elif now - last[1] >= timeout:
+            assert self.daemon is not None
+            self._activity.pop(name, None)
+            self.daemon.drop(name, f"silent for {timeout:g} s (no data from the source)")
+
+    def _device_settings(self, slot: DeviceSlot) -> DeviceSettings:
+        for device in self.settings.devices:
+            if device.uri == slot.uri:
+                return device
+        return DeviceSettings(uri=slot.uri)
 
     def _reopen(self, name: str, slot: DeviceSlot, backoff: Backoff, now: float) -> None:
         assert self.daemon is not None
