@@ -348,3 +348,16 @@ def test_live_animation_grows_step_by_step_without_revising_frames() -> None:
     steps = np.linalg.norm(np.diff(positions[:, 0], axis=0), axis=1)
     assert steps.max() < 1.5 * np.linalg.norm(np.diff(whole.positions[:, 0], axis=0), axis=1).max()
     assert LiveAnimator("jump_long", 80.0).extend(path) is None  # jumps are placed when they end
+
+
+def test_resample_interpolates_poses_in_time() -> None:
+    from fwd.motion.skeleton import forward_kinematics, resample
+
+    clip = canonical_clip("walk")
+    half = resample(clip, np.arange(0, 2 * clip.frame_count - 1) / (2 * clip.fps))
+    assert half.frame_count == 2 * clip.frame_count - 1
+    assert np.allclose(half.rotations[::2], clip.rotations, atol=1e-9)
+    _, a = forward_kinematics(clip)
+    _, b = forward_kinematics(half)
+    middle = 0.5 * (a[:-1] + a[1:])
+    assert np.abs(b[1::2] - middle).max() < 0.01  # between two frames, about halfway
