@@ -352,3 +352,42 @@ def test_fwd_run_keeps_one_device_going_while_the_other_is_retried_and_stops_cle
     assert lines and all(line.startswith("<") for line in lines)
     assert any(line.startswith("<4>fwd.service: rec: closed; retrying in") for line in lines)
     assert any(line.startswith("<6>fwd.service: stopping") for line in lines)
+
+
+def test_curve_publisher_from_the_configuration(tmp_path: Path) -> None:
+    import zmq.auth
+
+    from fwd.errors import ConfigError
+    from fwd.service.supervisor import make_publisher
+
+    _, server_secret_file = zmq.auth.create_certificates(str(tmp_path), "server")
+    client_public_file, client_secret_file = zmq.auth.create_certificates(str(tmp_path), "client")
+    settings = parse_settings(
+        f'[publish]\nendpoint = "tcp://127.0.0.1:0"\ncurve_secret_key = "{server_secret_file}"\n', str(tmp_path / "f.toml")
+    )
+    publisher = make_publisher(settings.publish)
+    server_public, _ = zmq.auth.load_certificate(server_secret_file)
+    client_public, client_secret = zmq.auth.load_certificate(client_secret_file)
+    subscriber = zmq.Context.instance().socket(zmq.SUB)
+    subscriber.curve_serverkey = server_public
+    subscriber.curve_publickey = client_public
+    subscriber.curve_secretkey = client_secret
+    subscriber.setsockopt(zmq.SUBSCRIBE, b"")
+    subscriber.setsockopt(zmq.RCVTIMEO, 200)
+    subscriber.connect(publisher.bound_endpoint)
+    try:
+        received = None
+        for _ in range(int(RECV_TIMEOUT / 0.2)):  # PUB drops until the subscription arrives
+            publisher.publish("hb", "fwd", {"t": 0.0, "uptime": 0.0, "devices": 0})
+            try:
+                received = subscriber.recv_multipart()
+                break
+            except zmq.Again:
+                continue
+        assert received is not None and received[0] == b"fwd.v1.hb.fwd."
+    finally:
+        subscriber.close(0)
+        publisher.close()
+    bad = parse_settings(f'[publish]\ncurve_secret_key = "{client_public_file}"\n', str(tmp_path / "f.toml"))
+    with pytest.raises(ConfigError, match=r"publish.curve_secret_key: .*client.key holds no secret key"):
+        make_publisher(bad.publish)

@@ -8,6 +8,7 @@ import time
 from collections.abc import Mapping
 from typing import Any
 
+from fwd.cli._common import source_uri
 from fwd.drivers.base import Driver
 from fwd.drivers.registry import open_driver
 from fwd.service.diag import Diagnostics, DiagReport
@@ -27,7 +28,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "coverage of the active area, and one verdict line per problem. Exit status 3 when a "
         "problem was found. Touch the table while it runs.",
     )
-    parser.add_argument("source", metavar="SOURCE", help="device URI")
+    parser.add_argument("source", metavar="SOURCE", help="device URI, or a recording file (.fwdrec, .hid)")
     parser.add_argument("--seconds", type=float, default=None, metavar="N",
                         help="stop after N seconds (of wall time or of the recording); default: "
                         "until a recording ends, 10 s for a live device")
@@ -88,7 +89,7 @@ def _is_recording(driver: Driver) -> bool:
 
 
 def run(args: argparse.Namespace) -> int:
-    driver = open_driver(args.source)
+    driver = open_driver(source_uri(args.source))
     diagnostics, report = diagnose(driver, args.seconds)
     if args.plot:
         from fwd.service.diagplot import plot_diagnostics
