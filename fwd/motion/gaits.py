@@ -74,7 +74,6 @@ def standard_skeleton() -> Skeleton:
     return Skeleton(names, parents, np.array([b[2] for b in _BONES]), channels, end)
 
 
-STANDING_HIP = ANKLE_HEIGHT + LEG + 0.05
 # per side: ankle positions (F, 3), foot rotations (F, 4), stance flags (F,)
 FootTracks = dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]
 

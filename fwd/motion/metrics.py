@@ -36,22 +36,6 @@ def distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray
     return np.min(np.linalg.norm(points[:, None, :] - nearest, axis=2), axis=1)
 
 
-def arc_length_on_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
-    """(N,) arc length along the polyline (M, 2) of each point's closest point on it."""
-    if len(polyline) == 1:
-        return np.zeros(len(points))
-    a, b = polyline[:-1], polyline[1:]
-    ab = b - a
-    seg = np.sqrt(np.sum(ab * ab, axis=1))
-    start = np.concatenate([[0.0], np.cumsum(seg)[:-1]])
-    rel = points[:, None, :] - a[None]
-    t = np.clip(np.sum(rel * ab[None], axis=2) / np.maximum(seg * seg, 1e-18)[None], 0.0, 1.0)
-    nearest = a[None] + t[..., None] * ab[None]
-    best = np.argmin(np.linalg.norm(points[:, None, :] - nearest, axis=2), axis=1)
-    rows = np.arange(len(points))
-    return start[best] + t[rows, best] * seg[best]
-
-
 def stance_slides(geometry: ClipGeometry, found: list[Stance] | None = None) -> np.ndarray:
     """Horizontal travel (clip units) of the planted marker(s) of each stance."""
     found = stances(foot_contacts(geometry)) if found is None else found
@@ -98,12 +82,8 @@ def stride_lengths_along_path(
     return np.asarray(result)
 
 
-def stride_lengths(
-    geometry: ClipGeometry, found: list[Stance] | None = None, path: np.ndarray | None = None
-) -> np.ndarray:
-    """Distances between consecutive plants of the same foot (clip units), interior stances
-    only; measured along ``path`` (a ground polyline, projected to its closest points) when
-    given."""
+def stride_lengths(geometry: ClipGeometry, found: list[Stance] | None = None) -> np.ndarray:
+    """Distances between consecutive plants of the same foot (clip units), interior stances only."""
     found = stances(foot_contacts(geometry)) if found is None else found
     n = geometry.clip.frame_count
     result = []
@@ -113,9 +93,5 @@ def stride_lengths(
             for s in found
             if s.side == side and s.start > 0 and s.stop < n
         ]
-        if path is not None and len(plants) > 1:
-            along = arc_length_on_polyline(np.asarray(plants), path)
-            result += [float(d) for d in np.diff(along)]
-        else:
-            result += [float(np.linalg.norm(b - a)) for a, b in zip(plants, plants[1:])]
+        result += [float(np.linalg.norm(b - a)) for a, b in zip(plants, plants[1:])]
     return np.asarray(result)

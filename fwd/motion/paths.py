@@ -20,10 +20,6 @@ def table_to_world(xy_mm: np.ndarray) -> np.ndarray:
     return np.asarray(xy_mm, dtype=float) / 1000.0
 
 
-def world_to_table(xz_m: np.ndarray) -> np.ndarray:
-    return np.asarray(xz_m, dtype=float) * 1000.0
-
-
 def heading_of(vectors: np.ndarray) -> np.ndarray:
     """Heading angle of ground vectors (..., 2) given as (x, z)."""
     return np.arctan2(vectors[..., 0], vectors[..., 1])
@@ -96,10 +92,6 @@ class GroundCurve:
         tangents = np.gradient(self.samples, axis=0)
         angles = np.unwrap(heading_of(tangents))
         return np.interp(s, self.arc, angles)
-
-    def total_turn(self) -> float:
-        """Signed heading change from start to end (radians)."""
-        return float(self.heading(np.array(self.length)) - self.heading(np.array(0.0)))
 
 
 def _resample(points: np.ndarray, spacing: float) -> np.ndarray:
@@ -174,25 +166,3 @@ def _open_hairpins(samples: np.ndarray, spacing: float, radius: float) -> tuple[
     else:
         return samples, 0  # the follower did not get round: keep the path as it is
     return np.asarray(track), 1
-
-
-def place_by_chords(curve: GroundCurve, chords: np.ndarray, start: float = 0.0) -> np.ndarray:
-    """Arc lengths of handles laid along ``curve`` from ``start`` so that consecutive
-    handles are ``chords`` apart in straight-line distance ("bend, don't stretch")."""
-    placed = [start]
-    for chord in chords:
-        s0 = placed[-1]
-        if chord <= 1e-12:
-            placed.append(s0)
-            continue
-        probe = s0 + np.linspace(0.0, 3.0 * chord, 121)
-        dist = np.linalg.norm(curve.point(probe) - curve.point(np.array(s0)), axis=-1)
-        reached = np.flatnonzero(dist >= chord)
-        if len(reached) == 0:
-            placed.append(s0 + chord)  # the path doubles back within one chord
-            continue
-        i = int(reached[0])
-        d0, d1 = dist[i - 1], dist[i]
-        w = (chord - d0) / (d1 - d0) if d1 > d0 else 1.0
-        placed.append(float(probe[i - 1] + w * (probe[i] - probe[i - 1])))
-    return np.asarray(placed)

@@ -212,13 +212,6 @@ def leg_length(skeleton: Skeleton, legs: dict[str, Leg] | None = None) -> float:
     return float(np.mean(lengths))
 
 
-def effective_offsets(clip: Clip) -> Array:
-    """Per-joint bone vectors: the frame-0 local translation (position channels included)."""
-    if clip.frame_count:
-        return clip.positions[0]
-    return clip.skeleton.offsets
-
-
 def resample(clip: Clip, times: Array) -> Clip:
     """Clip evaluated at ``times`` (seconds from frame 0), slerp/lerp between frames."""
     if clip.frame_count == 0:
