@@ -9,7 +9,6 @@ first and last contact) to the estimate, in finger lengths. Run: python bench/pa
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
