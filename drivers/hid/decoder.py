@@ -90,6 +90,76 @@ class _FrameState:
     seen: set[int] = field(default_factory=set)
 
 
+Spec = tuple[int, int, int]  # shift, mask, sign bit (0 when unsigned)
+
+
+def _spec(v: Value | None) -> Spec | None:
+    if v is None:
+        return None
+    return (v.bit, v.mask, (1 << (v.size - 1)) if v.signed and v.size else 0)
+
+
+def _get(value: int, spec: Spec) -> int:
+    raw = (value >> spec[0]) & spec[1]
+    sign = spec[2]
+    return raw - (sign << 1) if sign and raw & sign else raw
+
+
+@dataclass(slots=True)
+class _FastSlot:
+    """A slot compiled to shifts and masks, with its unit conversions precomputed."""
+
+    tip: Spec | None
+    in_range: Spec | None
+    confidence: Spec | None
+    contact_id: Spec | None
+    x: Spec
+    y: Spec
+    button: Spec | None
+    pressure: Spec | None
+    width: Spec | None
+    height: Spec | None
+    azimuth: Spec | None
+    w_scale: float = 1.0
+    h_scale: float = 1.0
+    p_min: int = 0
+    p_inv: float = NAN
+    az_min: int = 0
+    az_scale: float = 0.0
+
+    @classmethod
+    def of(cls, slot: SlotLayout, geometry: Geometry, no_area: bool, size_scale: float) -> _FastSlot:
+        assert slot.x is not None and slot.y is not None
+        fast = cls(
+            _spec(slot.tip), _spec(slot.in_range), _spec(slot.confidence), _spec(slot.contact_id),
+            _spec(slot.x), _spec(slot.y), _spec(slot.button),  # type: ignore[arg-type]
+            _spec(slot.pressure) if slot.pressure and slot.pressure.logical_max > slot.pressure.logical_min else None,
+            None if no_area else _spec(slot.width), None if no_area else _spec(slot.height), _spec(slot.azimuth),
+        )
+        if slot.width is not None:
+            fast.w_scale = _mm_per_unit(slot.width, geometry.mm_per_unit_x) * size_scale
+        if slot.height is not None:
+            fast.h_scale = _mm_per_unit(slot.height, geometry.mm_per_unit_y) * size_scale
+        if fast.pressure is not None and slot.pressure is not None:
+            fast.p_min = slot.pressure.logical_min
+            fast.p_inv = 1.0 / (slot.pressure.logical_max - slot.pressure.logical_min)
+        if slot.azimuth is not None:
+            fast.az_min = slot.azimuth.logical_min
+            fast.az_scale = 2 * math.pi / (slot.azimuth.logical_max - slot.azimuth.logical_min + 1)
+        return fast
+
+    def shape(self, value: int) -> tuple[float, float, float]:
+        """major, minor (mm) and angle (radians) of the contact ellipse."""
+        assert self.width is not None
+        width = _get(value, self.width) * self.w_scale
+        height = _get(value, self.height) * self.h_scale if self.height is not None else width
+        if self.azimuth is not None:
+            angle = ((_get(value, self.azimuth) - self.az_min) * self.az_scale) % math.pi
+        else:
+            angle = 0.0 if width >= height else math.pi / 2
+        return (width, height, angle) if width >= height else (height, width, angle)
+
+
 @dataclass(slots=True)
 class _Compiled:
     layout: InputLayout
@@ -97,6 +167,10 @@ class _Compiled:
     kind: ContactKind
     state: _FrameState
     scan_modulus: int
+    slots: list[_FastSlot] = field(default_factory=list)
+    scan: Spec | None = None
+    count: Spec | None = None
+    linear: tuple[int, float, float, int, float, float] | None = None
 
 
 class HidDecoder:
@@ -133,7 +207,14 @@ class HidDecoder:
                 continue  # empty logical ranges: no position can be read from this report
             modulus = _scan_modulus(layout.scan_time)
             kind: ContactKind = "finger" if layout.kind == "mouse" else layout.kind  # a single-touch screen
-            self._layouts[rid] = _Compiled(layout, build_geometry(first.x, first.y, overrides), kind, _FrameState(), modulus)
+            geometry = build_geometry(first.x, first.y, overrides)
+            compiled = _Compiled(layout, geometry, kind, _FrameState(), modulus)
+            no_area = "NO_AREA" in quirks
+            size_scale = 0.5 if "TOUCH_SIZE_SCALING" in quirks else 1.0
+            compiled.slots = [_FastSlot.of(slot, geometry, no_area, size_scale) for slot in layout.slots]
+            compiled.scan, compiled.count = _spec(layout.scan_time), _spec(layout.contact_count)
+            compiled.linear = geometry.linear()
+            self._layouts[rid] = compiled
         self._live: dict[tuple[int, int], _Live] = {}
         self._last_report_host: float | None = None
         self._next_id = 1
@@ -146,8 +227,6 @@ class HidDecoder:
         self._cnt_accurate = "CONTACT_CNT_ACCURATE" in q
         self._ignore_duplicates = "IGNORE_DUPLICATES" in q
         self._win8_ptp = "WIN8_PTP_BUTTONS" in q
-        self._no_area = "NO_AREA" in q
-        self._size_scale = 0.5 if "TOUCH_SIZE_SCALING" in q else 1.0
         slot_quirks = ("SLOT_IS_CONTACTID", "SLOT_IS_CONTACTID_MINUS_ONE", "SLOT_IS_CONTACTNUMBER", "CYPRESS")
         self._slot_rule = next((name for name in slot_quirks if name in q), "KEY")
 
@@ -187,8 +266,8 @@ class HidDecoder:
     def _process(self, compiled: _Compiled, rid: int, value: int, t: float) -> list[Frame]:
         layout, st = compiled.layout, compiled.state
         frames: list[Frame] = []
-        scan = layout.scan_time.read(value) if layout.scan_time is not None else None
-        count = layout.contact_count.read(value) if layout.contact_count is not None else None
+        scan = _get(value, compiled.scan) if compiled.scan is not None else None
+        count = _get(value, compiled.count) if compiled.count is not None else None
         if count is not None:
             if self._win8_ptp and st.received == 0 and scan != st.prev_scan:
                 st.expected = count
@@ -201,10 +280,11 @@ class HidDecoder:
         st.prev_scan = scan
         if st.received == 0:
             st.frame_host, st.frame_scan = t, scan
-        for slot in layout.slots:
-            if self._cnt_accurate and count is not None and st.received >= st.expected:
+        limited = self._cnt_accurate and count is not None
+        for fast in compiled.slots:
+            if limited and st.received >= st.expected:
                 break
-            self._complete_slot(compiled, rid, slot, value, t)
+            self._complete_slot(compiled, rid, fast, value, t)
             st.received += 1
         if count is None or st.received >= st.expected:
             frames.extend(self._sync(compiled, rid))
@@ -212,46 +292,61 @@ class HidDecoder:
             self.stats.continued_frames += 1
         return frames
 
-    def _complete_slot(self, compiled: _Compiled, rid: int, slot: SlotLayout, value: int, t: float) -> None:
+    def _complete_slot(self, compiled: _Compiled, rid: int, fs: _FastSlot, value: int, t: float) -> None:
         st = compiled.state
-        tip = slot.tip.read(value) if slot.tip is not None else None
-        in_range = slot.in_range.read(value) if slot.in_range is not None else None
-        confidence = slot.confidence.read(value) if slot.confidence is not None else None
-        if not self._is_valid(tip, in_range, confidence):
+        spec = fs.tip
+        tip = None if spec is None else (value >> spec[0]) & spec[1]
+        spec = fs.in_range
+        in_range = None if spec is None else (value >> spec[0]) & spec[1]
+        spec = fs.confidence
+        confidence = None if spec is None else (value >> spec[0]) & spec[1]
+        if not self._always_valid and not self._is_valid(tip, in_range, confidence):
             return
-        key = self._slot_key(slot, value, st.received)
+        spec = fs.contact_id
+        key = self._slot_key(None if spec is None else _get(value, spec), st.received)
         if key is None:
             return
-        if key in st.seen and self._ignore_duplicates:
+        seen = st.seen
+        if key in seen and self._ignore_duplicates:
             self.stats.duplicates += 1
             return
-        st.seen.add(key)
+        seen.add(key)
         if compiled.kind == "pen":
             active = bool(tip) if tip is not None else bool(in_range)
         elif compiled.layout.kind == "mouse":
-            active = bool(slot.button.read(value)) if slot.button is not None else False
+            active = fs.button is not None and bool(_get(value, fs.button))
         else:
             active = bool(tip) if tip is not None else (bool(in_range) if in_range is not None else True)
         live_key = (rid, key)
         if not active:
             self._live.pop(live_key, None)
             return
-        assert slot.x is not None and slot.y is not None
-        x, y = compiled.geometry.to_mm(slot.x.read(value), slot.y.read(value))
-        major, minor, angle = self._shape(compiled.geometry, slot, value)
-        pressure = _fraction(slot.pressure, value)
+        lx, ly = _get(value, fs.x), _get(value, fs.y)
+        linear = compiled.linear
+        if linear is not None:
+            x_min, sx, width_mm, y_min, sy, height_mm = linear
+            x = (lx - x_min) * sx
+            x = 0.0 if x < 0.0 else (width_mm if x > width_mm else x)
+            y = (ly - y_min) * sy
+            y = 0.0 if y < 0.0 else (height_mm if y > height_mm else y)
+        else:
+            x, y = compiled.geometry.to_mm(lx, ly)
+        if fs.width is None:
+            major = minor = angle = NAN
+        else:
+            major, minor, angle = fs.shape(value)
+        pressure = NAN if fs.pressure is None else (_get(value, fs.pressure) - fs.p_min) * fs.p_inv
         live = self._live.get(live_key)
         if live is None:
             live = _Live(self._next_id, rid, x, y, major, minor, angle, pressure, True, compiled.kind, t)
             self._next_id += 1
             self._live[live_key] = live
-        live.x, live.y, live.major, live.minor, live.angle = x, y, major, minor, angle
-        live.pressure, live.last_host, live.missed = pressure, t, 0
+        else:
+            live.x, live.y, live.major, live.minor, live.angle = x, y, major, minor, angle
+            live.pressure, live.last_host, live.missed = pressure, t, 0
         live.confidence = bool(confidence) if confidence is not None else True
 
     def _is_valid(self, tip: int | None, in_range: int | None, confidence: int | None) -> bool:
-        if self._always_valid:
-            return True
         valid = True  # no quirk decides: the slot counts
         if self._valid_inrange and in_range is not None:
             valid = bool(in_range)
@@ -261,9 +356,10 @@ class HidDecoder:
             valid = bool(confidence)
         return valid
 
-    def _slot_key(self, slot: SlotLayout, value: int, position: int) -> int | None:
-        contact_id = slot.contact_id.read(value) if slot.contact_id is not None else None
+    def _slot_key(self, contact_id: int | None, position: int) -> int | None:
         rule = self._slot_rule
+        if rule == "KEY":
+            return position if contact_id is None else contact_id
         if contact_id is None or rule == "SLOT_IS_CONTACTNUMBER":
             key = position
         elif rule == "SLOT_IS_CONTACTID_MINUS_ONE":
@@ -272,21 +368,9 @@ class HidDecoder:
             key = contact_id if contact_id != 0 or position == 0 else -1
         else:
             key = contact_id
-        if key < 0 or (rule != "KEY" and key >= self.max_contacts):
+        if key < 0 or key >= self.max_contacts:
             return None
         return key
-
-    def _shape(self, geometry: Geometry, slot: SlotLayout, value: int) -> tuple[float, float, float]:
-        if self._no_area or slot.width is None:
-            return NAN, NAN, NAN
-        width = _size_mm(slot.width, value, geometry.mm_per_unit_x) * self._size_scale
-        height = _size_mm(slot.height, value, geometry.mm_per_unit_y) * self._size_scale if slot.height else width
-        if slot.azimuth is not None:
-            span = slot.azimuth.logical_max - slot.azimuth.logical_min + 1
-            angle = ((slot.azimuth.read(value) - slot.azimuth.logical_min) / span * 2 * math.pi) % math.pi
-            return max(width, height), min(width, height), angle
-        angle = 0.0 if width >= height else math.pi / 2
-        return max(width, height), min(width, height), angle
 
     def _sync(self, compiled: _Compiled, rid: int) -> list[Frame]:
         st = compiled.state
@@ -367,17 +451,11 @@ def _scan_modulus(scan: Value | None) -> int:
     return 1 << scan.size
 
 
-def _fraction(v: Value | None, payload: int) -> float:
-    if v is None or v.logical_max <= v.logical_min:
-        return NAN
-    return (v.read(payload) - v.logical_min) / (v.logical_max - v.logical_min)
-
-
-def _size_mm(v: Value, payload: int, fallback_mm_per_unit: float) -> float:
+def _mm_per_unit(v: Value, fallback: float) -> float:
+    """Width/Height in mm per logical unit: their own physical extent, else the axis'."""
     extent = v.extent_mm
     span = v.logical_max - v.logical_min
-    per_unit = extent / span if extent and span > 0 else fallback_mm_per_unit
-    return v.read(payload) * per_unit
+    return extent / span if extent and span > 0 else fallback
 
 
 def make_hid_decoder(

@@ -62,6 +62,15 @@ class Geometry:
         span = self.height_mm if self.rotation in (0, 180) else self.width_mm
         return span / max(1, self.y_max - self.y_min)
 
+    def linear(self) -> tuple[int, float, float, int, float, float] | None:
+        """(x_min, mm/unit x, width, y_min, mm/unit y, height) when the map is a plain
+        scale (no rotation, flip or calibration): the decoder's fast path."""
+        if self.rotation or self.flip_x or self.flip_y or self.calibration != (1.0, 0.0, 0.0, 0.0, 1.0, 0.0):
+            return None
+        sx = self.width_mm / ((self.x_max - self.x_min) or 1)
+        sy = self.height_mm / ((self.y_max - self.y_min) or 1)
+        return self.x_min, sx, self.width_mm, self.y_min, sy, self.height_mm
+
     def normalise(self, lx: int, ly: int) -> tuple[float, float]:
         nx = (lx - self.x_min) / ((self.x_max - self.x_min) or 1)
         ny = (ly - self.y_min) / ((self.y_max - self.y_min) or 1)
