@@ -12,6 +12,7 @@ from pathlib import Path
 
 from fwd.analyzing import make_analyzer
 from fwd.cli._common import add_seconds_argument, source_uri
+from fwd.errors import ConfigError
 from fwd.publish import DEFAULT_ENDPOINT
 from fwd.service.config import Settings, config_path, load_settings
 from fwd.service.journal import setup_logging
@@ -69,7 +70,11 @@ def run(args: argparse.Namespace) -> int:
 def _config_file(args: argparse.Namespace) -> Path | None:
     """The configuration to read: named, or the default one when no device is given."""
     if args.config or not args.device:
-        return config_path(args.config, os.environ)
+        path = config_path(args.config, os.environ)
+        if not args.config and not path.exists():
+            raise ConfigError(f"{path}: configuration file not found; give devices with --device URI "
+                              "or a configuration with --config FILE (see systemd/fwd.toml)")
+        return path
     return None
 
 
