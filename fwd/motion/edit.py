@@ -3,8 +3,7 @@
 The character is scaled so its leg length equals the user's finger length. A cyclic clip
 is repeated until its editing handles (foot plants, at motion extrema) can be laid along
 the whole target path with their original spacing along the path ("bend, don't
-stretch"); a jump is
-placed, not repeated. Every frame keeps its offset and heading in the path's moving frame
+stretch"); a jump is placed, not repeated. Every frame keeps its offset and heading in the path's moving frame
 at its (handle-mapped) arc length (Gleicher 2001); then each planted foot is held where
 it was put down (Kovar et al. 2002: drift removed, changes blended outside the stance)
 with analytic two-bone IK.
@@ -16,6 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+
 import numpy as np
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d, uniform_filter1d
 
@@ -36,9 +36,9 @@ PATH_SMOOTHING_LEG = 0.25  # target path smoothing (sigma, leg lengths): rounds 
 PATH_SPACING_LEG = 0.02
 HAIRPIN_RADIUS_LEG = 0.2  # reversals tighter than this turn radius are walked as a loop
 HAIRPIN_STRIDE_FRACTION = 0.15  # ... or than this fraction of the stride, for long strides
-MARGIN_CYCLES = 1
-REACH_BLEND_S = 0.1
-PLACE_IN_PLACE_LEG = 0.25  # a jump path shorter than this is a jump on the spot  # half-width of the root drop that keeps held feet within reach  # extra cycle before and after, so smoothing and cutting see whole cycles
+MARGIN_CYCLES = 1  # extra cycle before and after, so smoothing and cutting see whole cycles
+REACH_BLEND_S = 0.1  # half-width of the root drop that keeps held feet within reach
+PLACE_IN_PLACE_LEG = 0.25  # a jump path shorter than this is a jump on the spot
 
 
 def animate_along_path(
@@ -77,7 +77,7 @@ def animate_along_path(
         # a path this short has no meaningful direction: jump where it starts, up the table
         target = GroundCurve(table_to_world(path[:1]) / scale, spacing=1.0)
     if cyclic:
-        edited = _edit_cyclic(source, target)
+        edited = _edit_cyclic(source, target, scale)
     else:
         edited = _edit_placed(source, source_geometry, target)
     if retime and footprints:
@@ -114,9 +114,8 @@ def _loop_range(clip: Clip) -> tuple[int, int]:
     return find_cycle(clip)
 
 
-def _edit_cyclic(source: Clip, target: GroundCurve) -> Clip:
+def _edit_cyclic(source: Clip, target: GroundCurve, scale: float) -> Clip:
     start, stop = _loop_range(source)
-    one = cycle_clip(source, start, stop, 1)
     cycle_geometry = ClipGeometry.of(cycle_clip(source, start, stop, 2))
     root = cycle_geometry.root_xz()
     cycle_travel = float(np.linalg.norm(root[stop - start] - root[0]))
@@ -125,8 +124,8 @@ def _edit_cyclic(source: Clip, target: GroundCurve) -> Clip:
         raise MotionError("the gait cycle does not travel; a cyclic clip must move forward")
     if target.length < step:
         raise MotionError(
-            f"path is {target.length * 1000:.0f} mm long at human scale, shorter than one step "
-            f"({step * 1000:.0f} mm) of this {one.name or 'clip'}"
+            f"path is {target.length * scale * 1000:.0f} mm long, shorter than one step "
+            f"({step * scale * 1000:.0f} mm at this finger length) of {source.name or 'the clip'}"
         )
     repeats = int(np.ceil(target.length / cycle_travel)) + 2 * MARGIN_CYCLES + 1
     long_clip = cycle_clip(source, start, stop, repeats)
@@ -176,7 +175,6 @@ def _edit_with_path(
     if stop_at_end:
         beyond = np.flatnonzero(target_arc >= target.length)
         last = max(first + 2, int(beyond[0])) if len(beyond) else n
-    frames = np.arange(first, last)
     delta = target.heading(target_arc) - source_heading
     anchor = target.point(target_arc)
 
