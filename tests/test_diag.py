@@ -209,3 +209,35 @@ def test_diag_command_on_the_simulator(tmp_path: Path, capsys: pytest.CaptureFix
     assert data["contacts"] >= 4
     assert set(data["contacts_per_frame"]) <= {"0", "1", "2"}
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def tuio_bundle(fseq: int, x: float) -> bytes:
+    from pythonosc.osc_bundle_builder import IMMEDIATELY, OscBundleBuilder
+    from pythonosc.osc_message_builder import OscMessageBuilder
+
+    bundle = OscBundleBuilder(IMMEDIATELY)
+    for args in (["alive", 1], ["set", 1, x, 0.5, 0.0, 0.0, 0.0], ["fseq", fseq]):
+        message = OscMessageBuilder("/tuio/2Dcur")
+        for arg in args:
+            message.add_arg(arg)
+        bundle.add_content(message.build())
+    return bundle.build().dgram
+
+
+def test_diag_on_a_tuio_recording_reports_out_of_order_frames(tmp_path: Path) -> None:
+    pytest.importorskip("pythonosc")
+    from fwd.cli.diag import diagnose
+    from fwd.drivers.registry import open_driver
+    from fwd.record import RecordingHeader, RecordingWriter
+
+    path = tmp_path / "tuio.fwdrec"
+    info = DeviceInfo(name="tracker", uri="tuio:", bus="udp", width_mm=400.0, height_mm=300.0)
+    order = [*range(1, 11), 12, 11, *range(13, 31)]  # frame 11 arrives after 12
+    with RecordingWriter(path, RecordingHeader("tuio", info, decoder={"width_mm": 400.0, "height_mm": 300.0})) as w:
+        for i, fseq in enumerate(order):
+            w.write_raw(i * 0.01, "osc", tuio_bundle(fseq, 0.1 + 0.01 * fseq))
+    _, report = diagnose(open_driver(f"replay:{path}"), None)
+    assert report.reports == 30
+    assert report.decoder["fseq_late_frames"] == 1
+    assert report.frames == 30  # 29 decoded (one dropped) + the release when the recording ends
+    assert any(v.line().startswith("PROBLEM: 1 TUIO frame(s) arrived out of order") for v in report.verdicts)

@@ -12,7 +12,9 @@ from fwd.cli._common import source_uri
 from fwd.drivers.base import Driver
 from fwd.drivers.registry import open_driver
 from fwd.service.diag import Diagnostics, DiagReport
+from fwd.record import RecordingHeader
 from fwd.service.diag_hid import HidObserver
+from fwd.service.diag_tuio import TuioObserver, tuio_facts
 
 #: exit status when the diagnosis found a problem (1 is an error of fwd itself)
 PROBLEMS_FOUND = 3
@@ -45,6 +47,9 @@ def decoder_facts(driver: Driver) -> dict[str, Any]:
     method returning either.
     """
     source: Any = getattr(driver, "decoder_facts", None)
+    counters = getattr(getattr(driver, "decoder", None), "counters", None)
+    if source is None and isinstance(counters, Mapping):
+        return tuio_facts(counters)  # a live TUIO driver's own decoder
     if callable(source):
         source = source()
     if hasattr(source, "to_json"):
@@ -55,10 +60,13 @@ def decoder_facts(driver: Driver) -> dict[str, Any]:
 def diagnose(driver: Driver, seconds: float | None, poll: float = 0.25) -> tuple[Diagnostics, DiagReport]:
     """Read ``driver`` until it is exhausted or ``seconds`` pass (host or stream time)."""
     diagnostics = Diagnostics()
-    observer: HidObserver | None = None
+    observer: HidObserver | TuioObserver | None = None
 
     def sink(t: float, kind: str, data: bytes) -> None:
+        nonlocal observer
         diagnostics.add_raw(t, kind, data)
+        if observer is None and kind == "osc" and isinstance(getattr(driver, "header", None), RecordingHeader):
+            observer = TuioObserver(driver.header.decoder, driver.header.device)  # type: ignore[attr-defined]
         if observer is not None:
             observer.feed(t, kind, data)
 

@@ -128,7 +128,11 @@ class ConfiguredDriver(Driver):
         n = 2
         while path.exists():
             path, n = directory / f"{self.device_id}-{stamp}-{n}.fwdrec", n + 1
-        header = RecordingHeader(self.inner.uri.scheme, self.inner.info, self.inner.labels, self.inner.hid_descriptor)
+        decoder = getattr(self.inner, "decoder_settings", None)  # e.g. TUIO table size, for replay
+        header = RecordingHeader(
+            self.inner.uri.scheme, self.inner.info, self.inner.labels, self.inner.hid_descriptor,
+            dict(decoder) if isinstance(decoder, dict) else {},
+        )
         self.recording = RecordingWriter(path, header)
         log.info("%s: recording to %s", self.device_id, path)
 

@@ -380,6 +380,17 @@ def verdicts(report: DiagReport) -> list[Verdict]:
     for key in ("scan_time_gaps", "fseq_gaps"):
         if report.decoder.get(key):
             add("problem", f"{report.decoder[key]} {key.replace('_', ' ')} (frames the device made but fwd never saw)")
+    facts = report.decoder
+    if facts.get("fseq_late_frames"):
+        add("problem", f"{facts['fseq_late_frames']} TUIO frame(s) arrived out of order (an older fseq) and "
+                       "were dropped (a lossy network, or two trackers sending as one source)")
+    if facts.get("restarts"):
+        add("warning", f"the TUIO tracker restarted {facts['restarts']} time(s) (fseq went back to the start)")
+    for key, what in (("too_many_contacts", "contacts beyond the per-frame limit"),
+                      ("too_many_sources", "frames from sources beyond the limit"),
+                      ("out_of_range", "positions outside 0..1")):
+        if facts.get(key):
+            add("problem", f"{facts[key]} {what} were dropped (a broken or misconfigured sender)")
     if report.decoder.get("scan_time_resyncs"):
         add("warning", f"{report.decoder['scan_time_resyncs']} Scan Time resync(s): device time disagreed "
                        "with host time (a wrong Scan Time unit or wrap point, or reports delayed on the way)")

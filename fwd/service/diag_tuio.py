@@ -1,0 +1,45 @@
+"""TUIO facts for ``fwd diag`` on recordings: late (out-of-order ``fseq``) frames, restarts,
+timeout releases, duplicate ids, out-of-range positions.
+
+A live ``tuio:`` driver exposes its decoder's counters; for a replayed recording the
+observer feeds the recorded OSC datagrams through a second decoder built with the
+recording's decoder settings, as replay itself does. Pure: data and times come in.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+from fwd.errors import ParseError
+from fwd.model import DeviceInfo
+
+
+class TuioObserver:
+    def __init__(self, settings: Mapping[str, Any], info: DeviceInfo) -> None:
+        from fwd.drivers.tuio.decoder import TuioDecoder
+
+        options = dict(settings)
+        options.setdefault("width_mm", info.width_mm if math.isfinite(info.width_mm) else 1000.0)
+        options.setdefault("height_mm", info.height_mm if math.isfinite(info.height_mm) else 1000.0)
+        self.decoder = TuioDecoder(**options)
+
+    def feed(self, t: float, kind: str, data: bytes) -> None:
+        if kind != "osc":
+            return
+        try:
+            self.decoder.feed(t, data)
+        except ParseError:
+            pass  # counted by the decoder and by the driver
+
+    def facts(self) -> dict[str, Any]:
+        return tuio_facts(self.decoder.counters)
+
+
+def tuio_facts(counters: Mapping[str, int]) -> dict[str, Any]:
+    """The decoder's counters, named for the diagnosis (``late_frames`` are fseq gaps)."""
+    facts = {key.replace(":", "_"): value for key, value in counters.items() if value}
+    if "late_frames" in facts:
+        facts["fseq_late_frames"] = facts.pop("late_frames")
+    return facts
