@@ -177,3 +177,28 @@ def test_every_method_samples_at_most_2_mm(method: str) -> None:
     assert path.method == method
     assert len(path.projected) == 12 and len(path.arc_lengths) == 12
     assert np.all(np.diff(path.arc_lengths) >= -1e-9) or method == "cpa_paper"
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+coordinate = st.floats(-500.0, 500.0, allow_nan=False)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(coordinate, coordinate, st.booleans()), min_size=0, max_size=25),
+       st.sampled_from(METHODS))
+def test_any_footprints_give_a_defined_path(points: list[tuple[float, float, bool]], method: str) -> None:
+    footprints = [fp(x, y, 0.5 * i, merged) for i, (x, y, merged) in enumerate(points)]
+    path = estimate_path(footprints, method)
+    assert np.isfinite(path.points).all()
+    assert len(path.projected) == len(footprints) == len(path.arc_lengths)
+    if len(path.points) > 1:
+        assert np.linalg.norm(np.diff(path.points, axis=0), axis=1).max() <= 2.0 + 1e-9
+    assert 0.0 <= path.length_mm < math.inf
+    assert np.all(path.arc_lengths >= -1e-9) and np.all(path.arc_lengths <= path.length_mm + 1e-6)
+    assert 0 <= path.iterations <= 10
+    if method == "default":
+        for footprint, projected in zip(footprints, path.projected):
+            if footprint.merged:  # exactly, unless all footprints lie within 1e-6 mm (one spot)
+                assert projected.tolist() == pytest.approx([footprint.x, footprint.y], abs=1e-6)

@@ -302,14 +302,17 @@ def _sample_pieces(pieces: list[np.ndarray]) -> tuple[np.ndarray, list[np.ndarra
     chunks: list[np.ndarray] = []
     knot_rows: list[np.ndarray] = []
     start = 0
+    last: np.ndarray | None = None
     for knots in pieces:
         distinct, owner = collapse_coincident(knots)
         points, knot_index = sample_spline(fit_natural_spline(distinct), MAX_SAMPLE_STEP_MM)
-        if chunks and np.allclose(points[0], chunks[-1][-1]):
-            points, knot_index = points[1:], knot_index - 1  # the shared reversal point
+        if last is not None and np.allclose(points[0], last):
+            points, knot_index = points[1:], knot_index - 1  # the shared corner point
         knot_rows.append(start + knot_index[owner])
         chunks.append(points)
         start += len(points)
+        if len(points):
+            last = points[-1]
     joined = np.concatenate(chunks)
     cumulative = polyline_arc_lengths(joined)
     return joined, [cumulative[np.clip(rows, 0, len(joined) - 1)] for rows in knot_rows]
