@@ -10,6 +10,7 @@ import pytest
 from fwd.analysis import analyze_performance
 from fwd.analysis.dataset import load_dataset
 from fwd.analysis.model import LocomotionModel
+from fwd.analysis.png import read_png_intensity
 from fwd.cli import main
 from fwd.errors import AnalysisError
 from fwd.model import DeviceInfo
@@ -58,8 +59,11 @@ def test_evaluate_prints_the_tables(dataset_dir: Path, capsys: pytest.CaptureFix
     assert "Confusion matrix" in out and "jump_up" in out
 
 
-def test_evaluate_json(dataset_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["evaluate", str(dataset_dir), "--json", "--classifier", "knn1"]) == 0
+def test_evaluate_json_and_plot(dataset_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("matplotlib")
+    plot = tmp_path / "figures.png"
+    assert main(["evaluate", str(dataset_dir), "--json", "--classifier", "knn1", "--plot", str(plot)]) == 0
+    assert read_png_intensity(plot).shape[1] > 1000  # two panels side by side
     data = json.loads(capsys.readouterr().out)
     assert set(data["accuracy"]) == {"knn1", "knn3", "knn5", "knn7", "mahalanobis", "svm_linear", "svm_rbf"}
     counts = data["confusion"]["counts"]
