@@ -17,6 +17,7 @@ from typing import Any
 
 from fwd.drivers.hid.descriptor import ReportDescriptor
 from fwd.drivers.hid.digitizer import MAX_MAX_CONTACTS, Digitizer, InputLayout, SlotLayout, Value
+from fwd.drivers.hid.fastmodel import make_contact, make_frame, retime
 from fwd.drivers.hid.geometry import Geometry, build_geometry, check_overrides
 from fwd.drivers.hid.quirks import quirks_for
 from fwd.drivers.hid.timebase import Timebase
@@ -65,32 +66,16 @@ class HidDecoderStats:
 
 
 @dataclass(slots=True)
-class _Live:
-    touch_id: int
-    layout_id: int
-    x: float
-    y: float
-    major: float
-    minor: float
-    angle: float
-    pressure: float
-    confidence: bool
-    kind: ContactKind
-    last_host: float
-    missed: int = 0
-
-
-@dataclass(slots=True)
 class _FrameState:
     expected: int = 0
     received: int = 0
     prev_scan: int | None = None
-    frame_host: float = 0.0
-    frame_scan: int | None = None
+    frame_t: float = 0.0  # time of the frame being assembled (set by its first report)
     seen: set[int] = field(default_factory=set)
 
 
 Spec = tuple[int, int, int]  # shift, mask, sign bit (0 when unsigned)
+_FINGER, _PEN, _MOUSE = 0, 1, 2
 
 
 def _spec(v: Value | None) -> Spec | None:
@@ -168,6 +153,7 @@ class _Compiled:
     state: _FrameState
     scan_modulus: int
     slots: list[_FastSlot] = field(default_factory=list)
+    mode: int = 0  # _FINGER, _PEN or _MOUSE (a single-touch screen's pointer)
     scan: Spec | None = None
     count: Spec | None = None
     linear: tuple[int, float, float, int, float, float] | None = None
@@ -214,8 +200,12 @@ class HidDecoder:
             compiled.slots = [_FastSlot.of(slot, geometry, no_area, size_scale) for slot in layout.slots]
             compiled.scan, compiled.count = _spec(layout.scan_time), _spec(layout.contact_count)
             compiled.linear = geometry.linear()
+            compiled.mode = {"finger": _FINGER, "pen": _PEN, "mouse": _MOUSE}[layout.kind]
             self._layouts[rid] = compiled
-        self._live: dict[tuple[int, int], _Live] = {}
+        # live contacts by (report id, slot key), with when each was last reported
+        self._live: dict[tuple[int, int], Contact] = {}
+        self._seen_at: dict[tuple[int, int], float] = {}
+        self._missed: dict[tuple[int, int], int] = {}
         self._last_report_host: float | None = None
         self._next_id = 1
         self._last_frame_nonempty = False
@@ -249,7 +239,8 @@ class HidDecoder:
         if len(payload) < need:
             self.stats.undecodable[rid] += 1
             raise ReportError(f"{self.device_id}: report {rid} has {len(payload)} payload bytes, its layout needs {need}")
-        frames = self._expire(t)
+        last = self._last_report_host
+        frames = self._expire(t) if last is not None and t - last > self.silence_timeout else []
         self._last_report_host = t
         value = int.from_bytes(payload, "little")
         frames.extend(self._process(compiled, rid, value, t))
@@ -279,7 +270,7 @@ class HidDecoder:
                 st.expected = count
         st.prev_scan = scan
         if st.received == 0:
-            st.frame_host, st.frame_scan = t, scan
+            st.frame_t = self.timebase.frame_time(t, scan, compiled.scan_modulus)
         limited = self._cnt_accurate and count is not None
         for fast in compiled.slots:
             if limited and st.received >= st.expected:
@@ -303,25 +294,39 @@ class HidDecoder:
         if not self._always_valid and not self._is_valid(tip, in_range, confidence):
             return
         spec = fs.contact_id
-        key = self._slot_key(None if spec is None else _get(value, spec), st.received)
-        if key is None:
-            return
+        if self._slot_rule == "KEY":
+            key = st.received if spec is None else _get(value, spec)
+        else:
+            key = self._slot_key(None if spec is None else _get(value, spec), st.received)
+            if key is None:
+                return
         seen = st.seen
         if key in seen and self._ignore_duplicates:
             self.stats.duplicates += 1
             return
         seen.add(key)
-        if compiled.kind == "pen":
-            active = bool(tip) if tip is not None else bool(in_range)
-        elif compiled.layout.kind == "mouse":
+        if tip is not None and compiled.mode != _MOUSE:
+            active = bool(tip)
+        elif compiled.mode == _MOUSE:
             active = fs.button is not None and bool(_get(value, fs.button))
         else:
-            active = bool(tip) if tip is not None else (bool(in_range) if in_range is not None else True)
+            active = bool(in_range) if in_range is not None else compiled.mode == _FINGER
         live_key = (rid, key)
+        live = self._live
         if not active:
-            self._live.pop(live_key, None)
+            if live.pop(live_key, None) is not None:
+                del self._seen_at[live_key]
+                if self._missed:
+                    self._missed.pop(live_key, None)
             return
-        lx, ly = _get(value, fs.x), _get(value, fs.y)
+        spec = fs.x
+        lx = (value >> spec[0]) & spec[1]
+        if spec[2] and lx & spec[2]:
+            lx -= spec[2] << 1
+        spec = fs.y
+        ly = (value >> spec[0]) & spec[1]
+        if spec[2] and ly & spec[2]:
+            ly -= spec[2] << 1
         linear = compiled.linear
         if linear is not None:
             x_min, sx, width_mm, y_min, sy, height_mm = linear
@@ -336,15 +341,19 @@ class HidDecoder:
         else:
             major, minor, angle = fs.shape(value)
         pressure = NAN if fs.pressure is None else (_get(value, fs.pressure) - fs.p_min) * fs.p_inv
-        live = self._live.get(live_key)
-        if live is None:
-            live = _Live(self._next_id, rid, x, y, major, minor, angle, pressure, True, compiled.kind, t)
+        previous = live.get(live_key)
+        if previous is None:
+            touch_id = self._next_id
             self._next_id += 1
-            self._live[live_key] = live
         else:
-            live.x, live.y, live.major, live.minor, live.angle = x, y, major, minor, angle
-            live.pressure, live.last_host, live.missed = pressure, t, 0
-        live.confidence = bool(confidence) if confidence is not None else True
+            touch_id = previous.id
+            if self._missed:
+                self._missed.pop(live_key, None)
+        live[live_key] = make_contact(
+            touch_id, st.frame_t, x, y, major, minor, angle, pressure,
+            True if confidence is None else bool(confidence), compiled.kind,
+        )
+        self._seen_at[live_key] = t
 
     def _is_valid(self, tip: int | None, in_range: int | None, confidence: int | None) -> bool:
         valid = True  # no quirk decides: the slot counts
@@ -374,16 +383,16 @@ class HidDecoder:
 
     def _sync(self, compiled: _Compiled, rid: int) -> list[Frame]:
         st = compiled.state
-        t = self.timebase.frame_time(st.frame_host, st.frame_scan, compiled.scan_modulus)
+        t = st.frame_t
         count_is_exact = self._cnt_accurate and compiled.layout.contact_count is not None
         unseen = [k for k in self._live if k[0] == rid and k[1] not in st.seen]
         if self._nsmu or count_is_exact:
             # a complete frame of a Win8-style device lists every contact: the unlisted are
             # gone (fwd's guard against the kernel's ghost fingers when an up is lost)
             for live_key in unseen:
-                del self._live[live_key]
+                self._release(live_key)
         elif st.seen:
-            self._drop_neglected(unseen, st.frame_host)
+            self._drop_neglected(unseen, self._last_report_host or t)
         st.received = 0
         st.seen = set()
         return self._emit(t)
@@ -393,18 +402,27 @@ class HidDecoder:
         missing from many frames that update others lost its up report."""
         limit = max(MIN_MISSED_FRAMES, 2 * self.max_contacts)
         for key in unseen:
-            live = self._live[key]
-            live.missed += 1
-            if live.missed > limit and t - live.last_host > self.release_timeout:
-                del self._live[key]
+            missed = self._missed[key] = self._missed.get(key, 0) + 1
+            if missed > limit and t - self._seen_at[key] > self.release_timeout:
+                self._release(key)
                 self.stats.timeout_releases += 1
+
+    def _release(self, key: tuple[int, int]) -> None:
+        del self._live[key]
+        del self._seen_at[key]
+        self._missed.pop(key, None)
+
+    def _release_all(self) -> None:
+        self.stats.timeout_releases += len(self._live)
+        self._live.clear()
+        self._seen_at.clear()
+        self._missed.clear()
 
     def flush(self, t: float) -> list[Frame]:
         """The stream ended at ``t``: release every contact."""
         if not self._live:
             return []
-        self.stats.timeout_releases += len(self._live)
-        self._live.clear()
+        self._release_all()
         return self._emit(self.timebase.advance(t))
 
     def _expire(self, t: float) -> list[Frame]:
@@ -413,23 +431,26 @@ class HidDecoder:
         if not self._live or last is None or t - last <= self.silence_timeout:
             return []
         expiry = last + self.silence_timeout
-        self.stats.timeout_releases += len(self._live)
-        self._live.clear()
+        self._release_all()
         for compiled in self._layouts.values():
             compiled.state.received = 0
             compiled.state.seen = set()
         return self._emit(self.timebase.advance(expiry))
 
     def _emit(self, t: float) -> list[Frame]:
-        contacts = tuple(
-            Contact(live.touch_id, t, live.x, live.y, live.major, live.minor, live.angle, live.pressure, live.confidence, live.kind)
-            for live in self._live.values()
-        )
-        if not contacts and not self._last_frame_nonempty:
-            return []
+        live = self._live
+        if not live:
+            if not self._last_frame_nonempty:
+                return []
+            contacts: tuple[Contact, ...] = ()
+        else:
+            for key, contact in live.items():
+                if contact.t != t:  # not reported in this frame: the same contact, now
+                    live[key] = retime(contact, t)
+            contacts = tuple(live.values())
         self._last_frame_nonempty = bool(contacts)
         self.stats.frames += 1
-        return [Frame(t, self.device_id, contacts)]
+        return [make_frame(t, self.device_id, contacts)]
 
 
 def _has_range(x: Value, y: Value, overrides: Mapping[str, Any]) -> bool:
