@@ -17,7 +17,7 @@ import numpy as np
 
 from fwd.analysis.footprints import merge_double_stances
 from fwd.analysis.path import PathEstimate, distance_to_polyline, estimate_path
-from fwd.model import Footprint
+from fwd.model import Contact, Footprint, Performance, Touch
 
 FINGER_MM = 75.0
 GROUPS = ("straight_walk", "turning_walk", "jog_run", "turn_sessions", "jumps")
@@ -31,6 +31,16 @@ class MocapClip:
     footprints: list[Footprint]
     true_path: np.ndarray  # (M, 2) mm, root ground track between first and last contact mid-times
     scale: float  # mm per metre
+    contacts: np.ndarray  # (C, 2) every foot contact interval (s), including those cut by the clip's ends
+    duration: float  # seconds from the first to the last frame
+
+    def performance(self) -> Performance:
+        """The clip as a performance: a touch per foot contact, the usable footprints."""
+        touches = [
+            Touch(i, "mocap", [Contact(i, float(t_down), 0.0, 0.0), Contact(i, float(t_up), 0.0, 0.0)])
+            for i, (t_down, t_up) in enumerate(self.contacts)
+        ]
+        return Performance(0, "mocap", 0.0, self.duration, touches, list(self.footprints), finger_mm=FINGER_MM)
 
     @property
     def group(self) -> str:
@@ -66,6 +76,7 @@ def load_clip(npz_path: Path, kind: str, tags: tuple[str, ...], finger_mm: float
         footfalls = data["footfalls"]
         feet = data["feet_pos"]
         root = data["root_xz"]
+    contacts = np.column_stack((footfalls[:, 0], footfalls[:, 1] - 1)) / fps
     usable = footfalls[(footfalls[:, 5] == 0) & (footfalls[:, 6] == 0)]
     raw: list[Footprint] = []
     for index, row in enumerate(usable):
@@ -74,7 +85,7 @@ def load_clip(npz_path: Path, kind: str, tags: tuple[str, ...], finger_mm: float
         raw.append(Footprint(float(ground[0]), float(ground[1]), start / fps, end / fps, (index,)))
     footprints = merge_double_stances(raw)
     true_path = _true_path(root * scale, usable, fps)
-    return MocapClip(npz_path.stem, kind, tags, footprints, true_path, scale)
+    return MocapClip(npz_path.stem, kind, tags, footprints, true_path, scale, contacts, (len(root) - 1) / fps)
 
 
 def _true_path(root_mm: np.ndarray, usable: np.ndarray, fps: float) -> np.ndarray:
