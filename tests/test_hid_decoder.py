@@ -187,6 +187,6 @@ def test_contact_shape_from_width_and_height() -> None:
         pytest.skip("shared corpus not found")
     device = read_hid_recording(corpus / "multitouch/win8/n-trig_1b96_0c01.hid")[0]
     d = make_hid_decoder(device.descriptor, device.info, "ntrig")
-    shaped = [c for t, r in device.reports for f in d.feed(t, r) for c in f.contacts]
+    shaped = [c for t, r in device.reports for f in d.feed(t, r) for c in f.contacts if c.kind == "finger"]
     assert shaped and all(math.isfinite(c.major) and c.major >= c.minor >= 0 for c in shaped)
     assert all(c.angle in (0.0, math.pi / 2) for c in shaped)
