@@ -125,7 +125,24 @@ def test_jumps_are_placed_not_cycled(kind: str) -> None:
         assert summary["path_adherence"]["mean_leg"] < 0.04, name
         root = animation.clip.positions[:, 0, [0, 2]] * 1000.0
         travel = np.linalg.norm(root[-1] - root[0])
-        assert travel == pytest.approx(JUMPS[kind].distance * LEG * 1000.0, abs=0.1 * LEG * 1000.0)
+        own = JUMPS[kind].distance * LEG * 1000.0
+        assert travel == pytest.approx(own * 1.3 if own else 0.0, abs=0.1 * LEG * 1000.0)  # long paths: +30 % at most
+
+
+@pytest.mark.parametrize("kind", ("jump_short", "jump_long"))
+@pytest.mark.parametrize("ratio", (0.5, 0.9, 1.1, 2.0))
+def test_jump_lands_where_the_path_ends_within_limits(kind: str, ratio: float) -> None:
+    own = JUMPS[kind].distance * LEG * 1000.0
+    path = np.array([[0.0, 0.0], [0.0, -ratio * own]])
+    animation = animate_along_path(path, kind, finger_mm=HUMAN_FINGER_MM)
+    geometry = animation.geometry
+    feet = geometry.global_pos[:, geometry.legs["left"].ankle, [0, 2]] * 1000.0
+    travel = np.linalg.norm(feet[-1] - feet[0])
+    assert travel == pytest.approx(own * float(np.clip(ratio, 1 / 1.3, 1.3)), rel=0.03)
+    summary = animation.summary()
+    assert summary["foot_skate"]["max_cm_human"] < 2.0
+    if 1 / 1.3 <= ratio <= 1.3:
+        assert summary["path_adherence"]["max_leg"] < 0.3
 
 
 def test_scale_is_finger_length_and_axes_map_table_to_ground() -> None:

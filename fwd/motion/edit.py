@@ -39,6 +39,7 @@ HAIRPIN_STRIDE_FRACTION = 0.15  # ... or than this fraction of the stride, for l
 MARGIN_CYCLES = 1  # extra cycle before and after, so smoothing and cutting see whole cycles
 REACH_BLEND_S = 0.1  # half-width of the root drop that keeps held feet within reach
 PLACE_IN_PLACE_LEG = 0.25  # a jump path shorter than this is a jump on the spot
+JUMP_DISTANCE_RANGE = 1.3  # a jump's travel follows the path's length within this factor
 
 
 def animate_along_path(
@@ -137,16 +138,44 @@ def _edit_cyclic(source: Clip, target: GroundCurve, scale: float) -> Clip:
 
 
 def _edit_placed(source: Clip, geometry: ClipGeometry, target: GroundCurve) -> Clip:
+    """A jump laid once along the path from its start. Its travel is matched to the path's
+    length within +-30 % (the landing spot is what a finger jump says; the flight time,
+    set by gravity and height, is kept); beyond that the clip's own distance is used."""
     root = geometry.root_xz()
     travel = root[-1] - root[0]
-    if np.linalg.norm(travel) > 0.3 * geometry.leg:
-        direction = travel / np.linalg.norm(travel)
+    distance = float(np.linalg.norm(travel))
+    if distance > 0.3 * geometry.leg:
+        direction = travel / distance
     else:
         facing = geometry.facing()[0]
         direction = np.array([math.sin(facing), math.cos(facing)])
+    clip = source.copy()
+    if distance > 0.3 * geometry.leg and target.length > 0:
+        stretch = float(np.clip(target.length / distance, 1.0 / JUMP_DISTANCE_RANGE, JUMP_DISTANCE_RANGE))
+        clip, geometry = _stretch_along(clip, geometry, root[0], direction, stretch)
+        root = geometry.root_xz()
     along = (root - root[0]) @ direction
     centre = root[0] + along[:, None] * direction[None]
-    return _edit_with_path(source.copy(), geometry, centre, 0, target, stop_at_end=False)
+    return _edit_with_path(clip, geometry, centre, 0, target, stop_at_end=False)
+
+
+def _stretch_along(
+    clip: Clip, geometry: ClipGeometry, origin: np.ndarray, direction: np.ndarray, factor: float
+) -> tuple[Clip, ClipGeometry]:
+    """Scale horizontal travel along ``direction`` by ``factor``: the root moves, and the
+    joint positions the feet are re-planted from move with it (IK then makes legs reach)."""
+    def stretch(points_xz: np.ndarray) -> np.ndarray:
+        along = (points_xz - origin) @ direction
+        return points_xz + ((factor - 1.0) * along)[..., None] * direction
+
+    stretched = clip.copy()
+    root = stretch(clip.positions[:, 0, [0, 2]])
+    stretched.positions[:, 0, 0], stretched.positions[:, 0, 2] = root[:, 0], root[:, 1]
+    joints = geometry.global_pos.copy()
+    moved = stretch(joints[..., [0, 2]])
+    joints[..., 0], joints[..., 2] = moved[..., 0], moved[..., 1]
+    stretched.meta["jump_stretch"] = factor
+    return stretched, ClipGeometry(stretched, geometry.legs, geometry.leg, geometry.global_rot, joints)
 
 
 def _smoothed_path(root_xz: np.ndarray, window: int) -> np.ndarray:
