@@ -231,3 +231,20 @@ def test_usb_needs_vid_pid_and_an_existing_interface() -> None:
     driver, _ = make_usb("?interface=4")
     with pytest.raises(DriverError, match="no HID interface 4"):
         driver.open()
+
+
+def test_usb_detect_lists_unbound_digitizers_only() -> None:
+    device = recorded()
+    bound = FakeUsbDevice(device, Clock())
+    unbound = FakeUsbDevice(device, Clock())
+    unbound.kernel_driver = {1: False}
+    for fake in (bound, unbound):
+        fake.idVendor, fake.idProduct = 0x0EEF, 0x790A
+
+    def finder(find_all: bool = False) -> list[FakeUsbDevice]:
+        assert find_all
+        return [bound, unbound]
+
+    (found,) = UsbDriver.detect(finder=finder)
+    assert found.uri == "usb:0eef:790a" and found.backends == ("usb",)
+    assert found.max_contacts == 10 and found.width_mm > 0

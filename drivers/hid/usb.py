@@ -137,5 +137,40 @@ class UsbDriver(HidDriverBase):
         self._endpoint = None
 
     @classmethod
-    def detect(cls) -> list[DeviceInfo]:
-        return []  # USB digitizers are listed through sysfs/hidapi when a HID driver is bound
+    def detect(cls, finder: Callable[..., Any] | None = None) -> list[DeviceInfo]:
+        """USB HID interfaces with no kernel driver bound whose descriptor is a digitizer
+        (the ones only ``usb:`` can open; bound ones are listed through sysfs)."""
+        find = finder or (usb_core.find if usb_core is not None else None)
+        if find is None:
+            return []
+        found: list[DeviceInfo] = []
+        try:
+            devices = list(find(find_all=True))
+        except Exception:  # noqa: BLE001 - no USB backend (libusb) on this machine
+            return []
+        for device in devices:
+            info = _unbound_digitizer(device)
+            if info is not None:
+                found.append(info)
+        return found
+
+
+def _unbound_digitizer(device: Any) -> DeviceInfo | None:
+    from fwd.drivers.hid.backend import is_digitizer
+
+    try:
+        for interface in device.get_active_configuration():
+            number = interface.bInterfaceNumber
+            if interface.bInterfaceClass != HID_CLASS or device.is_kernel_driver_active(number):
+                continue
+            descriptor = bytes(device.ctrl_transfer(0x81, GET_DESCRIPTOR, REPORT_DESCRIPTOR_TYPE << 8, number, 4096))
+            if not is_digitizer(descriptor):
+                continue
+            vendor, product = device.idVendor, device.idProduct
+            return hid_device_info(
+                descriptor, name=getattr(device, "product", None) or f"USB {vendor:04x}:{product:04x}",
+                uri=f"usb:{vendor:04x}:{product:04x}", vendor_id=vendor, product_id=product, backends=("usb",),
+            )
+    except Exception:  # noqa: BLE001 - no permission or the device went away: not listed
+        return None
+    return None
