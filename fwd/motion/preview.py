@@ -148,7 +148,9 @@ def _draw_strobe(ax: Any, clip: Clip, positions: np.ndarray, geometry: ClipGeome
     leg_mm = geometry.leg * 1000.0
     root = positions[:, 0, [0, 2]]
     travel = root[-1] - root[0]
-    moving = np.linalg.norm(travel) > 0.5 * leg_mm
+    jump = clip.meta.get("take_off_s") is not None
+    # key poses of a jump overlap unless it travels far: draw them as a filmstrip then
+    moving = np.linalg.norm(travel) > (2.5 if jump else 0.5) * leg_mm
     heading = float(np.arctan2(travel[0], travel[1])) if moving else float(geometry.facing()[0])
     right, up, toward = _camera(heading)
     colours = _bone_colours(names)
