@@ -114,8 +114,12 @@ def test_bad_values() -> None:
     assert error_of('[service]\nlog_level = "loud"\n') == (
         "/etc/fwd/fwd.toml:2: service.log_level: must be one of 'debug', 'info', 'warning', 'error'; got 'loud'"
     )
-    assert error_of('[motion]\nformats = ["json", "gif"]\n') == (
-        "/etc/fwd/fwd.toml:2: motion.formats[1]: must be one of 'json', 'bvh'; got 'gif'"
+    assert error_of('[analysis]\nclassifier = "knn9"\n') == (
+        "/etc/fwd/fwd.toml:2: analysis.classifier: must be one of 'knn1', 'knn3', 'knn5', 'knn7', "
+        "'mahalanobis', 'svm_linear', 'svm_rbf'; got 'knn9'"
+    )
+    assert error_of('[service]\nlog_level = ["info"]\n') == (
+        "/etc/fwd/fwd.toml:2: service.log_level: expected a string, got an array"
     )
     assert error_of('[publish]\nendpoint = "localhost:5556"\n') == (
         "/etc/fwd/fwd.toml:2: publish.endpoint: must be a ZeroMQ endpoint such as "

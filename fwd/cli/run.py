@@ -10,12 +10,12 @@ import os
 from dataclasses import replace
 from pathlib import Path
 
-from fwd.analyzing import make_analyzer
 from fwd.cli._common import add_seconds_argument, source_uri
 from fwd.errors import ConfigError
 from fwd.publish import DEFAULT_ENDPOINT
 from fwd.service.config import Settings, config_path, load_settings
 from fwd.service.journal import setup_logging
+from fwd.service.stages import performance_hook
 from fwd.service.supervisor import Service
 
 
@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
         settings,
         config_file=config_file,
         extra_devices=[source_uri(u) for u in args.device or []],
-        performance_hook=lambda s: make_analyzer(args.finger_mm or s.profile.finger_mm),
+        performance_hook=lambda s: performance_hook(s, args.finger_mm),
         on_event=lambda kind, device, body: print_event(kind, device, body, args.quiet),
         reconnect=not args.once,
     )

@@ -180,20 +180,16 @@ class SegmentationSettings:
 
 @dataclass(frozen=True, slots=True)
 class AnalysisSettings:
-    #: "builtin" or the path of a saved classifier model
-    model: str = "builtin"
-    classifier: Literal["knn1", "knn3", "knn5", "knn7", "mahalanobis", "svm_linear", "svm_rbf"] = "svm_rbf"
-    units: Literal["relative", "absolute"] = "relative"
-    distance: Literal["direct", "arc"] = "direct"
-    path_estimator: Literal["default", "cpa_paper"] = "default"
+    #: a model saved by `fwd train`; unset = the model shipped with fwd
+    model: Path | None = None
+    #: refit the model's training data with another classifier; unset = the model's own
+    classifier: Literal["knn1", "knn3", "knn5", "knn7", "mahalanobis", "svm_linear", "svm_rbf"] | None = None
 
 
 @dataclass(frozen=True, slots=True)
 class MotionSettings:
-    #: "builtin" (procedural gaits) or a folder of BVH clips with a manifest
-    library: str = "builtin"
-    formats: tuple[Literal["json", "bvh"], ...] = ("json",)
-    retime: bool = False
+    #: edit the canonical clip along each performance's path and publish the animation
+    animate: bool = True
 
 
 @dataclass(frozen=True, slots=True)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -50,6 +50,7 @@ class ConfiguredDriver(Driver):
         settings: DeviceSettings,
         recording_dir: Path | None = None,
         wall_clock: Callable[[], float] = time.time,
+        labels: Mapping[str, Any] | None = None,
     ) -> None:
         super().__init__(inner.uri, clock=inner.clock)
         self.inner = inner
@@ -57,6 +58,7 @@ class ConfiguredDriver(Driver):
         self.stats = inner.stats
         self.recording_dir = recording_dir
         self.wall_clock = wall_clock
+        self.extra_labels = dict(labels or {})
         self.recording: RecordingWriter | None = None
         self._orienter: Orienter | None = None
         self.orientation = Orientation(
@@ -130,7 +132,8 @@ class ConfiguredDriver(Driver):
             path, n = directory / f"{self.device_id}-{stamp}-{n}.fwdrec", n + 1
         decoder = getattr(self.inner, "decoder_settings", None)  # e.g. TUIO table size, for replay
         header = RecordingHeader(
-            self.inner.uri.scheme, self.inner.info, self.inner.labels, self.inner.hid_descriptor,
+            self.inner.uri.scheme, self.inner.info, {**self.extra_labels, **self.inner.labels},
+            self.inner.hid_descriptor,
             dict(decoder) if isinstance(decoder, dict) else {},
         )
         self.recording = RecordingWriter(path, header)
@@ -147,12 +150,13 @@ def configured_driver_factory(
     devices: tuple[DeviceSettings, ...],
     recording_dir: Path | None,
     make: DriverFactory = open_driver,
+    labels: Mapping[str, Any] | None = None,
 ) -> DriverFactory:
     """A factory the daemon calls with a configured URI to get a fresh configured driver."""
     by_uri = {d.uri: d for d in devices}
 
     def factory(uri: str) -> Driver:
         settings = by_uri.get(uri) or DeviceSettings(uri=uri)
-        return ConfiguredDriver(make(effective_uri(settings)), settings, recording_dir)
+        return ConfiguredDriver(make(effective_uri(settings)), settings, recording_dir, labels=labels)
 
     return factory

@@ -64,6 +64,14 @@ def recording_directory(settings: Settings, env: Mapping[str, str]) -> Path | No
     return (Path(state) if state else DEFAULT_STATE_DIRECTORY) / "recordings"
 
 
+def profile_labels(settings: Settings) -> dict[str, Any]:
+    """Labels recorded with every session: who performed (and their finger length)."""
+    labels: dict[str, Any] = {"subject": settings.profile.user}
+    if settings.profile.finger_mm is not None:
+        labels["finger_mm"] = settings.profile.finger_mm
+    return labels
+
+
 def make_publisher(publish: PublishSettings) -> Publisher:
     """The ZeroMQ publisher, with CURVE encryption (and client authentication) if configured."""
     secret = public = None
@@ -184,7 +192,10 @@ class Service:
             raise ConfigError(f"{where}: no devices configured (add a [[devices]] table with a uri)")
         self.publisher = self.make_publisher(self.settings.publish)
         try:
-            self.daemon = self._start_daemon(self.settings)
+            hook = self._make_hook(self.settings)
+            if hook is not None:
+                warm_up(hook)
+            self.daemon = self._start_daemon(self.settings, hook)
             log.info("publishing on %s; %d device(s)", self.publisher.bound_endpoint, len(self.daemon.slots))
             self.notifier.ready(self.status_text())
             deadline = None if seconds is None else self.clock() + seconds
@@ -209,13 +220,14 @@ class Service:
         log.info("stopped after %d frames, %d performances", self.frames, self.performances)
         return 0
 
-    def _start_daemon(self, settings: Settings) -> Daemon:
+    def _make_hook(self, settings: Settings) -> PerformanceHook | None:
+        return self.performance_hook(settings) if self.performance_hook else None
+
+    def _start_daemon(self, settings: Settings, hook: PerformanceHook | None) -> Daemon:
         factory = configured_driver_factory(
-            settings.enabled_devices, recording_directory(settings, self.env), self.make_driver
+            settings.enabled_devices, recording_directory(settings, self.env), self.make_driver,
+            labels=profile_labels(settings),
         )
-        hook = self.performance_hook(settings) if self.performance_hook else None
-        if hook is not None and self.daemon is None:
-            warm_up(hook)
         daemon = Daemon(
             [d.uri for d in settings.enabled_devices], self.publisher,
             options=segmenter_options(settings), on_performance=hook, on_event=self.on_event,
@@ -317,7 +329,8 @@ class Service:
         self.notifier.reloading(time.monotonic_ns() // 1000)
         try:
             settings = self._with_extra_devices(load_settings(self.config_file), self.extra_devices)
-        except ConfigError as exc:
+            hook = self._make_hook(settings)  # e.g. a model file that does not load
+        except FwdError as exc:
             log.error("reload failed, keeping the running configuration: %s", exc)
             self.notifier.ready(self.status_text())
             return
@@ -327,7 +340,7 @@ class Service:
             self.publisher.close()
             self.publisher = self.make_publisher(settings.publish)
         self.settings = settings
-        self.daemon = self._start_daemon(settings)
+        self.daemon = self._start_daemon(settings, hook)
         self.reloads += 1
         log.info("reloaded %s: %d device(s)", self.config_file, len(self.daemon.slots))
         self.notifier.ready(self.status_text())
