@@ -150,3 +150,33 @@ def test_written_bvh_agrees_with_an_independent_parser(tmp_path: Path) -> None:
             for name, joint in joints.items():
                 ours = positions[frame, clip.skeleton.index(name)]
                 assert np.abs(np.array(joint.PositionWorld) - ours).max() < 1e-5, (kind, frame, name)
+
+
+def test_position_channels_on_a_child_joint_replace_its_offset_and_crlf_is_fine() -> None:
+    text = """HIERARCHY\r
+ROOT joint_Root\r
+{\r
+  OFFSET 0 0 0\r
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation\r
+  JOINT Hips\r
+  {\r
+    OFFSET 0 0 0\r
+    CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation\r
+    End site\r
+    {\r
+      OFFSET 0 10 0\r
+    }\r
+  }\r
+}\r
+MOTION\r
+Frames: 1\r
+Frame Time: 0.0166667\r
+0 0 0 0 0 0 12 95 -3 0 90 0\r
+"""
+    clip = read_bvh(text, unit_to_m=0.01)
+    _, pos = forward_kinematics(clip)
+    assert pos[0, 1] == pytest.approx([0.12, 0.95, -0.03])  # the Hips position channels, not OFFSET
+    assert pos[0, 2] == pytest.approx([0.12, 1.05, -0.03])  # End Site above, yaw does not move it
+    assert clip.fps == pytest.approx(60.0, rel=1e-4)
+    again = read_bvh(write_bvh(clip), unit_to_m=1.0)
+    assert np.abs(forward_kinematics(again)[1] - pos).max() < 1e-6
