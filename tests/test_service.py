@@ -354,6 +354,35 @@ def test_fwd_run_keeps_one_device_going_while_the_other_is_retried_and_stops_cle
     assert any(line.startswith("<6>fwd.service: stopping") for line in lines)
 
 
+def test_fwd_run_under_a_service_manager_notifies_and_reloads_on_sighup(
+    tmp_path: Path, notify_socket: tuple[socket.socket, str]
+) -> None:
+    sock, path = notify_socket
+    config = tmp_path / "fwd.toml"
+    config.write_text(config_text([("a", WALKER.replace("name=walker", "name=a"))]))
+    env = {**os.environ, "NOTIFY_SOCKET": path, "WATCHDOG_USEC": "400000"}
+    process = subprocess.Popen(
+        [sys.executable, "-m", "fwd", "run", "--config", str(config), "--quiet"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
+    )
+    try:
+        ready = wait_for(sock, lambda m: m.startswith("READY=1"))[-1]
+        assert ready.startswith("READY=1\nSTATUS=1 device(s): a ")
+        wait_for(sock, lambda m: m == "WATCHDOG=1")
+        config.write_text(config_text([("b", WALKER.replace("name=walker", "name=b"))]))
+        process.send_signal(signal.SIGHUP)
+        seen = wait_for(sock, lambda m: m.startswith("READY=1"))
+        assert any(m.startswith("RELOADING=1\nMONOTONIC_USEC=") for m in seen)
+        wait_for(sock, lambda m: m.startswith("STATUS=1 device(s): b open"))
+        process.send_signal(signal.SIGTERM)
+        wait_for(sock, lambda m: m == "STOPPING=1")
+        assert process.wait(timeout=RECV_TIMEOUT) == 0
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+
+
 def test_curve_publisher_from_the_configuration(tmp_path: Path) -> None:
     import zmq.auth
 
