@@ -63,7 +63,13 @@ def _animate(perf: Performance, finger_mm: float) -> None:
         return
     import numpy as np
 
-    animation = animate(np.asarray(path["points"], float), perf.analysis["type"], finger_mm, perf.footprints)
+    from fwd.errors import MotionError
+
+    try:
+        animation = animate(np.asarray(path["points"], float), perf.analysis["type"], finger_mm, perf.footprints)
+    except MotionError as exc:  # e.g. a path shorter than one step: the performance stands, unanimated
+        perf.analysis["animation"] = {"error": str(exc)}
+        return
     perf.analysis["animation"] = animation.summary()
     perf.analysis["animation_clip"] = animation.to_json()
     perf.analysis["_animation"] = animation
