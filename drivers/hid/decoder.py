@@ -154,6 +154,7 @@ class _Compiled:
     scan_modulus: int
     slots: list[_FastSlot] = field(default_factory=list)
     mode: int = 0  # _FINGER, _PEN or _MOUSE (a single-touch screen's pointer)
+    need: int = 0  # payload bytes the layout reads
     scan: Spec | None = None
     count: Spec | None = None
     linear: tuple[int, float, float, int, float, float] | None = None
@@ -200,6 +201,7 @@ class HidDecoder:
             compiled.slots = [_FastSlot.of(slot, geometry, no_area, size_scale) for slot in layout.slots]
             compiled.scan, compiled.count = _spec(layout.scan_time), _spec(layout.contact_count)
             compiled.linear = geometry.linear()
+            compiled.need = layout.payload_bytes
             compiled.mode = {"finger": _FINGER, "pen": _PEN, "mouse": _MOUSE}[layout.kind]
             self._layouts[rid] = compiled
         # live contacts by (report id, slot key), with when each was last reported
@@ -223,27 +225,32 @@ class HidDecoder:
     # -- RawDecoder --------------------------------------------------------------------
     def feed(self, t: float, data: bytes) -> list[Frame]:
         self.stats.reports += 1
-        if self._uses_ids:
+        skip = 1 if self._uses_ids else 0
+        if skip:
             if not data:
                 self.stats.undecodable[-1] += 1
                 raise ReportError(f"{self.device_id}: empty report")
-            rid, payload = data[0], data[1:]
+            rid = data[0]
         else:
-            rid, payload = 0, data
+            rid = 0
         compiled = self._layouts.get(rid)
         if compiled is None:
             counter = self.stats.other_reports if rid in self._declared else self.stats.undecodable
             counter[rid] += 1
             return self._expire(t)
-        need = compiled.layout.payload_bytes
-        if len(payload) < need:
+        if len(data) - skip < compiled.need:
             self.stats.undecodable[rid] += 1
-            raise ReportError(f"{self.device_id}: report {rid} has {len(payload)} payload bytes, its layout needs {need}")
+            raise ReportError(
+                f"{self.device_id}: report {rid} has {len(data) - skip} payload bytes, its layout needs {compiled.need}"
+            )
         last = self._last_report_host
         frames = self._expire(t) if last is not None and t - last > self.silence_timeout else []
         self._last_report_host = t
-        value = int.from_bytes(payload, "little")
-        frames.extend(self._process(compiled, rid, value, t))
+        # the payload as one little-endian integer: every value is a shift and a mask away
+        value = int.from_bytes(data, "little") >> 8 if skip else int.from_bytes(data, "little")
+        frame = self._process(compiled, rid, value, t)
+        if frame is not None:
+            frames.append(frame)
         return frames
 
     def tick(self, t: float) -> list[Frame]:
@@ -254,9 +261,8 @@ class HidDecoder:
         return sorted(self._layouts)
 
     # -- frame assembly ----------------------------------------------------------------
-    def _process(self, compiled: _Compiled, rid: int, value: int, t: float) -> list[Frame]:
-        layout, st = compiled.layout, compiled.state
-        frames: list[Frame] = []
+    def _process(self, compiled: _Compiled, rid: int, value: int, t: float) -> Frame | None:
+        st = compiled.state
         scan = _get(value, compiled.scan) if compiled.scan is not None else None
         count = _get(value, compiled.count) if compiled.count is not None else None
         if count is not None:
@@ -278,10 +284,9 @@ class HidDecoder:
             self._complete_slot(compiled, rid, fast, value, t)
             st.received += 1
         if count is None or st.received >= st.expected:
-            frames.extend(self._sync(compiled, rid))
-        else:
-            self.stats.continued_frames += 1
-        return frames
+            return self._sync(compiled, rid)
+        self.stats.continued_frames += 1
+        return None
 
     def _complete_slot(self, compiled: _Compiled, rid: int, fs: _FastSlot, value: int, t: float) -> None:
         st = compiled.state
@@ -381,7 +386,7 @@ class HidDecoder:
             return None
         return key
 
-    def _sync(self, compiled: _Compiled, rid: int) -> list[Frame]:
+    def _sync(self, compiled: _Compiled, rid: int) -> Frame | None:
         st = compiled.state
         t = st.frame_t
         count_is_exact = self._cnt_accurate and compiled.layout.contact_count is not None
@@ -423,7 +428,7 @@ class HidDecoder:
         if not self._live:
             return []
         self._release_all()
-        return self._emit(self.timebase.advance(t))
+        return _listed(self._emit(self.timebase.advance(t)))
 
     def _expire(self, t: float) -> list[Frame]:
         """Release every contact once the device has been silent for its timeout."""
@@ -435,13 +440,13 @@ class HidDecoder:
         for compiled in self._layouts.values():
             compiled.state.received = 0
             compiled.state.seen = set()
-        return self._emit(self.timebase.advance(expiry))
+        return _listed(self._emit(self.timebase.advance(expiry)))
 
-    def _emit(self, t: float) -> list[Frame]:
+    def _emit(self, t: float) -> Frame | None:
         live = self._live
         if not live:
             if not self._last_frame_nonempty:
-                return []
+                return None
             contacts: tuple[Contact, ...] = ()
         else:
             for key, contact in live.items():
@@ -450,7 +455,11 @@ class HidDecoder:
             contacts = tuple(live.values())
         self._last_frame_nonempty = bool(contacts)
         self.stats.frames += 1
-        return [make_frame(t, self.device_id, contacts)]
+        return make_frame(t, self.device_id, contacts)
+
+
+def _listed(frame: Frame | None) -> list[Frame]:
+    return [] if frame is None else [frame]
 
 
 def _has_range(x: Value, y: Value, overrides: Mapping[str, Any]) -> bool:
