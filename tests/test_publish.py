@@ -29,6 +29,14 @@ def subscriber(context: zmq.Context, endpoint: str) -> zmq.Socket:
     return sub
 
 
+def await_subscription(publisher: Publisher) -> None:
+    """Wait (bounded) until the publisher has seen a subscription, so nothing early is lost."""
+    deadline = time.monotonic() + 5
+    while publisher.subscriptions == 0 and time.monotonic() < deadline:
+        publisher.pump()
+        time.sleep(0.01)
+
+
 def drain(sub: zmq.Socket, wait_ms: int = 200) -> list[tuple[str, dict]]:
     messages = []
     while sub.poll(wait_ms):
@@ -49,10 +57,7 @@ def test_early_and_late_subscribers_get_valid_messages() -> None:
     publisher = Publisher("tcp://127.0.0.1:*", context=context)
     endpoint = publisher.bound_endpoint
     early = subscriber(context, endpoint)
-    deadline = time.monotonic() + 5
-    while publisher.subscriptions == 0 and time.monotonic() < deadline:
-        publisher.pump()
-        time.sleep(0.01)
+    await_subscription(publisher)
     daemon = Daemon(["sim:?type=walk&count=2&seed=3"], publisher)
     daemon.start()
     daemon.run(seconds=20)
@@ -91,10 +96,7 @@ def test_a_subscriber_that_reads_nothing_does_not_slow_the_pipeline() -> None:
     stuck.setsockopt(zmq.RCVBUF, 4096)
     stuck.setsockopt(zmq.SUBSCRIBE, b"")
     stuck.connect(publisher.bound_endpoint)
-    deadline = time.monotonic() + 5
-    while publisher.subscriptions == 0 and time.monotonic() < deadline:
-        publisher.pump()
-        time.sleep(0.01)
+    await_subscription(publisher)
     daemon = Daemon(["sim:?type=run&count=40&seed=1"], publisher)
     daemon.start()
     daemon.run(seconds=60)
