@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -94,7 +94,7 @@ def estimate_path(
         return _spline_through(positions, positions, method)
     if method == "midpoint_spline":
         return _midpoint_path(positions, method)
-    return _cpa_path(positions, fixed, times, method, max_iterations, lean_time_s2)
+    return _cpa_on_distinct(positions, fixed, times, method, max_iterations, lean_time_s2)
 
 
 def footprint_array(footprints: Sequence[Footprint]) -> np.ndarray:
@@ -216,6 +216,20 @@ def _midpoint_windows(count: int, midpoints: np.ndarray) -> np.ndarray:
 # --- CPA ---------------------------------------------------------------------------------
 
 
+def _cpa_on_distinct(positions: np.ndarray, fixed: np.ndarray, times: np.ndarray, method: str,
+                     max_iterations: int, lean_time_s2: float) -> PathEstimate:
+    """Consecutive footprints on the same spot are one plant for CPA; all get its projection."""
+    distinct, owner = collapse_coincident(positions)
+    if len(distinct) == len(positions):
+        return _cpa_path(positions, fixed, times, method, max_iterations, lean_time_s2)
+    first = np.flatnonzero(np.concatenate(([True], np.diff(owner) > 0)))
+    group_fixed = np.zeros(len(distinct), dtype=bool)
+    np.logical_or.at(group_fixed, owner, fixed)
+    estimate = _cpa_path(distinct, group_fixed, times[first], method, max_iterations, lean_time_s2)
+    return replace(estimate, projected=estimate.projected[owner], arc_lengths=estimate.arc_lengths[owner],
+                   footprint_positions=positions)
+
+
 @dataclass
 class _PieceResult:
     projected: np.ndarray
@@ -276,7 +290,6 @@ def _iterate_cpa(positions: np.ndarray, fixed: np.ndarray, literal: bool, max_it
     lateral = _initial_lateral(positions, literal)
     iterations, converged, change = 0, False, math.inf
     projected = positions
-    gain, previous = np.ones(len(positions)), np.zeros(len(positions))
     while iterations < max_iterations:
         projected = project_footprints(positions, lateral, fixed, rule)
         iterations += 1
@@ -285,12 +298,8 @@ def _iterate_cpa(positions: np.ndarray, fixed: np.ndarray, literal: bool, max_it
         if spline.segments == 0:
             return _PieceResult(projected, iterations, True, 0.0)
         new_lateral = _lateral_from_spline(spline, positions, owner, literal)
-        turn = _signed_turn(lateral, new_lateral)
-        if not literal:
-            gain, previous = _damped_gain(gain, turn, previous), turn
-            turn = gain * turn
-        lateral = _rotate(lateral, turn)
-        change = float(np.degrees(np.abs(turn).max()))
+        change = _max_change_deg(lateral, new_lateral)
+        lateral = new_lateral
         if change < CONVERGENCE_DEG:
             converged = True
             break
@@ -387,27 +396,10 @@ def _lateral_from_spline(spline: NaturalSpline, positions: np.ndarray, owner: np
     return unit_normals(spline, seg, u)
 
 
-def _signed_turn(old: np.ndarray, new: np.ndarray) -> np.ndarray:
-    """Signed angle (rad) from each old to each new lateral direction, taken as lines."""
-    dot = np.einsum("ij,ij->i", old, new)
-    cross = old[:, 0] * new[:, 1] - old[:, 1] * new[:, 0]
-    angle = np.arctan2(cross, dot)
-    # a direction and its negation are one line: fold into [-90, 90) degrees
-    return (angle + np.pi / 2) % np.pi - np.pi / 2
-
-
-def _damped_gain(gain: np.ndarray, turn: np.ndarray, previous: np.ndarray) -> np.ndarray:
-    """Halve a direction's step each time its update reverses (as in Rprop).
-
-    Near a sharp turn next to a stop the undamped update can swing between two states for
-    ever (measured on the mocap sessions); halving settles it on the state between them.
-    """
-    return np.where(turn * previous < 0.0, 0.5 * gain, gain)
-
-
-def _rotate(vectors: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.stack((c * vectors[:, 0] - s * vectors[:, 1], s * vectors[:, 0] + c * vectors[:, 1]), axis=1)
+def _max_change_deg(old: np.ndarray, new: np.ndarray) -> float:
+    """Largest angle between old and new lateral directions, taken as lines (sign-free)."""
+    cosine = np.abs(np.einsum("ij,ij->i", old, new))
+    return float(np.degrees(np.arccos(np.clip(cosine, 0.0, 1.0))).max())
 
 
 def _lean_into_turns(projected: np.ndarray, fixed: np.ndarray, times: np.ndarray, lean_time_s2: float) -> np.ndarray:
