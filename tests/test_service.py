@@ -420,3 +420,12 @@ def test_curve_publisher_from_the_configuration(tmp_path: Path) -> None:
     bad = parse_settings(f'[publish]\ncurve_secret_key = "{client_public_file}"\n', str(tmp_path / "f.toml"))
     with pytest.raises(ConfigError, match=r"publish.curve_secret_key: .*client.key holds no secret key"):
         make_publisher(bad.publish)
+
+
+def test_no_enabled_devices_is_a_configuration_error() -> None:
+    from fwd.errors import ConfigError
+
+    settings = parse_settings('[[devices]]\nuri = "sim:"\nenabled = false\n', "/etc/fwd/fwd.toml")
+    with pytest.raises(ConfigError) as caught:
+        Service(settings, env={}).run()
+    assert str(caught.value) == "/etc/fwd/fwd.toml: no enabled devices (add a [[devices]] table with a uri)"

@@ -189,7 +189,7 @@ class Service:
     def run(self, seconds: float | None = None) -> int:
         if not self.settings.enabled_devices:
             where = self.settings.source or "the command line"
-            raise ConfigError(f"{where}: no devices configured (add a [[devices]] table with a uri)")
+            raise ConfigError(f"{where}: no enabled devices (add a [[devices]] table with a uri)")
         self.publisher = self.make_publisher(self.settings.publish)
         try:
             hook = self._make_hook(self.settings)
@@ -198,17 +198,7 @@ class Service:
             self.daemon = self._start_daemon(self.settings, hook)
             log.info("publishing on %s; %d device(s)", self.publisher.bound_endpoint, len(self.daemon.slots))
             self.notifier.ready(self.status_text())
-            deadline = None if seconds is None else self.clock() + seconds
-            while not self.stop_event.is_set():
-                if deadline is not None and self.clock() >= deadline:
-                    break
-                self.daemon.step(STEP_S)
-                self.pinger.alive()
-                if self._supervise():
-                    break
-                if self.reload_event.is_set():
-                    self._reload()
-                self._refresh_status()
+            self._work(None if seconds is None else self.clock() + seconds)
             self.notifier.stopping()
             log.info("stopping")
             self._stop_daemon()
@@ -219,6 +209,20 @@ class Service:
             self.notifier.close()
         log.info("stopped after %d frames, %d performances", self.frames, self.performances)
         return 0
+
+    def _work(self, deadline: float | None) -> None:
+        """The work loop: one pass = frames through the pipeline, then the watchdog ping."""
+        assert self.daemon is not None
+        while not self.stop_event.is_set():
+            if deadline is not None and self.clock() >= deadline:
+                return
+            self.daemon.step(STEP_S)
+            self.pinger.alive()
+            if self._supervise():
+                return
+            if self.reload_event.is_set():
+                self._reload()
+            self._refresh_status()
 
     def _make_hook(self, settings: Settings) -> PerformanceHook | None:
         return self.performance_hook(settings) if self.performance_hook else None
