@@ -64,7 +64,12 @@ class PosixHidraw:
     """The real thing: os.open/os.read/select/fcntl.ioctl."""
 
     def open(self, path: str) -> int:
-        return os.open(path, os.O_RDWR | os.O_NONBLOCK | os.O_CLOEXEC)
+        flags = os.O_NONBLOCK | os.O_CLOEXEC
+        try:
+            return os.open(path, os.O_RDWR | flags)
+        except PermissionError:
+            # reading reports needs only read access; feature reports will then fail
+            return os.open(path, os.O_RDONLY | flags)
 
     def close(self, fd: int) -> None:
         os.close(fd)
