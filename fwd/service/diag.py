@@ -190,7 +190,12 @@ class Diagnostics:
         self.out_of_order = 0
         self._raw_since_frame = 0
         self._samples = 0
-        self.positions: list[tuple[float, float]] = []
+        #: (x_min, y_min, x_max, y_max) of every valid contact sample
+        self.extent: tuple[float, float, float, float] = (math.inf, math.inf, -math.inf, -math.inf)
+        self._cells: set[tuple[int, int]] = set()
+        self._outside = 0
+        self._area: tuple[float, float] | None = None
+        self._positioned = 0
 
     # -- feeding -------------------------------------------------------------------
     def add_raw(self, t: float, kind: str, data: bytes) -> None:
@@ -231,7 +236,7 @@ class Diagnostics:
         track.t_last = t
         distance = math.hypot(contact.x - track.x0, contact.y - track.y0)
         track.max_distance_mm = max(track.max_distance_mm, distance)
-        self.positions.append((contact.x, contact.y))
+        self._cover(contact.x, contact.y)
         if self._samples < MAX_SAMPLES:
             track.samples.append(contact)
             self._samples += 1
@@ -295,20 +300,31 @@ class Diagnostics:
         report.verdicts = verdicts(report)
         return report
 
+    def _cover(self, x: float, y: float) -> None:
+        """Online coverage: constant memory however long the diagnosis runs."""
+        x0, y0, x1, y1 = self.extent
+        self.extent = (min(x0, x), min(y0, y), max(x1, x), max(y1, y))
+        self._positioned += 1
+        if self._positioned == 1:
+            width = self.info.width_mm if self.info else math.nan
+            height = self.info.height_mm if self.info else math.nan
+            if math.isfinite(width) and math.isfinite(height) and width > 0 and height > 0:
+                self._area = (width, height)
+        if self._area is None:
+            return
+        width, height = self._area
+        if not (0 <= x <= width and 0 <= y <= height):
+            self._outside += 1
+            return
+        cell = (min(int(x / width * self.grid), self.grid - 1), min(int(y / height * self.grid), self.grid - 1))
+        self._cells.add(cell)
+
     def _coverage(self) -> tuple[float, int, tuple[float, float, float, float]]:
-        if not self.positions:
+        if not self._positioned:
             return 0.0, 0, (math.nan,) * 4  # type: ignore[return-value]
-        xy = np.asarray(self.positions)
-        extent = (float(xy[:, 0].min()), float(xy[:, 1].min()), float(xy[:, 0].max()), float(xy[:, 1].max()))
-        width = self.info.width_mm if self.info else math.nan
-        height = self.info.height_mm if self.info else math.nan
-        if not (math.isfinite(width) and math.isfinite(height) and width > 0 and height > 0):
-            return math.nan, 0, extent
-        inside = (xy[:, 0] >= 0) & (xy[:, 0] <= width) & (xy[:, 1] >= 0) & (xy[:, 1] <= height)
-        cells_x = np.minimum((xy[inside, 0] / width * self.grid).astype(int), self.grid - 1)
-        cells_y = np.minimum((xy[inside, 1] / height * self.grid).astype(int), self.grid - 1)
-        covered = len(set(zip(cells_x.tolist(), cells_y.tolist(), strict=True)))
-        return covered / self.grid**2, int((~inside).sum()), extent
+        if self._area is None:
+            return math.nan, 0, self.extent
+        return len(self._cells) / self.grid**2, self._outside, self.extent
 
 
 def _timing(times: np.ndarray, counts: np.ndarray) -> dict[str, float]:

@@ -90,11 +90,11 @@ def _frame_the_contacts(axes, diagnostics: Diagnostics) -> None:  # noqa: ANN001
     info = diagnostics.info
     if info is not None and math.isfinite(info.width_mm) and math.isfinite(info.height_mm):
         axes.add_patch(Rectangle((0, 0), info.width_mm, info.height_mm, fill=False, edgecolor="grey"))
-    points = np.asarray(diagnostics.positions) if diagnostics.positions else None
-    if points is None:
+    x0, y0, x1, y1 = diagnostics.extent
+    if not math.isfinite(x0):
         axes.autoscale()
     else:
-        margin = 0.1 * max(float(np.ptp(points[:, 0])), float(np.ptp(points[:, 1])), 50.0)
-        axes.set_xlim(points[:, 0].min() - margin, points[:, 0].max() + margin)
-        axes.set_ylim(points[:, 1].min() - margin, points[:, 1].max() + margin)
+        margin = 0.1 * max(x1 - x0, y1 - y0, 50.0)
+        axes.set_xlim(x0 - margin, x1 + margin)
+        axes.set_ylim(y0 - margin, y1 + margin)
     axes.invert_yaxis()  # +y is toward the user: down on screen
