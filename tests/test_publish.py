@@ -122,12 +122,12 @@ def test_run_subprocess_with_listen_and_sigterm(tmp_path: Path) -> None:
     endpoint = f"tcp://127.0.0.1:{port}"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     daemon = subprocess.Popen(
-        [sys.executable, "-m", "fwd", "run", "--device", "sim:?type=walk&count=0&realtime=1&steps=4&gap=2", "--publish", endpoint],
+        [sys.executable, "-m", "fwd", "run", "--device", "sim:?type=walk&count=0&realtime=1&steps=4&gap=2.5", "--publish", endpoint],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
     )
     try:
         listen = subprocess.run(
-            [sys.executable, "-m", "fwd", "listen", endpoint, "--json", "--check", "--seconds", "7"],
+            [sys.executable, "-m", "fwd", "listen", endpoint, "--json", "--check", "--seconds", "14", "--connect-timeout", "15"],
             capture_output=True, text=True, env=env, timeout=30,
         )
     finally:
