@@ -241,3 +241,24 @@ def test_diag_on_a_tuio_recording_reports_out_of_order_frames(tmp_path: Path) ->
     assert report.decoder["fseq_late_frames"] == 1
     assert report.frames == 30  # 29 decoded (one dropped) + the release when the recording ends
     assert any(v.line().startswith("PROBLEM: 1 TUIO frame(s) arrived out of order") for v in report.verdicts)
+
+
+def test_diag_on_a_live_tuio_port_uses_the_drivers_decoder() -> None:
+    pytest.importorskip("pythonosc")
+    import socket
+
+    from fwd.cli.diag import diagnose
+    from fwd.drivers.registry import open_driver
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    driver = open_driver(f"tuio:udp://127.0.0.1:{port}")
+    driver.open()  # bound now: the datagrams below wait in its socket
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sender:
+        for fseq in [1, 2, 3, 5, 4, 6, 7, 8]:
+            sender.sendto(tuio_bundle(fseq, 0.1 * fseq), ("127.0.0.1", port))
+    _, report = diagnose(driver, seconds=0.5)
+    assert report.reports == 8
+    assert report.decoder["fseq_late_frames"] == 1
+    assert report.device is not None and report.device.bus == "udp"
