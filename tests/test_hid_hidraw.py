@@ -205,3 +205,12 @@ def test_sysfs_scan_finds_digitizers_only(tmp_path: Path, elan: RecordedHidDevic
     assert [(d.name, d.node, d.vendor_id, d.product_id) for d in found] == [("ELAN Touchscreen", "/dev/hidraw1", 0x04F3, 0x0125)]
     assert found[0].uri == "hidraw:/dev/hidraw1" and found[0].max_contacts == 10
     assert "hidraw" in found[0].backends
+
+
+def test_feature_reports_go_through_the_ioctls(elan: RecordedHidDevice) -> None:
+    driver, fake = make(elan)
+    with pytest.raises(DriverError, match="not open"):
+        driver.send_feature(b"\x0a\x05")
+    with driver:
+        driver.send_feature(b"\x0a\x05")
+    assert fake.features == [b"\x0a\x05"]

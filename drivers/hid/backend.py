@@ -92,6 +92,12 @@ class HidDriverBase(Driver):
     def _send_feature(self, report: bytes) -> None:  # noqa: B027 - optional
         raise DriverError(f"{self.uri.text}: this backend cannot send feature reports")
 
+    def send_feature(self, report: bytes) -> None:
+        """SET_FEATURE ``report`` (report id first when the descriptor uses ids)."""
+        if not self._opened or self._closed:
+            raise DriverError(f"{self.uri.text}: not open")
+        self._send_feature(bytes(report))
+
     # -- Driver ------------------------------------------------------------------------
     def _open(self) -> None:
         self._descriptor, self._info = self._open_device()

@@ -21,6 +21,8 @@ def _axis_line(name: str, axis: dict[str, Any] | None) -> str:
     res = axis["resolution_units_per_mm"]
     per_mm = f", {res:.2f} units/mm" if res else ""
     unit = unit_label(axis["unit_raw"]) or "no unit"
+    if "^" in unit:
+        unit += ", read as " + unit.split("^")[0]  # firmware slips such as 0x33 "inch cubed"
     return (
         f"      {name}: logical {axis['logical_min']}..{axis['logical_max']}, physical "
         f"{axis['physical_min']}..{axis['physical_max']} ({unit}, exponent {axis['unit_exponent']}) = {size}{per_mm}"
