@@ -227,7 +227,7 @@ class Settings:
     recording: RecordingSettings = RecordingSettings()
     profile: ProfileSettings = ProfileSettings()
     #: the file these settings came from ("" for defaults)
-    source: str = setting("", init=True)
+    source: str = ""
 
     @property
     def enabled_devices(self) -> tuple[DeviceSettings, ...]:
