@@ -190,3 +190,17 @@ def test_contact_shape_from_width_and_height() -> None:
     shaped = [c for t, r in device.reports for f in d.feed(t, r) for c in f.contacts if c.kind == "finger"]
     assert shaped and all(math.isfinite(c.major) and c.major >= c.minor >= 0 for c in shaped)
     assert all(c.angle in (0.0, math.pi / 2) for c in shaped)
+
+
+def test_mouse_emulation_beside_touch_is_kind_mouse() -> None:
+    corpus = Path(__file__).resolve().parent.parent.parent / "shared" / "corpus" / "hid" / "recordings"
+    if not corpus.is_dir():
+        pytest.skip("shared corpus not found")
+    device = read_hid_recording(corpus / "multitouch/win7/3m_0596_0500.hid")[0]
+    d = make_hid_decoder(device.descriptor, device.info, "3m")
+    pointer = bytes([1, 1, 0]) + struct.pack("<HH", 16384, 16384) + bytes(57)  # button 1 down
+    (frame,) = d.feed(0.0, pointer)
+    (mouse,) = frame.contacts
+    assert mouse.kind == "mouse" and mouse.x == pytest.approx(device.info.width_mm / 2, rel=1e-3)
+    (frame,) = d.feed(0.01, bytes([1, 0, 0]) + struct.pack("<HH", 16384, 16384) + bytes(57))
+    assert frame.contacts == ()

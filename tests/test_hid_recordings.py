@@ -116,8 +116,7 @@ def _recording_for(evemu_name: str) -> str:
 def test_touches_match_the_kernel(ev_name: str) -> None:
     kernel = read_evemu_touches(RECORDINGS / "expected_evemu_3.10.x" / ev_name)
     (device, result), *_ = replayed(_recording_for(ev_name))
-    compiled = next(iter(result.decoder._layouts.values()))
-    geometry = compiled.geometry
+    geometry = result.decoder.geometry
     touches: dict[int, list] = {}
     for frame in result.frames:
         for c in frame.contacts:

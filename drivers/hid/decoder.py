@@ -186,14 +186,16 @@ class HidDecoder:
         self._layouts: dict[int, _Compiled] = {}
         single_touch = not any(lay.kind != "mouse" and lay.slots for lay in digitizer.inputs.values())
         for rid, layout in digitizer.inputs.items():
-            if not layout.slots or (layout.kind == "mouse" and not _absolute_pointer(layout, single_touch)):
-                continue  # as hid-multitouch: mouse emulation beside touch is not a contact source
+            if not layout.slots or (layout.kind == "mouse" and not _absolute_pointer(layout)):
+                continue  # a relative mouse has no place on the table
             first = layout.slots[0]
             assert first.x is not None and first.y is not None
             if not _has_range(first.x, first.y, overrides):
                 continue  # empty logical ranges: no position can be read from this report
             modulus = _scan_modulus(layout.scan_time)
-            kind: ContactKind = "finger" if layout.kind == "mouse" else layout.kind  # a single-touch screen
+            # a device that is only an absolute pointer is a single-touch screen: its contact is
+            # a finger; beside a touch report, mouse emulation is reported as kind "mouse"
+            kind: ContactKind = "finger" if layout.kind == "mouse" and single_touch else layout.kind
             geometry = build_geometry(first.x, first.y, overrides)
             compiled = _Compiled(layout, geometry, kind, _FrameState(), modulus)
             no_area = "NO_AREA" in quirks
@@ -259,6 +261,12 @@ class HidDecoder:
     @property
     def decodable_report_ids(self) -> list[int]:
         return sorted(self._layouts)
+
+    @property
+    def geometry(self) -> Geometry:
+        """The logical-to-mm map of the main contact report (fingers first, then pen)."""
+        ranked = sorted(self._layouts.values(), key=lambda c: (c.mode, -len(c.slots)))
+        return ranked[0].geometry
 
     # -- frame assembly ----------------------------------------------------------------
     def _process(self, compiled: _Compiled, rid: int, value: int, t: float) -> Frame | None:
@@ -468,9 +476,9 @@ def _has_range(x: Value, y: Value, overrides: Mapping[str, Any]) -> bool:
     return x_ok and y_ok
 
 
-def _absolute_pointer(layout: InputLayout, single_touch: bool) -> bool:
+def _absolute_pointer(layout: InputLayout) -> bool:
     first = layout.slots[0]
-    return single_touch and first.x is not None and first.button is not None and not first.x.relative
+    return first.x is not None and first.button is not None and not first.x.relative
 
 
 def _scan_modulus(scan: Value | None) -> int:
