@@ -29,8 +29,8 @@ class MahalanobisClassifier(ClassifierMixin, BaseEstimator):
     """Nearest class mean by Mahalanobis distance under each class's own covariance.
 
     Classes have few performances, so each covariance is shrunk toward the pooled one by
-    ``shrinkage`` and a small ridge keeps it invertible. Probabilities are the normalised
-    Gaussian likelihoods of the class distances.
+    ``shrinkage`` and a small ridge keeps it invertible. Probabilities are exp(-d²/2) of the
+    class distances d, normalised, so the most probable class is the nearest one.
     """
 
     def __init__(self, shrinkage: float = 0.3, ridge: float = 1e-3) -> None:
@@ -44,16 +44,13 @@ class MahalanobisClassifier(ClassifierMixin, BaseEstimator):
         self.n_features_in_ = X.shape[1]
         pooled = np.atleast_2d(np.cov(X, rowvar=False)) if len(X) > 1 else np.eye(X.shape[1])
         self.means_ = np.array([X[y == c].mean(axis=0) for c in self.classes_])
-        precisions, log_dets = [], []
+        precisions = []
         for c in self.classes_:
             members = X[y == c]
             own = np.atleast_2d(np.cov(members, rowvar=False)) if len(members) > 1 else pooled
             cov = (1.0 - self.shrinkage) * own + self.shrinkage * pooled + self.ridge * np.eye(X.shape[1])
-            sign, log_det = np.linalg.slogdet(cov)
             precisions.append(np.linalg.pinv(cov))
-            log_dets.append(log_det if sign > 0 else 0.0)
         self.precisions_ = np.array(precisions)
-        self.log_dets_ = np.array(log_dets)
         return self
 
     def mahalanobis(self, X: Any) -> np.ndarray:
@@ -64,7 +61,7 @@ class MahalanobisClassifier(ClassifierMixin, BaseEstimator):
         return np.einsum("nci,cij,ncj->nc", diff, self.precisions_, diff)
 
     def predict_proba(self, X: Any) -> np.ndarray:
-        log_like = -0.5 * (self.mahalanobis(X) + self.log_dets_[None, :])
+        log_like = -0.5 * self.mahalanobis(X)
         log_like -= log_like.max(axis=1, keepdims=True)
         like = np.exp(log_like)
         return like / like.sum(axis=1, keepdims=True)
