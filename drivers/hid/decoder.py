@@ -185,7 +185,9 @@ class HidDecoder:
         self._declared = {rid for (kind, rid) in digitizer.descriptor.reports if kind == "input"}
         self._layouts: dict[int, _Compiled] = {}
         single_touch = not any(lay.kind != "mouse" and lay.slots for lay in digitizer.inputs.values())
-        for rid, layout in digitizer.inputs.items():
+        surface: dict[str, float] = {}  # the finger surface, for pen/mouse reports without a size
+        order = sorted(digitizer.inputs.items(), key=lambda item: item[1].kind != "finger")
+        for rid, layout in order:
             if not layout.slots or (layout.kind == "mouse" and not _absolute_pointer(layout)):
                 continue  # a relative mouse has no place on the table
             first = layout.slots[0]
@@ -196,7 +198,10 @@ class HidDecoder:
             # a device that is only an absolute pointer is a single-touch screen: its contact is
             # a finger; beside a touch report, mouse emulation is reported as kind "mouse"
             kind: ContactKind = "finger" if layout.kind == "mouse" and single_touch else layout.kind
-            geometry = build_geometry(first.x, first.y, overrides)
+            sized = first.x.extent_mm and first.y.extent_mm
+            geometry = build_geometry(first.x, first.y, overrides if sized or not surface else {**surface, **overrides})
+            if layout.kind == "finger" and not surface:
+                surface = {"width_mm": geometry.width_mm, "height_mm": geometry.height_mm}
             compiled = _Compiled(layout, geometry, kind, _FrameState(), modulus)
             no_area = "NO_AREA" in quirks
             size_scale = 0.5 if "TOUCH_SIZE_SCALING" in quirks else 1.0
