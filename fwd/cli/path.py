@@ -16,7 +16,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "path", help="estimate the path of footprints from a JSON file (Appendix A)",
         description="Read {\"footprints\": [{\"x\", \"y\", \"t_down\", \"t_up\"}, ...]} (mm, s; '-' for stdin), "
-        "merge double stances (contacts overlapping by at least 50%% of either's duration), and print the "
+        "merge double stances (contacts overlapping by at least 50% of either's duration), and print the "
         "estimated central path: points at most 2 mm apart, iterations, length.",
         epilog="examples:\n  fwd path steps.json --json\n  fwd path steps.json --method cpa_paper --json",
         formatter_class=argparse.RawDescriptionHelpFormatter,
