@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from typing import Any
 
-from fwd.drivers.hid import usages as U
 from fwd.drivers.hid.descriptor import ReportDescriptor
 from fwd.drivers.hid.digitizer import Digitizer, InputLayout
 from fwd.drivers.hid.geometry import build_geometry
@@ -91,5 +90,4 @@ def datasheet(descriptor: bytes, *, name: str = "", bus: int = 3, vendor_id: int
     pens = [lay for lay in digitizer.inputs.values() if lay.kind == "pen"]
     if pens:
         lines.append(f"pen reports: {', '.join(str(p.report_id) for p in pens)} (contacts of kind 'pen')")
-    _ = U  # usages are named through the summary
     return "\n".join(lines)
