@@ -1,13 +1,14 @@
 """``replay:FILE`` — plays a recording through the same decoders live drivers use.
 
-Reads ``.fwdrec`` (frames, raw HID reports, raw OSC datagrams) and hid-recorder ``.hid``
-files. ``?realtime=1`` paces records on the clock (``speed`` scales it); otherwise frames
+Reads ``.fwdrec`` (frames, raw HID reports, OSC datagrams, evdev events), hid-recorder
+``.hid`` files and evemu recordings (``.events``, ``.ev``). ``?realtime=1`` paces records on the clock (``speed`` scales it); otherwise frames
 come as fast as they are read. ``?strict=0`` skips and counts malformed lines instead of
 stopping at the first; ``?device=N`` picks one device of a multi-device ``.hid`` file.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections import deque
 from collections.abc import Callable, Iterator
@@ -29,6 +30,7 @@ PARAMS: dict[str, Callable[[str], Any]] = {
 DEFAULTS: dict[str, Any] = {"realtime": False, "speed": 1.0, "strict": True, "device": 0}
 #: after the last record, decoders are ticked this much later so timeouts release contacts
 END_OF_STREAM_S = 1.0
+EVEMU_SUFFIXES = (".events", ".ev")
 
 
 def _device_id(info: DeviceInfo) -> str:
@@ -90,6 +92,8 @@ class ReplayDriver(Driver):
             raise RecordingError(str(self.path), None, "no such file")
         if self.path.suffix.lower() == ".hid":
             self._open_hid_recorder()
+        elif self.path.suffix.lower() in EVEMU_SUFFIXES:
+            self._open_evemu()
         else:
             self._reader = RecordingReader(self.path, strict=self.strict)
             self._header = self._reader.header
@@ -142,6 +146,14 @@ class ReplayDriver(Driver):
     def _make_decoder(self, kind: str) -> RawDecoder:
         header = self._header
         assert header is not None
+        if kind == "evdev":
+            from fwd.drivers.evdev.decoder import EvdevDecoder, absinfo_from_settings
+
+            settings = header.decoder
+            if "absinfo" not in settings:
+                raise RecordingError(str(self.path), 1, "evdev records but no 'decoder.absinfo' in the header")
+            return EvdevDecoder(absinfo_from_settings(settings["absinfo"]), self.device_id,
+                                settings.get("width_mm"), settings.get("height_mm"))
         if kind == "hid":
             from fwd.drivers.hid.decoder import make_hid_decoder
 
@@ -154,6 +166,20 @@ class ReplayDriver(Driver):
         options.setdefault("width_mm", header.device.width_mm)
         options.setdefault("height_mm", header.device.height_mm)
         return TuioDecoder(**options)
+
+    def _open_evemu(self) -> None:
+        from fwd.drivers.evdev.decoder import EVENT, EvdevDecoder
+        from fwd.drivers.evdev.evemu import read_evemu
+
+        device = read_evemu(self.path)
+        probe = EvdevDecoder(device.absinfo)
+        width, height = probe.size_mm if probe.units_known else (math.nan, math.nan)
+        info = DeviceInfo(
+            name=device.name or self.path.stem, uri=self.uri.text, bus=f"{device.bus:04x}",
+            vendor_id=device.vendor, product_id=device.product, width_mm=width, height_mm=height,
+        )
+        self._header = RecordingHeader("evdev", info, {}, None, probe.settings())
+        self._records = (RawRecord(t, "evdev", EVENT.pack(ty, code, value)) for t, ty, code, value in device.events)
 
     def _open_hid_recorder(self) -> None:
         from fwd.drivers.hid.hidrecorder import read_hid_recording

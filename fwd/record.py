@@ -2,7 +2,8 @@
 
 Header: ``{"fwdrec": 1, "driver": ..., "device": {DeviceInfo}, "labels": {...},
 "hid_descriptor": "hex"}``; records: ``{"t", "contacts": [...]}`` (a whole frame),
-``{"t", "hid": "hex"}`` or ``{"t", "osc": "hex"}`` (raw source records).
+``{"t", "hid": "hex"}``, ``{"t", "osc": "hex"}`` or ``{"t", "evdev": "hex"}`` (one packed
+input event: type u16, code u16, value s32, little-endian) — raw source records.
 
 Writing is line-buffered and flushed per record, so a crash loses at most the line being
 written; reading ignores a torn last line with a warning.
@@ -23,7 +24,7 @@ from fwd.errors import RecordingError
 from fwd.model import Contact, DeviceInfo, Frame, json_value, nan_if_none
 
 FORMAT_VERSION = 1
-RAW_KINDS = ("hid", "osc")
+RAW_KINDS = ("hid", "osc", "evdev")
 log = logging.getLogger(__name__)
 
 
@@ -145,7 +146,7 @@ def _parse_record(path: str, number: int, line: str) -> Frame | RawRecord:
         for kind in RAW_KINDS:
             if kind in data:
                 return RawRecord(t, kind, bytes.fromhex(data[kind]))
-        raise ValueError("record has none of 'contacts', 'hid', 'osc'")
+        raise ValueError("record has none of 'contacts', 'hid', 'osc', 'evdev'")
     except json.JSONDecodeError as exc:
         raise RecordingError(path, number, f"not JSON ({exc.msg} at column {exc.colno})") from None
     except (KeyError, TypeError, ValueError, AttributeError) as exc:

@@ -19,7 +19,7 @@ from fwd.drivers.registry import open_driver
 from fwd.errors import ConfigError, FwdError
 from fwd.model import Frame
 
-RECORDING_SUFFIXES = (".fwdrec", ".hid", ".jsonl")
+RECORDING_SUFFIXES = (".fwdrec", ".hid", ".jsonl", ".events", ".ev")
 
 
 def source_uri(text: str) -> str:
