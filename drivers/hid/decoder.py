@@ -183,34 +183,7 @@ class HidDecoder:
         self.timebase = Timebase(float(overrides.get("scan_time_unit_s", 100e-6)))
         self._uses_ids = digitizer.descriptor.uses_report_ids
         self._declared = {rid for (kind, rid) in digitizer.descriptor.reports if kind == "input"}
-        self._layouts: dict[int, _Compiled] = {}
-        single_touch = not any(lay.kind != "mouse" and lay.slots for lay in digitizer.inputs.values())
-        surface: dict[str, float] = {}  # the finger surface, for pen/mouse reports without a size
-        order = sorted(digitizer.inputs.items(), key=lambda item: item[1].kind != "finger")
-        for rid, layout in order:
-            if not layout.slots or (layout.kind == "mouse" and not _absolute_pointer(layout)):
-                continue  # a relative mouse has no place on the table
-            first = layout.slots[0]
-            assert first.x is not None and first.y is not None
-            if not _has_range(first.x, first.y, overrides):
-                continue  # empty logical ranges: no position can be read from this report
-            modulus = _scan_modulus(layout.scan_time)
-            # a device that is only an absolute pointer is a single-touch screen: its contact is
-            # a finger; beside a touch report, mouse emulation is reported as kind "mouse"
-            kind: ContactKind = "finger" if layout.kind == "mouse" and single_touch else layout.kind
-            sized = first.x.extent_mm and first.y.extent_mm
-            geometry = build_geometry(first.x, first.y, overrides if sized or not surface else {**surface, **overrides})
-            if layout.kind == "finger" and not surface:
-                surface = {"width_mm": geometry.width_mm, "height_mm": geometry.height_mm}
-            compiled = _Compiled(layout, geometry, kind, _FrameState(), modulus)
-            no_area = "NO_AREA" in quirks
-            size_scale = 0.5 if "TOUCH_SIZE_SCALING" in quirks else 1.0
-            compiled.slots = [_FastSlot.of(slot, geometry, no_area, size_scale) for slot in layout.slots]
-            compiled.scan, compiled.count = _spec(layout.scan_time), _spec(layout.contact_count)
-            compiled.linear = geometry.linear()
-            compiled.need = layout.payload_bytes
-            compiled.mode = {"finger": _FINGER, "pen": _PEN, "mouse": _MOUSE}[layout.kind]
-            self._layouts[rid] = compiled
+        self._layouts = _compile_layouts(digitizer, quirks, overrides)
         # live contacts by (report id, slot key), with when each was last reported
         self._live: dict[tuple[int, int], Contact] = {}
         self._seen_at: dict[tuple[int, int], float] = {}
@@ -469,6 +442,37 @@ class HidDecoder:
         self._last_frame_nonempty = bool(contacts)
         self.stats.frames += 1
         return make_frame(t, self.device_id, contacts)
+
+
+def _compile_layouts(digitizer: Digitizer, quirks: frozenset[str], overrides: Mapping[str, Any]) -> dict[int, _Compiled]:
+    """Every contact report of the device, compiled for decoding, by report id."""
+    layouts: dict[int, _Compiled] = {}
+    single_touch = not any(lay.kind != "mouse" and lay.slots for lay in digitizer.inputs.values())
+    surface: dict[str, float] = {}  # the finger surface, for pen/mouse reports without a size
+    no_area = "NO_AREA" in quirks
+    size_scale = 0.5 if "TOUCH_SIZE_SCALING" in quirks else 1.0
+    for rid, layout in sorted(digitizer.inputs.items(), key=lambda item: item[1].kind != "finger"):
+        if not layout.slots or (layout.kind == "mouse" and not _absolute_pointer(layout)):
+            continue  # a relative mouse has no place on the table
+        first = layout.slots[0]
+        assert first.x is not None and first.y is not None
+        if not _has_range(first.x, first.y, overrides):
+            continue  # empty logical ranges: no position can be read from this report
+        sized = first.x.extent_mm and first.y.extent_mm
+        geometry = build_geometry(first.x, first.y, overrides if sized or not surface else {**surface, **overrides})
+        if layout.kind == "finger" and not surface:
+            surface = {"width_mm": geometry.width_mm, "height_mm": geometry.height_mm}
+        # a device that is only an absolute pointer is a single-touch screen: its contact is
+        # a finger; beside a touch report, mouse emulation is reported as kind "mouse"
+        kind: ContactKind = "finger" if layout.kind == "mouse" and single_touch else layout.kind
+        compiled = _Compiled(layout, geometry, kind, _FrameState(), _scan_modulus(layout.scan_time))
+        compiled.slots = [_FastSlot.of(slot, geometry, no_area, size_scale) for slot in layout.slots]
+        compiled.scan, compiled.count = _spec(layout.scan_time), _spec(layout.contact_count)
+        compiled.linear = geometry.linear()
+        compiled.need = layout.payload_bytes
+        compiled.mode = {"finger": _FINGER, "pen": _PEN, "mouse": _MOUSE}[layout.kind]
+        layouts[rid] = compiled
+    return layouts
 
 
 def _listed(frame: Frame | None) -> list[Frame]:
