@@ -275,6 +275,7 @@ class HidDecoder:
         return None
 
     def _complete_slot(self, compiled: _Compiled, rid: int, fs: _FastSlot, value: int, t: float) -> None:
+        """One contact slot of a report into the live table (the hot path: kept inline)."""
         st = compiled.state
         spec = fs.tip
         tip = None if spec is None else (value >> spec[0]) & spec[1]
