@@ -262,3 +262,11 @@ def test_diag_on_a_live_tuio_port_uses_the_drivers_decoder() -> None:
     assert report.reports == 8
     assert report.decoder["fseq_late_frames"] == 1
     assert report.device is not None and report.device.bus == "udp"
+
+
+def test_plot_title_names_the_device_and_the_recording_file() -> None:
+    from fwd.cli.diag import plot_title
+
+    assert plot_title(Diagnostics(INFO), "/data/long/path/session.hid") == "t (replay:session.hid)"
+    assert plot_title(Diagnostics(INFO), "replay:/x/a.fwdrec?realtime=1") == "t (replay:a.fwdrec)"
+    assert plot_title(Diagnostics(), "sim:?seed=1") == "sim:?seed=1"

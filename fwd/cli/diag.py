@@ -6,6 +6,7 @@ import argparse
 import json
 import time
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 from fwd.cli._common import source_uri
@@ -92,6 +93,14 @@ def diagnose(driver: Driver, seconds: float | None, poll: float = 0.25) -> tuple
     return diagnostics, report
 
 
+def plot_title(diagnostics: Diagnostics, source: str) -> str:
+    """Device name and source; a recording is named by its file name, not its whole path."""
+    name = diagnostics.info.name if diagnostics.info else ""
+    scheme, _, rest = source_uri(source).partition(":")
+    shown = f"{scheme}:{Path(rest.split('?')[0]).name}" if scheme == "replay" else source
+    return f"{name} ({shown})" if name else shown
+
+
 def _is_recording(driver: Driver) -> bool:
     return driver.uri.scheme == "replay"
 
@@ -102,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         from fwd.service.diagplot import plot_diagnostics
 
-        plot_diagnostics(diagnostics, args.plot, title=f"fwd diag {args.source}")
+        plot_diagnostics(diagnostics, args.plot, title=plot_title(diagnostics, args.source))
     if args.json:
         print(json.dumps(report.to_json(), indent=2))
     else:
