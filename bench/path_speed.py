@@ -1,6 +1,6 @@
 """Time of the default path estimator for 5 to 200 footprints (a curving alternating walk).
 
-Run: python bench/path_speed.py   (prints median time per call and growth per footprint)
+Run: python bench/path_speed.py   (CPU and best wall time per call, and per footprint)
 """
 
 from __future__ import annotations
@@ -33,26 +33,34 @@ def curving_walk(count: int, seed: int = 1) -> list[Footprint]:
     return footprints
 
 
-def median_seconds(footprints: list[Footprint], method: str, repeats: int) -> tuple[float, int]:
-    times = []
+def per_call_seconds(footprints: list[Footprint], method: str, calls: int) -> tuple[float, float, int]:
+    """Median CPU time and best wall time of single calls.
+
+    CPU time (time.process_time) leaves out the time the process waits for a core, so it
+    stays meaningful on a busy machine; the best wall time is the undisturbed case.
+    """
+    cpu, wall = [], []
     iterations = 0
-    for _ in range(repeats):
-        start = time.perf_counter()
+    for _ in range(calls):
+        c0, w0 = time.process_time(), time.perf_counter()
         estimate = estimate_path(footprints, method)
-        times.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - c0)
+        wall.append(time.perf_counter() - w0)
         iterations = estimate.iterations
-    return float(np.median(times)), iterations
+    return float(np.median(cpu)), float(np.min(wall)), iterations
 
 
 def main() -> int:
-    print(f"{'footprints':>10} {'default ms':>11} {'iters':>6} {'cpa_paper ms':>13} {'us/footprint':>13}")
+    print(f"{'footprints':>10} {'default cpu ms':>15} {'best wall ms':>13} {'iters':>6} "
+          f"{'cpa_paper cpu ms':>17} {'us/footprint':>13}")
     for count in SIZES:
         footprints = curving_walk(count)
-        repeats = 200 if count <= 50 else 50
-        median_seconds(footprints, "default", 5)  # warm-up
-        default, iterations = median_seconds(footprints, "default", repeats)
-        paper, _ = median_seconds(footprints, "cpa_paper", repeats)
-        print(f"{count:10d} {default * 1e3:11.3f} {iterations:6d} {paper * 1e3:13.3f} {default * 1e6 / count:13.1f}")
+        calls = 300 if count <= 50 else 60
+        per_call_seconds(footprints, "default", 5)  # warm-up
+        cpu, wall, iterations = per_call_seconds(footprints, "default", calls)
+        paper, _, _ = per_call_seconds(footprints, "cpa_paper", max(calls // 10, 5))
+        print(f"{count:10d} {cpu * 1e3:15.3f} {wall * 1e3:13.3f} {iterations:6d} {paper * 1e3:17.3f} "
+              f"{cpu * 1e6 / count:13.1f}")
     return 0
 
 

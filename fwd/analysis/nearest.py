@@ -7,7 +7,7 @@ import numpy as np
 from fwd.analysis.spline import NaturalSpline
 
 # Samples per segment for the coarse search; a parabola through the best three refines it.
-SAMPLES_PER_SEGMENT = 12
+SAMPLES_PER_SEGMENT = 8
 
 
 def nearest_parameters(
