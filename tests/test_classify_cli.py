@@ -92,3 +92,15 @@ def test_analyze_performance_with_the_default_model() -> None:
     assert result["type"] in result["probabilities"]
     assert sum(result["probabilities"].values()) == pytest.approx(1.0)
     assert result["path"]["length_mm"] > 100.0
+
+
+def test_fwd_analyze_json_carries_the_analysis(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["analyze", "sim:?type=jog&path=turn90&count=2&seed=3&subject=gus", "--json"]) == 0
+    lines = [json.loads(line) for line in capsys.readouterr().out.splitlines() if line.strip()]
+    assert len(lines) == 2
+    for body in lines:
+        points = body["path"]["points"]
+        steps = [((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2) ** 0.5 for a, b in zip(points, points[1:])]
+        assert max(steps) <= 2.0 + 1e-6 and body["path"]["iterations"] >= 1
+        assert len(body["features"]["relative_path"]) == 6
+        assert body["type"] == "jog" and body["probabilities"]["jog"] > 0.5
