@@ -124,7 +124,11 @@ class ReplayDriver(Driver):
         if record is None:
             self._source_done = True
             for decoder in self._decoders.values():
-                self._queue.extend(decoder.tick(self._last_t + END_OF_STREAM_S))
+                end = self._last_t + END_OF_STREAM_S
+                self._queue.extend(decoder.tick(end))
+                flush = getattr(decoder, "flush", None)  # release what a timeout would not
+                if flush is not None:
+                    self._queue.extend(flush(end))
             return
         self._last_t = record.t
         if isinstance(record, Frame):

@@ -269,6 +269,7 @@ class Daemon:
         driver = slot.driver
         if driver is not None and state == "open":
             slot.info = driver.info
+            slot.pipeline.set_area(slot.info.width_mm, slot.info.height_mm)
         info = slot.info or DeviceInfo(name=name, uri=slot.uri)
         stats = driver.stats.to_json() if driver is not None else {}
         if error:

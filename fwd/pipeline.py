@@ -6,7 +6,8 @@ batch commands (``fwd analyze``, training, tests).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, replace
 
 from fwd.drivers.base import Driver
 from fwd.drivers.registry import open_driver
@@ -61,6 +62,14 @@ class Pipeline:
             step.segment_events += segmenter.flush()
         return step
 
+    def set_area(self, width_mm: float, height_mm: float) -> None:
+        """The device's active area, so contacts far outside it are excluded (if unset)."""
+        options = self.options or SegmenterOptions()
+        if options.area_mm is None and math.isfinite(width_mm) and math.isfinite(height_mm):
+            self.options = replace(options, area_mm=(width_mm, height_mm))
+            for segmenter in self.segmenters.values():
+                segmenter.options = self.options
+
     def _segment(self, step: Step) -> None:
         for event in step.touch_events:
             step.segment_events += self._segmenter(event.device).feed(event)
@@ -95,6 +104,7 @@ def performances_from_driver(driver: Driver, options: SegmenterOptions | None = 
     pipeline = Pipeline(options)
     ended: list[Performance] = []
     with driver:
+        pipeline.set_area(driver.info.width_mm, driver.info.height_mm)
         while (frame := driver.read(None)) is not None:
             ended += ended_performances(pipeline.feed(frame))
     ended += ended_performances(pipeline.flush())

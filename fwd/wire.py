@@ -115,7 +115,9 @@ def performance_body(performance: Performance, state: str) -> dict[str, Any]:
         "footprints": [json_value(f.to_json()) for f in performance.footprints],
         "excluded": dict(performance.excluded),
     }
-    body.update(json_value(performance.analysis))
+    # the clip goes on the animation topic; "_" keys are in-process objects
+    public = {k: v for k, v in performance.analysis.items() if k != "animation_clip" and not k.startswith("_")}
+    body.update(json_value(public))
     return body
 
 

@@ -37,11 +37,15 @@ def run(args: argparse.Namespace) -> int:
     driver = open_source(args.source)
     pipeline = Pipeline(SegmenterOptions(idle_gap=args.idle_gap))
     labels: dict = {}
+    started = False
     analyze = make_analyzer(args.finger_mm, animate=args.animate)
     if not args.json:
         print(HEADER)
     for frame in frames(driver, stop, args.seconds):
-        labels = labels or driver.labels
+        if not started:  # the driver knows its labels and size once it is open
+            started = True
+            labels = driver.labels
+            pipeline.set_area(driver.info.width_mm, driver.info.height_mm)
         for perf in ended_performances(pipeline.feed(frame)):
             report(perf, labels, analyze, args.json)
     for perf in ended_performances(pipeline.flush()):
