@@ -416,6 +416,9 @@ def _lean_into_turns(projected: np.ndarray, fixed: np.ndarray, times: np.ndarray
     speed = np.linalg.norm(first, axis=1)
     cross = first[:, 0] * second[:, 1] - first[:, 1] * second[:, 0]
     curvature = cross / np.maximum(speed**3, 1e-12)  # signed, + turns left (toward +normal)
+    if len(curvature) >= 3:
+        # the natural end condition makes the ends straight: take the turn of the neighbour
+        curvature[0], curvature[-1] = curvature[1], curvature[-2]
     normal = np.stack((-first[:, 1], first[:, 0]), axis=1) / np.maximum(speed, 1e-12)[:, None]
     velocity = _speed_along(projected, times)
     offset = lean_time_s2 * velocity**2 * curvature
