@@ -1,10 +1,11 @@
 """Path estimation from footprints: the paper's CPA method (Appendix A) and baselines.
 
 Methods:
-- ``default``: CPA with anti-parallel lateral directions, nearest-point search restricted to
-  each footprint's own stretch of path, and a lean correction that moves the path into turns
-  (a walker's body, and the animation root, lean into a turn by (h/g)·v²·κ: the feet land
-  outside the body's path). The correction is the one deviation from Appendix A's output.
+- ``default``: CPA with anti-parallel lateral directions, the nearest-point search restricted
+  to each footprint's own stretch of path, the path split at reversals and pivots (corners,
+  which it passes through), and a lean correction that moves the path into turns (a
+  walker's body, and the animation root, lean into a turn by (h/g)·v²·κ: the feet land
+  outside the body's path). docs/analysis.md measures each choice on motion capture.
 - ``cpa_paper``: Appendix A literally (its sign rule, global nearest point), with the t sign fix.
 - ``midpoint_spline``: the temporary spline through the midpoints of consecutive footprints.
 - ``footprint_spline``: a natural spline through the footprints themselves.
@@ -174,8 +175,8 @@ def _single_point(positions: np.ndarray, method: str) -> PathEstimate:
 # --- baselines ---------------------------------------------------------------------------
 
 
-def _spline_through(knots: np.ndarray, positions: np.ndarray, method: str, windows: np.ndarray | None = None,
-                    iterations: int = 0) -> PathEstimate:
+def _spline_through(knots: np.ndarray, positions: np.ndarray, method: str,
+                    windows: np.ndarray | None = None) -> PathEstimate:
     distinct, _ = collapse_coincident(knots)
     spline = fit_natural_spline(distinct)
     points, knot_index = sample_spline(spline, MAX_SAMPLE_STEP_MM)
@@ -187,7 +188,7 @@ def _spline_through(knots: np.ndarray, positions: np.ndarray, method: str, windo
         seg, u = nearest_parameters(spline, positions, windows)
         projected = spline.evaluate(seg, u)
         arcs = _arc_length_at(cumulative, knot_index, seg, u)
-    return PathEstimate(points, iterations, float(cumulative[-1]), projected, arcs, method,
+    return PathEstimate(points, 0, float(cumulative[-1]), projected, arcs, method,
                         footprint_positions=positions)
 
 
