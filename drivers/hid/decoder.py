@@ -17,7 +17,6 @@ from typing import Any
 
 from fwd.drivers.hid.descriptor import ReportDescriptor
 from fwd.drivers.hid.digitizer import MAX_MAX_CONTACTS, Digitizer, InputLayout, SlotLayout, Value
-from fwd.drivers.hid.fastmodel import make_contact, make_frame, retime
 from fwd.drivers.hid.geometry import Geometry, build_geometry, check_overrides
 from fwd.drivers.hid.quirks import quirks_for
 from fwd.drivers.hid.timebase import Timebase
@@ -341,7 +340,7 @@ class HidDecoder:
             touch_id = previous.id
             if self._missed:
                 self._missed.pop(live_key, None)
-        live[live_key] = make_contact(
+        live[live_key] = Contact(
             touch_id, st.frame_t, x, y, major, minor, angle, pressure,
             True if confidence is None else bool(confidence), compiled.kind,
         )
@@ -438,11 +437,14 @@ class HidDecoder:
         else:
             for key, contact in live.items():
                 if contact.t != t:  # not reported in this frame: the same contact, now
-                    live[key] = retime(contact, t)
+                    live[key] = Contact(
+                        contact.id, t, contact.x, contact.y, contact.major, contact.minor,
+                        contact.angle, contact.pressure, contact.confidence, contact.kind,
+                    )
             contacts = tuple(live.values())
         self._last_frame_nonempty = bool(contacts)
         self.stats.frames += 1
-        return make_frame(t, self.device_id, contacts)
+        return Frame(t, self.device_id, contacts)
 
 
 def _compile_layouts(digitizer: Digitizer, quirks: frozenset[str], overrides: Mapping[str, Any]) -> dict[int, _Compiled]:
