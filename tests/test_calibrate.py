@@ -79,7 +79,11 @@ def test_image_measures_index_and_middle() -> None:
 
 def test_image_without_hand_raises() -> None:
     with pytest.raises(AnalysisError, match="no hand"):
-        finger_from_image(np.zeros((50, 50)), 0.5, threshold=0.5)
+        finger_from_image(np.zeros((50, 50)), 0.5)
+    dark = np.zeros((50, 50))
+    dark[0, 0] = 0.2
+    with pytest.raises(AnalysisError, match="no hand"):
+        finger_from_image(dark, 0.5, threshold=0.5)
 
 
 def test_fist_without_fingers_raises() -> None:

@@ -61,6 +61,10 @@ def finger_from_image(image: np.ndarray, mm_per_pixel: float, threshold: float |
     gray = np.asarray(image, dtype=float)
     if gray.ndim != 2 or min(gray.shape) < 16:
         raise AnalysisError(f"expected a 2-D intensity image of at least 16x16 pixels, got shape {gray.shape}")
+    if not np.isfinite(gray).all():
+        raise AnalysisError("the hand image contains NaN or infinite intensities")
+    if gray.max() - gray.min() < 1e-6:
+        raise AnalysisError("the hand image is uniform: no hand to measure")
     level = _otsu(gray) if threshold is None else threshold
     blob = largest_blob(gray > level)
     outline = trace_outline(blob)
