@@ -78,3 +78,10 @@ def test_path_for_other_footprints_raises() -> None:
     other = estimate_path(perf.footprints[:2])
     with pytest.raises(AnalysisError, match="estimated for 2 footprints"):
         compute_features(perf, other, 75.0)
+
+
+def test_footprints_only_performance_uses_footprint_intervals() -> None:
+    perf = hand_built()
+    bare = Performance(0, "json", 0.0, 3.0, [], list(perf.footprints))
+    features = compute_features(bare, estimate_path(bare.footprints), 80.0)
+    assert features["absolute_path"][:3] == pytest.approx([0.5 / 3.0, 2.3 / 3.0, 0.2 / 3.0])

@@ -51,8 +51,14 @@ def compute_features(performance: Performance, path: PathEstimate, finger_mm: fl
 
 
 def active_intervals(performance: Performance) -> np.ndarray:
-    """(t_down, t_up) of every touch the segmenter kept (excluded ones do not count)."""
+    """(t_down, t_up) of every touch the segmenter kept (excluded ones do not count).
+
+    A performance built from footprints alone (no touches, e.g. a footprints JSON file) uses
+    the footprints' intervals; a merged double stance then counts as one contact.
+    """
     rows = [(t.t_down, t.t_up) for t in performance.touches if not t.excluded and t.samples]
+    if not performance.touches:
+        rows = [(f.t_down, f.t_up) for f in performance.footprints]
     return np.array(rows, dtype=float).reshape(-1, 2)
 
 
