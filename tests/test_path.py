@@ -202,3 +202,14 @@ def test_any_footprints_give_a_defined_path(points: list[tuple[float, float, boo
         for footprint, projected in zip(footprints, path.projected):
             if footprint.merged:  # exactly, unless all footprints lie within 1e-6 mm (one spot)
                 assert projected.tolist() == pytest.approx([footprint.x, footprint.y], abs=1e-6)
+
+
+def test_pivot_on_a_double_stance_is_a_corner() -> None:
+    east = [fp(40.0 * i, 10.0 if i % 2 else -10.0, 0.5 * i) for i in range(5)]  # up to x = 160
+    pivot = fp(190.0, 0.0, 2.5, merged=True, dur=1.0)
+    north = [fp(190.0 + (10.0 if i % 2 else -10.0), -40.0 * i, 3.5 + 0.5 * i) for i in range(1, 5)]
+    path = estimate_path(east + [pivot] + north)
+    assert path.iterations <= 5
+    assert path.projected[5].tolist() == [190.0, 0.0]
+    assert np.abs(path.projected[:5, 1]).max() < 4.0  # the east leg stays near its midline (feet at ±10)
+    assert np.abs(path.projected[6:, 0] - 190.0).max() < 4.0  # and the north leg near its own
