@@ -17,6 +17,7 @@ from typing import Any
 
 from fwd.drivers.hid.descriptor import ReportDescriptor
 from fwd.drivers.hid.digitizer import MAX_MAX_CONTACTS, Digitizer, InputLayout, SlotLayout, Value
+from fwd.drivers.hid.extract import FlagSpec, Read, Reader, ValueSpec, compile_reader, value_of
 from fwd.drivers.hid.geometry import Geometry, build_geometry, check_overrides
 from fwd.drivers.hid.quirks import quirks_for
 from fwd.drivers.hid.timebase import Timebase
@@ -73,37 +74,28 @@ class _FrameState:
     seen: set[int] = field(default_factory=set)
 
 
-Spec = tuple[int, int, int]  # shift, mask, sign bit (0 when unsigned)
 _FINGER, _PEN, _MOUSE = 0, 1, 2
-
-
-def _spec(v: Value | None) -> Spec | None:
-    if v is None:
-        return None
-    return (v.bit, v.mask, (1 << (v.size - 1)) if v.signed and v.size else 0)
-
-
-def _get(value: int, spec: Spec) -> int:
-    raw = (value >> spec[0]) & spec[1]
-    sign = spec[2]
-    return raw - (sign << 1) if sign and raw & sign else raw
+_SLOT_FLAGS = ("tip", "in_range", "confidence", "button")
+_SLOT_VALUES = ("contact_id", "x", "y", "pressure", "width", "height", "azimuth")
 
 
 @dataclass(slots=True)
-class _FastSlot:
-    """A slot compiled to shifts and masks, with its unit conversions precomputed."""
+class _SlotPlan:
+    """A slot compiled to one reader call, with its unit conversions precomputed."""
 
-    tip: Spec | None
-    in_range: Spec | None
-    confidence: Spec | None
-    contact_id: Spec | None
-    x: Spec
-    y: Spec
-    button: Spec | None
-    pressure: Spec | None
-    width: Spec | None
-    height: Spec | None
-    azimuth: Spec | None
+    read: Read
+    offset: int
+    tip: FlagSpec | None
+    in_range: FlagSpec | None
+    confidence: FlagSpec | None
+    button: FlagSpec | None
+    contact_id: ValueSpec | None
+    x: ValueSpec
+    y: ValueSpec
+    pressure: ValueSpec | None
+    width: ValueSpec | None
+    height: ValueSpec | None
+    azimuth: ValueSpec | None
     w_scale: float = 1.0
     h_scale: float = 1.0
     p_min: int = 0
@@ -112,33 +104,41 @@ class _FastSlot:
     az_scale: float = 0.0
 
     @classmethod
-    def of(cls, slot: SlotLayout, geometry: Geometry, no_area: bool, size_scale: float) -> _FastSlot:
+    def of(cls, slot: SlotLayout, geometry: Geometry, no_area: bool, size_scale: float, layout: InputLayout, id_bytes: int) -> _SlotPlan:
         assert slot.x is not None and slot.y is not None
-        fast = cls(
-            _spec(slot.tip), _spec(slot.in_range), _spec(slot.confidence), _spec(slot.contact_id),
-            _spec(slot.x), _spec(slot.y), _spec(slot.button),  # type: ignore[arg-type]
-            _spec(slot.pressure) if slot.pressure and slot.pressure.logical_max > slot.pressure.logical_min else None,
-            None if no_area else _spec(slot.width), None if no_area else _spec(slot.height), _spec(slot.azimuth),
+        wanted: dict[str, Value | None] = {name: getattr(slot, name) for name in _SLOT_VALUES}
+        if not (slot.pressure and slot.pressure.logical_max > slot.pressure.logical_min):
+            wanted["pressure"] = None
+        if no_area:
+            wanted["width"] = wanted["height"] = None
+        values = {name: v for name, v in wanted.items() if v is not None}
+        flags = {name: v for name in _SLOT_FLAGS if (v := getattr(slot, name)) is not None}
+        reader = compile_reader(values, flags, layout.payload_bytes, id_bytes)
+        spec, flag = reader.values.get, reader.flags.get
+        plan = cls(
+            reader.read, reader.offset, flag("tip"), flag("in_range"), flag("confidence"), flag("button"),
+            spec("contact_id"), reader.values["x"], reader.values["y"], spec("pressure"),
+            spec("width"), spec("height"), spec("azimuth"),
         )
         if slot.width is not None:
-            fast.w_scale = _mm_per_unit(slot.width, geometry.mm_per_unit_x) * size_scale
+            plan.w_scale = _mm_per_unit(slot.width, geometry.mm_per_unit_x) * size_scale
         if slot.height is not None:
-            fast.h_scale = _mm_per_unit(slot.height, geometry.mm_per_unit_y) * size_scale
-        if fast.pressure is not None and slot.pressure is not None:
-            fast.p_min = slot.pressure.logical_min
-            fast.p_inv = 1.0 / (slot.pressure.logical_max - slot.pressure.logical_min)
+            plan.h_scale = _mm_per_unit(slot.height, geometry.mm_per_unit_y) * size_scale
+        if plan.pressure is not None and slot.pressure is not None:
+            plan.p_min = slot.pressure.logical_min
+            plan.p_inv = 1.0 / (slot.pressure.logical_max - slot.pressure.logical_min)
         if slot.azimuth is not None:
-            fast.az_min = slot.azimuth.logical_min
-            fast.az_scale = 2 * math.pi / (slot.azimuth.logical_max - slot.azimuth.logical_min + 1)
-        return fast
+            plan.az_min = slot.azimuth.logical_min
+            plan.az_scale = 2 * math.pi / (slot.azimuth.logical_max - slot.azimuth.logical_min + 1)
+        return plan
 
-    def shape(self, value: int) -> tuple[float, float, float]:
+    def shape(self, raw: tuple[int, ...]) -> tuple[float, float, float]:
         """major, minor (mm) and angle (radians) of the contact ellipse."""
         assert self.width is not None
-        width = _get(value, self.width) * self.w_scale
-        height = _get(value, self.height) * self.h_scale if self.height is not None else width
+        width = value_of(raw, self.width) * self.w_scale
+        height = value_of(raw, self.height) * self.h_scale if self.height is not None else width
         if self.azimuth is not None:
-            angle = ((_get(value, self.azimuth) - self.az_min) * self.az_scale) % math.pi
+            angle = ((value_of(raw, self.azimuth) - self.az_min) * self.az_scale) % math.pi
         else:
             angle = 0.0 if width >= height else math.pi / 2
         return (width, height, angle) if width >= height else (height, width, angle)
@@ -151,11 +151,12 @@ class _Compiled:
     kind: ContactKind
     state: _FrameState
     scan_modulus: int
-    slots: list[_FastSlot] = field(default_factory=list)
+    slots: list[_SlotPlan] = field(default_factory=list)
     mode: int = 0  # _FINGER, _PEN or _MOUSE (a single-touch screen's pointer)
     need: int = 0  # payload bytes the layout reads
-    scan: Spec | None = None
-    count: Spec | None = None
+    header: Reader | None = None  # Scan Time and Contact Count
+    scan: ValueSpec | None = None
+    count: ValueSpec | None = None
     linear: tuple[int, float, float, int, float, float] | None = None
 
 
@@ -183,10 +184,10 @@ class HidDecoder:
         self._uses_ids = digitizer.descriptor.uses_report_ids
         self._declared = {rid for (kind, rid) in digitizer.descriptor.reports if kind == "input"}
         self._layouts = _compile_layouts(digitizer, quirks, overrides)
-        # live contacts by (report id, slot key), with when each was last reported
-        self._live: dict[tuple[int, int], Contact] = {}
-        self._seen_at: dict[tuple[int, int], float] = {}
-        self._missed: dict[tuple[int, int], int] = {}
+        # live contacts by slot key << 8 | report id, with when each was last reported
+        self._live: dict[int, Contact] = {}
+        self._seen_at: dict[int, float] = {}
+        self._missed: dict[int, int] = {}
         self._last_report_host: float | None = None
         self._next_id = 1
         self._last_frame_nonempty = False
@@ -225,9 +226,7 @@ class HidDecoder:
         last = self._last_report_host
         frames = self._expire(t) if last is not None and t - last > self.silence_timeout else []
         self._last_report_host = t
-        # the payload as one little-endian integer: every value is a shift and a mask away
-        value = int.from_bytes(data, "little") >> 8 if skip else int.from_bytes(data, "little")
-        frame = self._process(compiled, rid, value, t)
+        frame = self._process(compiled, rid, data, t)
         if frame is not None:
             frames.append(frame)
         return frames
@@ -246,10 +245,16 @@ class HidDecoder:
         return ranked[0].geometry
 
     # -- frame assembly ----------------------------------------------------------------
-    def _process(self, compiled: _Compiled, rid: int, value: int, t: float) -> Frame | None:
+    def _process(self, compiled: _Compiled, rid: int, data: bytes, t: float) -> Frame | None:
         st = compiled.state
-        scan = _get(value, compiled.scan) if compiled.scan is not None else None
-        count = _get(value, compiled.count) if compiled.count is not None else None
+        scan = count = None
+        header = compiled.header
+        if header is not None:
+            raw = header.read(data, header.offset)
+            if compiled.scan is not None:
+                scan = value_of(raw, compiled.scan)
+            if compiled.count is not None:
+                count = value_of(raw, compiled.count)
         if count is not None:
             if self._win8_ptp and st.received == 0 and scan != st.prev_scan:
                 st.expected = count
@@ -262,89 +267,104 @@ class HidDecoder:
         st.prev_scan = scan
         if st.received == 0:
             st.frame_t = self.timebase.frame_time(t, scan, compiled.scan_modulus)
-        limited = self._cnt_accurate and count is not None
-        for fast in compiled.slots:
-            if limited and st.received >= st.expected:
-                break
-            self._complete_slot(compiled, rid, fast, value, t)
-            st.received += 1
+        self._read_slots(compiled, rid, data, t, st.expected if self._cnt_accurate and count is not None else -1)
         if count is None or st.received >= st.expected:
             return self._sync(compiled, rid)
         self.stats.continued_frames += 1
         return None
 
-    def _complete_slot(self, compiled: _Compiled, rid: int, fs: _FastSlot, value: int, t: float) -> None:
-        """One contact slot of a report into the live table (the hot path: kept inline)."""
+    def _read_slots(self, compiled: _Compiled, rid: int, data: bytes, t: float, limit: int) -> None:
+        """Every contact slot of a report into the live table, up to ``limit`` slots of the
+        frame when that is not negative. The hot path: one reader call per slot, then
+        tuple indexing; live contacts are keyed ``slot key << 8 | report id``."""
         st = compiled.state
-        spec = fs.tip
-        tip = None if spec is None else (value >> spec[0]) & spec[1]
-        spec = fs.in_range
-        in_range = None if spec is None else (value >> spec[0]) & spec[1]
-        spec = fs.confidence
-        confidence = None if spec is None else (value >> spec[0]) & spec[1]
-        if not self._always_valid and not self._is_valid(tip, in_range, confidence):
-            return
-        spec = fs.contact_id
-        if self._slot_rule == "KEY":
-            key = st.received if spec is None else _get(value, spec)
-        else:
-            key = self._slot_key(None if spec is None else _get(value, spec), st.received)
-            if key is None:
-                return
         seen = st.seen
-        if key in seen and self._ignore_duplicates:
-            self.stats.duplicates += 1
-            return
-        seen.add(key)
-        if tip is not None and compiled.mode != _MOUSE:
-            active = bool(tip)
-        elif compiled.mode == _MOUSE:
-            active = fs.button is not None and bool(_get(value, fs.button))
-        else:
-            active = bool(in_range) if in_range is not None else compiled.mode == _FINGER
-        live_key = (rid, key)
         live = self._live
-        if not active:
-            if live.pop(live_key, None) is not None:
-                del self._seen_at[live_key]
+        seen_at = self._seen_at
+        mode = compiled.mode
+        linear = compiled.linear
+        check_valid = not self._always_valid
+        by_key = self._slot_rule == "KEY"
+        position = st.received
+        for plan in compiled.slots:
+            if 0 <= limit <= position:
+                break
+            slot_position = position
+            position += 1
+            raw = plan.read(data, plan.offset)
+            spec = plan.tip
+            tip = None if spec is None else raw[spec[0]] & spec[1]
+            spec = plan.in_range
+            in_range = None if spec is None else raw[spec[0]] & spec[1]
+            spec = plan.confidence
+            confidence = None if spec is None else raw[spec[0]] & spec[1]
+            if check_valid and not self._is_valid(tip, in_range, confidence):
+                continue
+            cid_spec = plan.contact_id
+            if by_key:
+                key = slot_position if cid_spec is None else value_of(raw, cid_spec)
+            else:
+                key = self._slot_key(None if cid_spec is None else value_of(raw, cid_spec), slot_position)
+                if key is None:
+                    continue
+            live_key = (key << 8) | rid
+            if live_key in seen and self._ignore_duplicates:
+                self.stats.duplicates += 1
+                continue
+            seen.add(live_key)
+            if tip is not None and mode != _MOUSE:
+                active = bool(tip)
+            elif mode == _MOUSE:
+                spec = plan.button
+                active = spec is not None and bool(raw[spec[0]] & spec[1])
+            else:
+                active = bool(in_range) if in_range is not None else mode == _FINGER
+            if not active:
+                if live.pop(live_key, None) is not None:
+                    del seen_at[live_key]
+                    if self._missed:
+                        self._missed.pop(live_key, None)
+                continue
+            index, shift, mask, sign = plan.x
+            lx = raw[index]
+            if mask:
+                lx = (lx >> shift) & mask
+                if sign and lx & sign:
+                    lx -= sign << 1
+            index, shift, mask, sign = plan.y
+            ly = raw[index]
+            if mask:
+                ly = (ly >> shift) & mask
+                if sign and ly & sign:
+                    ly -= sign << 1
+            if linear is not None:
+                x_min, sx, width_mm, y_min, sy, height_mm = linear
+                x = (lx - x_min) * sx
+                x = 0.0 if x < 0.0 else (width_mm if x > width_mm else x)
+                y = (ly - y_min) * sy
+                y = 0.0 if y < 0.0 else (height_mm if y > height_mm else y)
+            else:
+                x, y = compiled.geometry.to_mm(lx, ly)
+            if plan.width is None:
+                major = minor = angle = NAN
+            else:
+                major, minor, angle = plan.shape(raw)
+            spec = plan.pressure
+            pressure = NAN if spec is None else (value_of(raw, spec) - plan.p_min) * plan.p_inv
+            previous = live.get(live_key)
+            if previous is None:
+                touch_id = self._next_id
+                self._next_id += 1
+            else:
+                touch_id = previous.id
                 if self._missed:
                     self._missed.pop(live_key, None)
-            return
-        spec = fs.x
-        lx = (value >> spec[0]) & spec[1]
-        if spec[2] and lx & spec[2]:
-            lx -= spec[2] << 1
-        spec = fs.y
-        ly = (value >> spec[0]) & spec[1]
-        if spec[2] and ly & spec[2]:
-            ly -= spec[2] << 1
-        linear = compiled.linear
-        if linear is not None:
-            x_min, sx, width_mm, y_min, sy, height_mm = linear
-            x = (lx - x_min) * sx
-            x = 0.0 if x < 0.0 else (width_mm if x > width_mm else x)
-            y = (ly - y_min) * sy
-            y = 0.0 if y < 0.0 else (height_mm if y > height_mm else y)
-        else:
-            x, y = compiled.geometry.to_mm(lx, ly)
-        if fs.width is None:
-            major = minor = angle = NAN
-        else:
-            major, minor, angle = fs.shape(value)
-        pressure = NAN if fs.pressure is None else (_get(value, fs.pressure) - fs.p_min) * fs.p_inv
-        previous = live.get(live_key)
-        if previous is None:
-            touch_id = self._next_id
-            self._next_id += 1
-        else:
-            touch_id = previous.id
-            if self._missed:
-                self._missed.pop(live_key, None)
-        live[live_key] = Contact(
-            touch_id, st.frame_t, x, y, major, minor, angle, pressure,
-            True if confidence is None else bool(confidence), compiled.kind,
-        )
-        self._seen_at[live_key] = t
+            live[live_key] = Contact(
+                touch_id, st.frame_t, x, y, major, minor, angle, pressure,
+                True if confidence is None else bool(confidence), compiled.kind,
+            )
+            seen_at[live_key] = t
+        st.received = position
 
     def _is_valid(self, tip: int | None, in_range: int | None, confidence: int | None) -> bool:
         valid = True  # no quirk decides: the slot counts
@@ -376,7 +396,8 @@ class HidDecoder:
         st = compiled.state
         t = st.frame_t
         count_is_exact = self._cnt_accurate and compiled.layout.contact_count is not None
-        unseen = [k for k in self._live if k[0] == rid and k[1] not in st.seen]
+        seen = st.seen
+        unseen = [k for k in self._live if k & 0xFF == rid and k not in seen]
         if self._nsmu or count_is_exact:
             # a complete frame of a Win8-style device lists every contact: the unlisted are
             # gone (fwd's guard against the kernel's ghost fingers when an up is lost)
@@ -388,7 +409,7 @@ class HidDecoder:
         st.seen = set()
         return self._emit(t)
 
-    def _drop_neglected(self, unseen: list[tuple[int, int]], t: float) -> None:
+    def _drop_neglected(self, unseen: list[int], t: float) -> None:
         """Serial devices report their contacts in turn, so a contact may miss frames; one
         missing from many frames that update others lost its up report."""
         limit = max(MIN_MISSED_FRAMES, 2 * self.max_contacts)
@@ -398,7 +419,7 @@ class HidDecoder:
                 self._release(key)
                 self.stats.timeout_releases += 1
 
-    def _release(self, key: tuple[int, int]) -> None:
+    def _release(self, key: int) -> None:
         del self._live[key]
         del self._seen_at[key]
         self._missed.pop(key, None)
@@ -469,8 +490,14 @@ def _compile_layouts(digitizer: Digitizer, quirks: frozenset[str], overrides: Ma
         # a finger; beside a touch report, mouse emulation is reported as kind "mouse"
         kind: ContactKind = "finger" if layout.kind == "mouse" and single_touch else layout.kind
         compiled = _Compiled(layout, geometry, kind, _FrameState(), _scan_modulus(layout.scan_time))
-        compiled.slots = [_FastSlot.of(slot, geometry, no_area, size_scale) for slot in layout.slots]
-        compiled.scan, compiled.count = _spec(layout.scan_time), _spec(layout.contact_count)
+        id_bytes = 1 if digitizer.descriptor.uses_report_ids else 0
+        compiled.slots = [
+            _SlotPlan.of(slot, geometry, no_area, size_scale, layout, id_bytes) for slot in layout.slots
+        ]
+        header = {name: v for name, v in (("scan", layout.scan_time), ("count", layout.contact_count)) if v is not None}
+        if header:
+            compiled.header = compile_reader(header, {}, layout.payload_bytes, id_bytes)
+            compiled.scan, compiled.count = compiled.header.values.get("scan"), compiled.header.values.get("count")
         compiled.linear = geometry.linear()
         compiled.need = layout.payload_bytes
         compiled.mode = {"finger": _FINGER, "pen": _PEN, "mouse": _MOUSE}[layout.kind]
