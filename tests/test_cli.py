@@ -99,3 +99,18 @@ def test_demo_writes_every_output(tmp_path: Path) -> None:
             assert (out / output).stat().st_size > 0
     for kind in ("walk", "run", "jump_long"):
         assert kind in result.stdout
+
+
+def test_analyze_uses_the_users_profile(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["calibrate", "--user", "ana", "--finger-mm", "60", "--profile-dir", str(tmp_path)]) == 0
+    capsys.readouterr()
+    uri = "sim:?type=walk&seed=3&finger_mm=60"
+    assert main(["analyze", uri, "--json", "--user", "ana", "--profile-dir", str(tmp_path)]) == 0
+    with_profile = json.loads(capsys.readouterr().out.splitlines()[0])
+    assert main(["analyze", uri, "--json", "--finger-mm", "120"]) == 0
+    doubled = json.loads(capsys.readouterr().out.splitlines()[0])
+    # relative distances are in finger lengths: half the finger, twice the value
+    ratio = with_profile["features"]["relative_path"][5] / doubled["features"]["relative_path"][5]
+    assert ratio == pytest.approx(2.0, rel=1e-9)
+    assert main(["analyze", uri, "--user", "bo", "--profile-dir", str(tmp_path)]) == 1
+    assert "no profile for user 'bo'" in capsys.readouterr().err

@@ -25,6 +25,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--json", action="store_true", help="one JSON object per performance")
     parser.add_argument("--finger-mm", type=float, metavar="F",
                         help="the performer's finger length in mm (default: the recording's label, else 75)")
+    parser.add_argument("--user", metavar="NAME",
+                        help="take the finger length from this user's profile (made by `fwd calibrate --user NAME`)")
+    parser.add_argument("--profile-dir", metavar="DIR", help="where profiles live (default ~/.config/fwd/profiles)")
     parser.add_argument("--idle-gap", type=float, default=0.8, metavar="S",
                         help="seconds without contact that end a performance (default 0.8)")
     parser.add_argument("--animate", action="store_true", help="also edit a full-body animation per performance")
@@ -38,7 +41,12 @@ def run(args: argparse.Namespace) -> int:
     pipeline = Pipeline(SegmenterOptions(idle_gap=args.idle_gap))
     labels: dict = {}
     started = False
-    analyze = make_analyzer(args.finger_mm, animate=args.animate)
+    finger_mm = args.finger_mm
+    if finger_mm is None and args.user:
+        from fwd.analysis.profiles import load_finger_mm
+
+        finger_mm = load_finger_mm(args.user, args.profile_dir)
+    analyze = make_analyzer(finger_mm, animate=args.animate)
     if not args.json:
         print(HEADER)
     for frame in frames(driver, stop, args.seconds):
