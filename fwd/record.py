@@ -71,6 +71,8 @@ def contact_to_json(c: Contact) -> dict[str, Any]:
 
 
 def contact_from_json(data: dict[str, Any], t: float) -> Contact:
+    if not (math.isfinite(float(data["x"])) and math.isfinite(float(data["y"]))):
+        raise ValueError("contact position is not finite")
     return Contact(
         id=int(data["id"]), t=t, x=float(data["x"]), y=float(data["y"]),
         major=nan_if_none(data.get("major")), minor=nan_if_none(data.get("minor")),
@@ -149,7 +151,7 @@ def _parse_record(path: str, number: int, line: str) -> Frame | RawRecord:
         raise ValueError("record has none of 'contacts', 'hid', 'osc', 'evdev'")
     except json.JSONDecodeError as exc:
         raise RecordingError(path, number, f"not JSON ({exc.msg} at column {exc.colno})") from None
-    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+    except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as exc:
         what = f"missing key {exc}" if isinstance(exc, KeyError) else str(exc)
         raise RecordingError(path, number, f"bad record: {what}") from None
 
