@@ -126,3 +126,30 @@ def test_writer_flushes_every_record(tmp_path: Path) -> None:
     writer.write_raw(0.6, "hid", b"\x01\x02")
     writer.close()
     assert json.loads(path.read_text().splitlines()[-1]) == {"t": 0.6, "hid": "0102"}
+
+
+HID_FILE = "hid/recordings/multitouch/win8/"
+
+
+def _touch_view(uri: str) -> list:
+    from fwd.tracker import Tracker
+
+    tracker = Tracker()
+    out = []
+    with open_driver(uri) as driver:
+        while (frame := driver.read(None)) is not None:
+            out += [(e.kind, e.contact.id, round(e.contact.x, 6), round(e.contact.y, 6)) for e in tracker.feed(frame)]
+    return out + [(e.kind, e.contact.id) for e in tracker.flush()]
+
+
+def test_hid_sources_record_raw_reports_and_replay_identically(corpus: Path, tmp_path: Path) -> None:
+    source = sorted((corpus / HID_FILE).glob("*.hid"))[0]
+    fwdrec, hidrec = tmp_path / "again.fwdrec", tmp_path / "again.hid"
+    assert main(["record", f"replay:{source}", "-o", str(fwdrec)]) == 0
+    assert main(["record", f"replay:{source}", "-o", str(hidrec), "--format", "hid"]) == 0
+    header = json.loads(fwdrec.read_text().splitlines()[0])
+    assert header["hid_descriptor"] and '"hid":' in fwdrec.read_text().splitlines()[1]
+    original = _touch_view(f"replay:{source}")
+    assert len(original) > 10
+    assert _touch_view(f"replay:{fwdrec}") == original
+    assert _touch_view(f"replay:{hidrec}") == original
