@@ -150,12 +150,17 @@ def format_hid_recording(devices: list[RecordedHidDevice]) -> str:
         if multi and index != selected:
             lines.append(f"D: {index}")
             selected = index
-        seconds = int(t)
-        micros = int(round((t - seconds) * 1e6))
-        if micros == 1_000_000:
-            seconds, micros = seconds + 1, 0
-        lines.append(f"E: {seconds:06d}.{micros:06d} {len(report)} {_hex(report)}")
+        lines.append(event_line(t, report))
     return "\n".join(lines) + "\n"
+
+
+def event_line(t: float, report: bytes) -> str:
+    """One ``E:`` line: a report received at ``t`` seconds."""
+    seconds = int(t)
+    micros = int(round((t - seconds) * 1e6))
+    if micros == 1_000_000:
+        seconds, micros = seconds + 1, 0
+    return f"E: {seconds:06d}.{micros:06d} {len(report)} {_hex(report)}"
 
 
 def write_hid_recording(path: str | Path, devices: list[RecordedHidDevice]) -> None:
@@ -163,4 +168,4 @@ def write_hid_recording(path: str | Path, devices: list[RecordedHidDevice]) -> N
     Path(path).write_text(format_hid_recording(devices), encoding="utf-8")
 
 
-__all__ = ["BUS_NAMES", "RecordedHidDevice", "format_hid_recording", "read_hid_recording", "write_hid_recording"]
+__all__ = ["BUS_NAMES", "RecordedHidDevice", "event_line", "format_hid_recording", "read_hid_recording", "write_hid_recording"]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import IO
 
 from fwd.cli._common import StopFlag, add_seconds_argument, add_source_argument, frames, open_source, parse_labels
 from fwd.drivers.base import Driver
@@ -85,13 +86,37 @@ def header_of(driver: Driver, labels: dict) -> RecordingHeader:
 
 
 def record_hid(driver: Driver, path: Path, stop: StopFlag, seconds: float | None) -> int:
-    from fwd.drivers.hid.hidrecorder import RecordedHidDevice, write_hid_recording
+    """A hid-recorder file, written as reports arrive (line-buffered: a crash keeps all but
+    the line being written)."""
+    from fwd.drivers.hid.hidrecorder import RecordedHidDevice, event_line, format_hid_recording
 
-    reports: list[tuple[float, bytes]] = []
-    driver.raw_sink = lambda t, kind, data: reports.append((t, data)) if kind == "hid" else None
-    for _ in frames(driver, stop, seconds):
-        pass
-    if driver.hid_descriptor is None:
-        raise ConfigError(f"{driver.uri.text}: --format hid needs a HID source (this one has no report descriptor)")
-    write_hid_recording(path, [RecordedHidDevice(driver.info, driver.hid_descriptor, reports)])
-    return len(reports)
+    count = 0
+    out: IO[str] | None = None
+    backlog: list[tuple[float, bytes]] = []
+
+    def on_raw(t: float, kind: str, data: bytes) -> None:
+        nonlocal count
+        if kind != "hid":
+            return
+        count += 1
+        if out is None:
+            backlog.append((t, data))
+        else:
+            out.write(event_line(t, data) + "\n")
+
+    driver.raw_sink = on_raw
+    try:
+        for _ in frames(driver, stop, seconds):
+            if out is None:
+                if driver.hid_descriptor is None:
+                    raise ConfigError(f"{driver.uri.text}: --format hid needs a HID source (this one has no report descriptor)")
+                out = open(path, "w", encoding="utf-8", buffering=1)
+                out.write(format_hid_recording([RecordedHidDevice(driver.info, driver.hid_descriptor, [])]))
+                for t, data in backlog:
+                    out.write(event_line(t, data) + "\n")
+    finally:
+        if out is not None:
+            out.close()
+    if out is None:
+        raise ConfigError(f"{driver.uri.text}: nothing to record in hid format (no frames from a HID source)")
+    return count
