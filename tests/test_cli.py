@@ -114,3 +114,31 @@ def test_analyze_uses_the_users_profile(tmp_path: Path, capsys: pytest.CaptureFi
     assert ratio == pytest.approx(2.0, rel=1e-9)
     assert main(["analyze", uri, "--user", "bo", "--profile-dir", str(tmp_path)]) == 1
     assert "no profile for user 'bo'" in capsys.readouterr().err
+
+
+def test_quiet_sources_still_advance_stream_time() -> None:
+    from fwd.cli._common import StopFlag, quiet_ticks
+    from fwd.drivers.base import Driver
+    from fwd.drivers.uri import DeviceURI
+    from fwd.model import Contact, DeviceInfo, Frame
+
+    class OneFrameThenSilence(Driver):
+        sent = False
+
+        @property
+        def info(self) -> DeviceInfo:
+            return DeviceInfo("quiet", "quiet:")
+
+        def _read_internal(self, timeout):
+            if self.sent:
+                return None
+            self.sent = True
+            return Frame(50.0, "quiet", (Contact(1, 50.0, 1.0, 1.0),))
+
+    items = []
+    for item in quiet_ticks(OneFrameThenSilence(DeviceURI.parse("quiet:")), StopFlag(), 0.45):
+        items.append(item)
+    assert isinstance(items[0], Frame)
+    ticks = items[1:]
+    assert len(ticks) >= 2 and all(isinstance(t, float) for t in ticks)
+    assert 50.0 < ticks[0] < ticks[-1] < 51.0  # stream time, moving on with the host clock

@@ -72,6 +72,43 @@ def frames(driver: Driver, stop: StopFlag, seconds: float | None) -> Iterator[Fr
                 yield frame
 
 
+class StreamClock:
+    """Stream time while a source is quiet: the last frame's time plus host time since.
+
+    Idle detection (the end of a performance, a silent device) needs time to pass even when
+    no frame arrives; the stream's own clock may be device time, so host time is added on.
+    """
+
+    def __init__(self) -> None:
+        self._last: tuple[float, float] | None = None
+
+    def saw(self, frame: Frame) -> None:
+        self._last = (frame.t, time.monotonic())
+
+    def now(self) -> float | None:
+        if self._last is None:
+            return None
+        stream_t, host_t = self._last
+        return stream_t + (time.monotonic() - host_t)
+
+
+def quiet_ticks(driver: Driver, stop: StopFlag, seconds: float | None) -> Iterator[Frame | float]:
+    """Like :func:`frames`, but also yields the stream time (a float) whenever 0.1 s passes
+    without a frame, so stateful stages can tick."""
+    clock = StreamClock()
+    deadline = None if seconds is None else time.monotonic() + seconds
+    with driver:
+        while not stop.stopped and not driver.exhausted:
+            if deadline is not None and time.monotonic() >= deadline:
+                return
+            frame = driver.read(0.1)
+            if frame is not None:
+                clock.saw(frame)
+                yield frame
+            elif (now := clock.now()) is not None and not driver.exhausted:
+                yield now
+
+
 def open_source(text: str) -> Driver:
     return open_driver(source_uri(text))
 
@@ -103,5 +140,5 @@ def parse_labels(items: list[str] | None) -> dict[str, Any]:
     return labels
 
 
-__all__ = ["FwdError", "StopFlag", "add_seconds_argument", "add_source_argument", "fmt", "frames",
+__all__ = ["FwdError", "StopFlag", "StreamClock", "quiet_ticks", "add_seconds_argument", "add_source_argument", "fmt", "frames",
            "open_source", "parse_labels", "print_json", "source_uri"]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from fwd.analyzing import make_analyzer, performance_json
-from fwd.cli._common import StopFlag, add_seconds_argument, add_source_argument, fmt, frames, open_source, print_json
+from fwd.cli._common import StopFlag, add_seconds_argument, add_source_argument, fmt, open_source, print_json, quiet_ticks
 from fwd.model import Performance
 from fwd.pipeline import Pipeline, ended_performances
 from fwd.segment import SegmenterOptions
@@ -49,7 +49,12 @@ def run(args: argparse.Namespace) -> int:
     analyze = make_analyzer(finger_mm, animate=args.animate)
     if not args.json:
         print(HEADER)
-    for frame in frames(driver, stop, args.seconds):
+    for item in quiet_ticks(driver, stop, args.seconds):
+        if isinstance(item, float):  # a quiet moment on a live source: let performances end
+            for perf in ended_performances(pipeline.tick(item)):
+                report(perf, labels, analyze, args.json)
+            continue
+        frame = item
         if not started:  # the driver knows its labels and size once it is open
             started = True
             labels = driver.labels

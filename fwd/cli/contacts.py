@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from fwd.cli._common import StopFlag, add_seconds_argument, add_source_argument, fmt, frames, open_source, print_json
+from fwd.cli._common import StopFlag, add_seconds_argument, add_source_argument, fmt, open_source, print_json, quiet_ticks
 from fwd.model import TouchEvent, json_value
 from fwd.tracker import Tracker
 
@@ -36,10 +36,12 @@ def event_json(event: TouchEvent) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     stop = StopFlag().install()
-    tracker = Tracker()
+    tracker = Tracker(release_timeout=1.0)
     driver = open_source(args.source)
-    for frame in frames(driver, stop, args.seconds):
-        for event in tracker.feed(frame):
+    for item in quiet_ticks(driver, stop, args.seconds):
+        # a quiet moment: the tracker releases touches of a device that went silent
+        events = tracker.tick(item) if isinstance(item, float) else tracker.feed(item)
+        for event in events:
             show(event, args.json)
     for event in tracker.flush():
         show(event, args.json)
