@@ -1,0 +1,54 @@
+"""``fwd view`` — watch a running fwd in the browser."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+
+from fwd.cli._common import StopFlag, add_seconds_argument
+from fwd.errors import PublishError
+from fwd.publish import DEFAULT_ENDPOINT
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "view", help="a live view of what fwd publishes, in the browser",
+        description="Subscribe to an fwd publisher and serve a page that draws the table live: contacts as "
+        "ellipses, footprints (merged double stances filled), the estimated path and the class of the last "
+        "performance. Open the printed address in a browser.",
+        epilog="example:\n  fwd run --device 'sim:?type=walk&count=0&realtime=1' &\n  fwd view   # then open http://127.0.0.1:8765/",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("endpoint", nargs="?", default=DEFAULT_ENDPOINT, metavar="ENDPOINT",
+                        help=f"the publisher (default {DEFAULT_ENDPOINT})")
+    parser.add_argument("--http", default="127.0.0.1:8765", metavar="HOST:PORT",
+                        help="where to serve the page (default 127.0.0.1:8765; port 0 picks a free one)")
+    add_seconds_argument(parser)
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from fwd.viewer import Relay, serve
+
+    host, _, port = args.http.rpartition(":")
+    try:
+        port_number = int(port)
+    except ValueError:
+        raise PublishError(f"--http {args.http!r}: expected HOST:PORT, e.g. 127.0.0.1:8765") from None
+    stop = StopFlag().install()
+    relay = Relay(args.endpoint).start()
+    try:
+        server = serve(relay, host or "127.0.0.1", port_number)
+    except OSError as exc:
+        relay.stop()
+        raise PublishError(f"cannot serve on {args.http}: {exc.strerror}") from None
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    bound_host, bound_port = server.server_address[:2]
+    print(f"fwd view: open http://{bound_host}:{bound_port}/ (relaying {args.endpoint})", flush=True)
+    stop.event.wait(args.seconds)
+    server.shutdown()
+    relay.stop()
+    print(f"fwd view: relayed {relay.relayed} messages", file=sys.stderr)
+    return 0
