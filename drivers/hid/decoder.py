@@ -12,12 +12,12 @@ from __future__ import annotations
 import math
 from collections import Counter
 from collections.abc import Mapping
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass, field, fields
+from typing import Any, NamedTuple
 
 from fwd.drivers.hid.descriptor import ReportDescriptor
 from fwd.drivers.hid.digitizer import MAX_MAX_CONTACTS, Digitizer, InputLayout, SlotLayout, Value
-from fwd.drivers.hid.extract import FlagSpec, Read, Reader, ValueSpec, compile_reader, value_of
+from fwd.drivers.hid.extract import FlagSpec, Read, Reader, ValueIndex, compile_reader
 from fwd.drivers.hid.geometry import Geometry, build_geometry, check_overrides
 from fwd.drivers.hid.quirks import quirks_for
 from fwd.drivers.hid.timebase import Timebase
@@ -75,13 +75,21 @@ class _FrameState:
 
 
 _FINGER, _PEN, _MOUSE = 0, 1, 2
+_HALF_PI = math.pi / 2
+# the hot path builds Contacts by setting these fields on a bare instance (80 ns less than
+# the dataclass __init__ here); a changed model must fail loudly, not lose a field
+_CONTACT_FIELDS = ("id", "t", "x", "y", "major", "minor", "angle", "pressure", "confidence", "kind")
+if tuple(f.name for f in fields(Contact)) != _CONTACT_FIELDS:
+    raise ImportError(f"fwd.model.Contact changed: update the HID decoder's Contact construction to {fields(Contact)}")
+_new = object.__new__
 _SLOT_FLAGS = ("tip", "in_range", "confidence", "button")
 _SLOT_VALUES = ("contact_id", "x", "y", "pressure", "width", "height", "azimuth")
 
 
-@dataclass(slots=True)
-class _SlotPlan:
-    """A slot compiled to one reader call, with its unit conversions precomputed."""
+class _SlotPlan(NamedTuple):
+    """A slot compiled to one reader call (values at their indices in the reader's tuple,
+    None when absent), with its unit conversions precomputed. A tuple, so the hot loop
+    unpacks it in one step."""
 
     read: Read
     offset: int
@@ -89,59 +97,55 @@ class _SlotPlan:
     in_range: FlagSpec | None
     confidence: FlagSpec | None
     button: FlagSpec | None
-    contact_id: ValueSpec | None
-    x: ValueSpec
-    y: ValueSpec
-    pressure: ValueSpec | None
-    width: ValueSpec | None
-    height: ValueSpec | None
-    azimuth: ValueSpec | None
-    w_scale: float = 1.0
-    h_scale: float = 1.0
-    p_min: int = 0
-    p_inv: float = NAN
-    az_min: int = 0
-    az_scale: float = 0.0
+    contact_key: FlagSpec | None  # the Contact Identifier's bits, when only its identity matters
+    contact_id: ValueIndex | None  # its value, when a slot quirk computes with it
+    x: ValueIndex
+    y: ValueIndex
+    pressure: ValueIndex | None
+    width: ValueIndex | None
+    height: ValueIndex | None
+    azimuth: ValueIndex | None
+    w_scale: float
+    h_scale: float
+    p_min: int
+    p_inv: float
+    az_min: int
+    az_scale: float
 
-    @classmethod
-    def of(cls, slot: SlotLayout, geometry: Geometry, no_area: bool, size_scale: float, layout: InputLayout, id_bytes: int) -> _SlotPlan:
-        assert slot.x is not None and slot.y is not None
-        wanted: dict[str, Value | None] = {name: getattr(slot, name) for name in _SLOT_VALUES}
-        if not (slot.pressure and slot.pressure.logical_max > slot.pressure.logical_min):
-            wanted["pressure"] = None
-        if no_area:
-            wanted["width"] = wanted["height"] = None
-        values = {name: v for name, v in wanted.items() if v is not None}
-        flags = {name: v for name in _SLOT_FLAGS if (v := getattr(slot, name)) is not None}
-        reader = compile_reader(values, flags, layout.payload_bytes, id_bytes)
-        spec, flag = reader.values.get, reader.flags.get
-        plan = cls(
-            reader.read, reader.offset, flag("tip"), flag("in_range"), flag("confidence"), flag("button"),
-            spec("contact_id"), reader.values["x"], reader.values["y"], spec("pressure"),
-            spec("width"), spec("height"), spec("azimuth"),
-        )
-        if slot.width is not None:
-            plan.w_scale = _mm_per_unit(slot.width, geometry.mm_per_unit_x) * size_scale
-        if slot.height is not None:
-            plan.h_scale = _mm_per_unit(slot.height, geometry.mm_per_unit_y) * size_scale
-        if plan.pressure is not None and slot.pressure is not None:
-            plan.p_min = slot.pressure.logical_min
-            plan.p_inv = 1.0 / (slot.pressure.logical_max - slot.pressure.logical_min)
-        if slot.azimuth is not None:
-            plan.az_min = slot.azimuth.logical_min
-            plan.az_scale = 2 * math.pi / (slot.azimuth.logical_max - slot.azimuth.logical_min + 1)
-        return plan
 
-    def shape(self, raw: tuple[int, ...]) -> tuple[float, float, float]:
-        """major, minor (mm) and angle (radians) of the contact ellipse."""
-        assert self.width is not None
-        width = value_of(raw, self.width) * self.w_scale
-        height = value_of(raw, self.height) * self.h_scale if self.height is not None else width
-        if self.azimuth is not None:
-            angle = ((value_of(raw, self.azimuth) - self.az_min) * self.az_scale) % math.pi
-        else:
-            angle = 0.0 if width >= height else math.pi / 2
-        return (width, height, angle) if width >= height else (height, width, angle)
+def _plan_slot(
+    slot: SlotLayout,
+    geometry: Geometry,
+    no_area: bool,
+    size_scale: float,
+    payload_bytes: int,
+    id_bytes: int,
+    id_as_key: bool,
+) -> _SlotPlan:
+    assert slot.x is not None and slot.y is not None
+    wanted: dict[str, Value | None] = {name: getattr(slot, name) for name in _SLOT_VALUES}
+    if id_as_key:  # its bits identify the contact as well as its value does, with no shift
+        wanted["contact_id"] = None
+    pressure = slot.pressure if slot.pressure and slot.pressure.logical_max > slot.pressure.logical_min else None
+    wanted["pressure"] = pressure
+    if no_area:
+        wanted["width"] = wanted["height"] = None
+    values = {name: v for name, v in wanted.items() if v is not None}
+    flags = {name: v for name in _SLOT_FLAGS if (v := getattr(slot, name)) is not None}
+    if id_as_key and slot.contact_id is not None:
+        flags["contact_key"] = slot.contact_id
+    reader = compile_reader(values, flags, payload_bytes, id_bytes)
+    index, flag = reader.values.get, reader.flags.get
+    w_scale = _mm_per_unit(slot.width, geometry.mm_per_unit_x) * size_scale if slot.width is not None else 1.0
+    h_scale = _mm_per_unit(slot.height, geometry.mm_per_unit_y) * size_scale if slot.height is not None else 1.0
+    p_min, p_inv = (pressure.logical_min, 1.0 / (pressure.logical_max - pressure.logical_min)) if pressure else (0, NAN)
+    az = slot.azimuth
+    az_min, az_scale = (az.logical_min, 2 * math.pi / (az.logical_max - az.logical_min + 1)) if az else (0, 0.0)
+    return _SlotPlan(
+        reader.read, reader.offset, flag("tip"), flag("in_range"), flag("confidence"), flag("button"),
+        flag("contact_key"), index("contact_id"), reader.values["x"], reader.values["y"], index("pressure"),
+        index("width"), index("height"), index("azimuth"), w_scale, h_scale, p_min, p_inv, az_min, az_scale,
+    )
 
 
 @dataclass(slots=True)
@@ -155,9 +159,10 @@ class _Compiled:
     mode: int = 0  # _FINGER, _PEN or _MOUSE (a single-touch screen's pointer)
     need: int = 0  # payload bytes the layout reads
     header: Reader | None = None  # Scan Time and Contact Count
-    scan: ValueSpec | None = None
-    count: ValueSpec | None = None
+    scan: ValueIndex | None = None
+    count: ValueIndex | None = None
     linear: tuple[int, float, float, int, float, float] | None = None
+    listed_only: bool = False  # a complete frame lists every contact: the unlisted are gone
 
 
 class HidDecoder:
@@ -184,6 +189,7 @@ class HidDecoder:
         self._uses_ids = digitizer.descriptor.uses_report_ids
         self._declared = {rid for (kind, rid) in digitizer.descriptor.reports if kind == "input"}
         self._layouts = _compile_layouts(digitizer, quirks, overrides)
+        self._single_layout = len(self._layouts) == 1
         # live contacts by slot key << 8 | report id, with when each was last reported
         self._live: dict[int, Contact] = {}
         self._seen_at: dict[int, float] = {}
@@ -199,8 +205,7 @@ class HidDecoder:
         self._cnt_accurate = "CONTACT_CNT_ACCURATE" in q
         self._ignore_duplicates = "IGNORE_DUPLICATES" in q
         self._win8_ptp = "WIN8_PTP_BUTTONS" in q
-        slot_quirks = ("SLOT_IS_CONTACTID", "SLOT_IS_CONTACTID_MINUS_ONE", "SLOT_IS_CONTACTNUMBER", "CYPRESS")
-        self._slot_rule = next((name for name in slot_quirks if name in q), "KEY")
+        self._slot_rule = _slot_rule(q)
 
     # -- RawDecoder --------------------------------------------------------------------
     def feed(self, t: float, data: bytes) -> list[Frame]:
@@ -252,9 +257,9 @@ class HidDecoder:
         if header is not None:
             raw = header.read(data, header.offset)
             if compiled.scan is not None:
-                scan = value_of(raw, compiled.scan)
+                scan = raw[compiled.scan]
             if compiled.count is not None:
-                count = value_of(raw, compiled.count)
+                count = raw[compiled.count]
         if count is not None:
             if self._win8_ptp and st.received == 0 and scan != st.prev_scan:
                 st.expected = count
@@ -282,29 +287,33 @@ class HidDecoder:
         live = self._live
         seen_at = self._seen_at
         mode = compiled.mode
+        kind = compiled.kind
+        frame_t = st.frame_t
         linear = compiled.linear
         check_valid = not self._always_valid
         by_key = self._slot_rule == "KEY"
+        missed = self._missed
+        new = _new
+        if linear is not None:
+            x_min, sx, width_mm, y_min, sy, height_mm = linear
         position = st.received
-        for plan in compiled.slots:
+        for (
+            read, offset, tip_f, in_range_f, confidence_f, button_f, cid_f, cid_i, x_i, y_i, pressure_i,
+            width_i, height_i, azimuth_i, w_scale, h_scale, p_min, p_inv, az_min, az_scale,
+        ) in compiled.slots:
             if 0 <= limit <= position:
                 break
-            slot_position = position
             position += 1
-            raw = plan.read(data, plan.offset)
-            spec = plan.tip
-            tip = None if spec is None else raw[spec[0]] & spec[1]
-            spec = plan.in_range
-            in_range = None if spec is None else raw[spec[0]] & spec[1]
-            spec = plan.confidence
-            confidence = None if spec is None else raw[spec[0]] & spec[1]
+            raw = read(data, offset)
+            tip = None if tip_f is None else raw[tip_f[0]] & tip_f[1]
+            in_range = None if in_range_f is None else raw[in_range_f[0]] & in_range_f[1]
+            confidence = None if confidence_f is None else raw[confidence_f[0]] & confidence_f[1]
             if check_valid and not self._is_valid(tip, in_range, confidence):
                 continue
-            cid_spec = plan.contact_id
             if by_key:
-                key = slot_position if cid_spec is None else value_of(raw, cid_spec)
+                key = position - 1 if cid_f is None else raw[cid_f[0]] & cid_f[1]
             else:
-                key = self._slot_key(None if cid_spec is None else value_of(raw, cid_spec), slot_position)
+                key = self._slot_key(None if cid_i is None else raw[cid_i], position - 1)
                 if key is None:
                     continue
             live_key = (key << 8) | rid
@@ -315,54 +324,53 @@ class HidDecoder:
             if tip is not None and mode != _MOUSE:
                 active = bool(tip)
             elif mode == _MOUSE:
-                spec = plan.button
-                active = spec is not None and bool(raw[spec[0]] & spec[1])
+                active = button_f is not None and bool(raw[button_f[0]] & button_f[1])
             else:
                 active = bool(in_range) if in_range is not None else mode == _FINGER
             if not active:
                 if live.pop(live_key, None) is not None:
                     del seen_at[live_key]
-                    if self._missed:
-                        self._missed.pop(live_key, None)
+                    if missed:
+                        missed.pop(live_key, None)
                 continue
-            index, shift, mask, sign = plan.x
-            lx = raw[index]
-            if mask:
-                lx = (lx >> shift) & mask
-                if sign and lx & sign:
-                    lx -= sign << 1
-            index, shift, mask, sign = plan.y
-            ly = raw[index]
-            if mask:
-                ly = (ly >> shift) & mask
-                if sign and ly & sign:
-                    ly -= sign << 1
             if linear is not None:
-                x_min, sx, width_mm, y_min, sy, height_mm = linear
-                x = (lx - x_min) * sx
+                x = (raw[x_i] - x_min) * sx
                 x = 0.0 if x < 0.0 else (width_mm if x > width_mm else x)
-                y = (ly - y_min) * sy
+                y = (raw[y_i] - y_min) * sy
                 y = 0.0 if y < 0.0 else (height_mm if y > height_mm else y)
             else:
-                x, y = compiled.geometry.to_mm(lx, ly)
-            if plan.width is None:
+                x, y = compiled.geometry.to_mm(raw[x_i], raw[y_i])
+            if width_i is None:
                 major = minor = angle = NAN
             else:
-                major, minor, angle = plan.shape(raw)
-            spec = plan.pressure
-            pressure = NAN if spec is None else (value_of(raw, spec) - plan.p_min) * plan.p_inv
+                major = raw[width_i] * w_scale
+                minor = raw[height_i] * h_scale if height_i is not None else major
+                if azimuth_i is not None:
+                    angle = ((raw[azimuth_i] - az_min) * az_scale) % math.pi
+                else:
+                    angle = 0.0 if major >= minor else _HALF_PI
+                if major < minor:
+                    major, minor = minor, major
+            pressure = NAN if pressure_i is None else (raw[pressure_i] - p_min) * p_inv
             previous = live.get(live_key)
             if previous is None:
                 touch_id = self._next_id
                 self._next_id += 1
             else:
                 touch_id = previous.id
-                if self._missed:
-                    self._missed.pop(live_key, None)
-            live[live_key] = Contact(
-                touch_id, st.frame_t, x, y, major, minor, angle, pressure,
-                True if confidence is None else bool(confidence), compiled.kind,
-            )
+                if missed:
+                    missed.pop(live_key, None)
+            contact = live[live_key] = new(Contact)  # every field set here: see _CONTACT_FIELDS
+            contact.id = touch_id
+            contact.t = frame_t
+            contact.x = x
+            contact.y = y
+            contact.major = major
+            contact.minor = minor
+            contact.angle = angle
+            contact.pressure = pressure
+            contact.confidence = True if confidence is None else bool(confidence)
+            contact.kind = kind
             seen_at[live_key] = t
         st.received = position
 
@@ -395,10 +403,11 @@ class HidDecoder:
     def _sync(self, compiled: _Compiled, rid: int) -> Frame | None:
         st = compiled.state
         t = st.frame_t
-        count_is_exact = self._cnt_accurate and compiled.layout.contact_count is not None
         seen = st.seen
-        unseen = [k for k in self._live if k & 0xFF == rid and k not in seen]
-        if self._nsmu or count_is_exact:
+        unseen = self._live.keys() - seen
+        if unseen and not self._single_layout:
+            unseen = {k for k in unseen if k & 0xFF == rid}
+        if compiled.listed_only:
             # a complete frame of a Win8-style device lists every contact: the unlisted are
             # gone (fwd's guard against the kernel's ghost fingers when an up is lost)
             for live_key in unseen:
@@ -409,7 +418,7 @@ class HidDecoder:
         st.seen = set()
         return self._emit(t)
 
-    def _drop_neglected(self, unseen: list[int], t: float) -> None:
+    def _drop_neglected(self, unseen: set[int], t: float) -> None:
         """Serial devices report their contacts in turn, so a contact may miss frames; one
         missing from many frames that update others lost its up report."""
         limit = max(MIN_MISSED_FRAMES, 2 * self.max_contacts)
@@ -458,10 +467,17 @@ class HidDecoder:
         else:
             for key, contact in live.items():
                 if contact.t != t:  # not reported in this frame: the same contact, now
-                    live[key] = Contact(
-                        contact.id, t, contact.x, contact.y, contact.major, contact.minor,
-                        contact.angle, contact.pressure, contact.confidence, contact.kind,
-                    )
+                    moved = live[key] = _new(Contact)  # every field set here: see _CONTACT_FIELDS
+                    moved.id = contact.id
+                    moved.t = t
+                    moved.x = contact.x
+                    moved.y = contact.y
+                    moved.major = contact.major
+                    moved.minor = contact.minor
+                    moved.angle = contact.angle
+                    moved.pressure = contact.pressure
+                    moved.confidence = contact.confidence
+                    moved.kind = contact.kind
             contacts = tuple(live.values())
         self._last_frame_nonempty = bool(contacts)
         self.stats.frames += 1
@@ -491,8 +507,11 @@ def _compile_layouts(digitizer: Digitizer, quirks: frozenset[str], overrides: Ma
         kind: ContactKind = "finger" if layout.kind == "mouse" and single_touch else layout.kind
         compiled = _Compiled(layout, geometry, kind, _FrameState(), _scan_modulus(layout.scan_time))
         id_bytes = 1 if digitizer.descriptor.uses_report_ids else 0
+        # with the KEY rule and an identifier in every slot, keys are only compared
+        id_as_key = _slot_rule(quirks) == "KEY" and all(slot.contact_id is not None for slot in layout.slots)
         compiled.slots = [
-            _SlotPlan.of(slot, geometry, no_area, size_scale, layout, id_bytes) for slot in layout.slots
+            _plan_slot(slot, geometry, no_area, size_scale, layout.payload_bytes, id_bytes, id_as_key)
+            for slot in layout.slots
         ]
         header = {name: v for name, v in (("scan", layout.scan_time), ("count", layout.contact_count)) if v is not None}
         if header:
@@ -500,9 +519,21 @@ def _compile_layouts(digitizer: Digitizer, quirks: frozenset[str], overrides: Ma
             compiled.scan, compiled.count = compiled.header.values.get("scan"), compiled.header.values.get("count")
         compiled.linear = geometry.linear()
         compiled.need = layout.payload_bytes
+        # NOT_SEEN_MEANS_UP, or an exact Contact Count (fwd's guard against the kernel's
+        # ghost fingers when an up is lost)
+        compiled.listed_only = "NOT_SEEN_MEANS_UP" in quirks or (
+            "CONTACT_CNT_ACCURATE" in quirks and layout.contact_count is not None
+        )
         compiled.mode = {"finger": _FINGER, "pen": _PEN, "mouse": _MOUSE}[layout.kind]
         layouts[rid] = compiled
     return layouts
+
+
+def _slot_rule(quirks: frozenset[str]) -> str:
+    """How a slot's key is found: the slot quirk in force, else KEY (its Contact Identifier,
+    or its position in the frame)."""
+    slot_quirks = ("SLOT_IS_CONTACTID", "SLOT_IS_CONTACTID_MINUS_ONE", "SLOT_IS_CONTACTNUMBER", "CYPRESS")
+    return next((name for name in slot_quirks if name in quirks), "KEY")
 
 
 def _listed(frame: Frame | None) -> list[Frame]:

@@ -16,11 +16,12 @@ from dataclasses import dataclass
 
 from fwd.drivers.hid.digitizer import Value
 
-#: index in the reader's tuple, shift, mask (0: the container is the value), sign bit
-ValueSpec = tuple[int, int, int, int]
+#: where a decoded value sits in the reader's tuple
+ValueIndex = int
 #: index in the reader's tuple and the bits to test (for switches: only truth matters)
 FlagSpec = tuple[int, int]
 Read = Callable[[bytes, int], tuple[int, ...]]
+_Fix = tuple[int, int, int, int]  # container index, shift, mask, sign bit
 
 _CODES = {1: "B", 2: "H", 4: "I", 8: "Q"}
 _SIGNED_CODES = {1: "b", 2: "h", 4: "i", 8: "q"}
@@ -28,11 +29,12 @@ _SIGNED_CODES = {1: "b", 2: "h", 4: "i", 8: "q"}
 
 @dataclass(frozen=True, slots=True)
 class Reader:
-    """Reads a group of values: ``read(report, offset)`` gives the containers."""
+    """Reads a group of values: ``read(report, offset)`` gives a tuple holding every value
+    (at ``values[name]``) and the containers of the flags (tested with ``flags[name]``)."""
 
     read: Read
     offset: int  # byte offset in the report, the report id byte included
-    values: Mapping[str, ValueSpec]
+    values: Mapping[str, ValueIndex]
     flags: Mapping[str, FlagSpec]
 
 
@@ -53,8 +55,9 @@ def compile_reader(
         return _int_reader(values, flags, id_bytes)
     layout = "<"
     position = containers[0].start
-    specs: dict[str, ValueSpec] = {}
+    indices: dict[str, ValueIndex] = {}
     flag_specs: dict[str, FlagSpec] = {}
+    fixes: list[_Fix] = []
     for index, box in enumerate(containers):
         size = _rounded(box.stop - box.start)
         layout += "x" * (box.start - position)
@@ -68,11 +71,31 @@ def compile_reader(
             if name in flags:
                 flag_specs[name] = (index, v.mask << shift)
             elif name in whole and (signed or not v.signed):
-                specs[name] = (index, 0, 0, 0)
+                indices[name] = index
             else:
-                specs[name] = (index, shift, v.mask, _sign_bit(v))
+                indices[name] = len(containers) + len(fixes)
+                fixes.append((index, shift, v.mask, _sign_bit(v)))
     unpack = struct.Struct(layout).unpack_from
-    return Reader(unpack, id_bytes + containers[0].start, specs, flag_specs)
+    return Reader(_fixed(unpack, fixes), id_bytes + containers[0].start, indices, flag_specs)
+
+
+def _fixed(read: Read, fixes: list[_Fix]) -> Read:
+    """``read`` followed by the values that are not whole containers (appended)."""
+    if not fixes:
+        return read
+    steps = tuple(fixes)
+
+    def read_and_fix(report: bytes, offset: int) -> tuple[int, ...]:
+        raw = read(report, offset)
+        decoded = []
+        for index, shift, mask, sign in steps:
+            v = (raw[index] >> shift) & mask
+            if sign and v & sign:
+                v -= sign << 1
+            decoded.append(v)
+        return raw + tuple(decoded)
+
+    return read_and_fix
 
 
 def _containers(every: Mapping[str, Value], payload_bytes: int) -> list[_Container] | None:
@@ -113,6 +136,7 @@ def _sign_bit(v: Value) -> int:
 
 
 def _int_reader(values: Mapping[str, Value], flags: Mapping[str, Value], id_bytes: int) -> Reader:
+    """The fallback: the group's bytes as one little-endian integer (index 0)."""
     every = {**values, **flags}
     start = min(v.bit for v in every.values()) // 8
     stop = max((v.bit + v.size + 7) // 8 for v in every.values())
@@ -121,20 +145,8 @@ def _int_reader(values: Mapping[str, Value], flags: Mapping[str, Value], id_byte
     def read(report: bytes, offset: int, _from_bytes: Callable[..., int] = int.from_bytes) -> tuple[int, ...]:
         return (_from_bytes(report[offset : offset + length], "little"),)
 
-    nothing = (0, 8 * length, 1, 0)  # a zero-size value: a bit past the group, always 0
-    specs = {
-        name: (0, v.bit - 8 * start, v.mask, _sign_bit(v)) if v.size else nothing for name, v in values.items()
-    }
+    # a zero-size value has mask 0: always 0, as hid-core reads it
+    fixes = [(0, v.bit - 8 * start, v.mask, _sign_bit(v)) for v in values.values()]
+    indices = {name: 1 + k for k, name in enumerate(values)}
     flag_specs = {name: (0, v.mask << (v.bit - 8 * start)) for name, v in flags.items()}
-    return Reader(read, id_bytes + start, specs, flag_specs)
-
-
-def value_of(raw: tuple[int, ...], spec: ValueSpec) -> int:
-    """The value ``spec`` describes in a reader's output (off the hot path)."""
-    index, shift, mask, sign = spec
-    v = raw[index]
-    if mask:
-        v = (v >> shift) & mask
-        if sign and v & sign:
-            v -= sign << 1
-    return v
+    return Reader(_fixed(read, fixes), id_bytes + start, indices, flag_specs)

@@ -26,23 +26,27 @@ class Timebase:
 
     def frame_time(self, host_t: float, scan: int | None, modulus: int) -> float:
         """The time of a frame received at ``host_t`` carrying Scan Time ``scan``."""
-        candidate = host_t
+        t = host_t
+        last_t, last_host, last_scan = self.last_t, self.last_host, self.last_scan
         if (
             scan is not None
-            and self.last_scan is not None
-            and self.last_t is not None
-            and self.last_host is not None
-            and 0.0 <= host_t - self.last_host <= RESYNC_AFTER_S
+            and last_scan is not None
+            and last_t is not None
+            and last_host is not None
+            and 0.0 <= host_t - last_host <= RESYNC_AFTER_S
         ):
-            delta = (scan - self.last_scan) % modulus if modulus > 0 else 0
-            device_t = self.last_t + delta * self.unit_s
+            delta = (scan - last_scan) % modulus if modulus > 0 else 0
+            device_t = last_t + delta * self.unit_s
             if abs(device_t - host_t) <= MAX_DRIFT_S:
-                candidate = device_t
+                t = device_t
             else:
                 self.resyncs += 1
         self.last_host = host_t
         self.last_scan = scan
-        return self.advance(candidate)
+        if last_t is not None and t < last_t:  # advance(), inline: this runs once a frame
+            t = last_t
+        self.last_t = t
+        return t
 
     def advance(self, t: float) -> float:
         """Move to ``t`` or stay where we are: the clock is monotonic."""
