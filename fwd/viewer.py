@@ -19,6 +19,7 @@ import zmq
 from fwd import wire
 
 RELAYED_KINDS = ("device", "contact", "footprint", "performance", "path", "class")
+REPLAYED_KINDS = ("device", "performance", "path", "class")  # a page that opens late gets the latest
 
 
 class Relay:
@@ -28,6 +29,7 @@ class Relay:
         self.endpoint = endpoint
         self._context = context or zmq.Context.instance()
         self._pages: list[queue.Queue[str]] = []
+        self._latest: dict[tuple[str, str], str] = {}
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self.relayed = 0
@@ -45,6 +47,8 @@ class Relay:
     def subscribe(self) -> queue.Queue[str]:
         page: queue.Queue[str] = queue.Queue(maxsize=2000)
         with self._lock:
+            for event in self._latest.values():
+                page.put_nowait(event)
             self._pages.append(page)
         return page
 
@@ -76,6 +80,8 @@ class Relay:
         event = json.dumps({"kind": kind, "body": body}, separators=(",", ":"))
         self.relayed += 1
         with self._lock:
+            if kind in REPLAYED_KINDS:
+                self._latest[(kind, str(body.get("device", "")))] = event
             pages = list(self._pages)
         for page in pages:
             try:

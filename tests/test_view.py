@@ -47,3 +47,15 @@ def test_page_and_event_stream_relay_published_messages() -> None:
         relay.stop()
         publisher.close()
         context.term()
+
+
+def test_a_late_page_gets_the_latest_state_first() -> None:
+    relay = Relay("tcp://127.0.0.1:1")
+    relay._fan_out(b"fwd.v1.device.sim.", json.dumps({"v": 1, "seq": 1, "device": "sim", "state": "open"}).encode())
+    relay._fan_out(b"fwd.v1.contact.sim.", json.dumps({"v": 1, "seq": 1, "device": "sim", "contacts": []}).encode())
+    relay._fan_out(b"not-fwd", b"{}")
+    page = relay.subscribe()
+    first = json.loads(page.get_nowait())
+    assert first["kind"] == "device" and first["body"]["state"] == "open"
+    assert page.empty()  # contacts are live only, not replayed
+    assert relay.malformed == 1
