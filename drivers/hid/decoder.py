@@ -79,8 +79,9 @@ _HALF_PI = math.pi / 2
 # the hot path builds Contacts by setting these fields on a bare instance (80 ns less than
 # the dataclass __init__ here); a changed model must fail loudly, not lose a field
 _CONTACT_FIELDS = ("id", "t", "x", "y", "major", "minor", "angle", "pressure", "confidence", "kind")
-if tuple(f.name for f in fields(Contact)) != _CONTACT_FIELDS:
-    raise ImportError(f"fwd.model.Contact changed: update the HID decoder's Contact construction to {fields(Contact)}")
+_FRAME_FIELDS = ("t", "device", "contacts")
+if tuple(f.name for f in fields(Contact)) != _CONTACT_FIELDS or tuple(f.name for f in fields(Frame)) != _FRAME_FIELDS:
+    raise ImportError("fwd.model's Contact or Frame changed: update the HID decoder's construction of them")
 _new = object.__new__
 _SLOT_FLAGS = ("tip", "in_range", "confidence", "button")
 _SLOT_VALUES = ("contact_id", "x", "y", "pressure", "width", "height", "azimuth")
@@ -293,6 +294,8 @@ class HidDecoder:
         check_valid = not self._always_valid
         by_key = self._slot_rule == "KEY"
         missed = self._missed
+        ignore_duplicates = self._ignore_duplicates
+        not_mouse = mode != _MOUSE
         new = _new
         if linear is not None:
             x_min, sx, width_mm, y_min, sy, height_mm = linear
@@ -317,16 +320,17 @@ class HidDecoder:
                 if key is None:
                     continue
             live_key = (key << 8) | rid
-            if live_key in seen and self._ignore_duplicates:
+            if ignore_duplicates and live_key in seen:
                 self.stats.duplicates += 1
                 continue
             seen.add(live_key)
-            if tip is not None and mode != _MOUSE:
-                active = bool(tip)
-            elif mode == _MOUSE:
-                active = button_f is not None and bool(raw[button_f[0]] & button_f[1])
+            # switches are tested for truth only: masked containers, not shifted to 0/1
+            if tip is not None and not_mouse:
+                active = tip
+            elif not not_mouse:
+                active = button_f is not None and raw[button_f[0]] & button_f[1]
             else:
-                active = bool(in_range) if in_range is not None else mode == _FINGER
+                active = in_range if in_range is not None else mode == _FINGER
             if not active:
                 if live.pop(live_key, None) is not None:
                     del seen_at[live_key]
@@ -369,7 +373,7 @@ class HidDecoder:
             contact.minor = minor
             contact.angle = angle
             contact.pressure = pressure
-            contact.confidence = True if confidence is None else bool(confidence)
+            contact.confidence = True if confidence is None else confidence != 0
             contact.kind = kind
             seen_at[live_key] = t
         st.received = position
@@ -481,7 +485,11 @@ class HidDecoder:
             contacts = tuple(live.values())
         self._last_frame_nonempty = bool(contacts)
         self.stats.frames += 1
-        return Frame(t, self.device_id, contacts)
+        frame = _new(Frame)  # every field set here: see _FRAME_FIELDS
+        frame.t = t
+        frame.device = self.device_id
+        frame.contacts = contacts
+        return frame
 
 
 def _compile_layouts(digitizer: Digitizer, quirks: frozenset[str], overrides: Mapping[str, Any]) -> dict[int, _Compiled]:
