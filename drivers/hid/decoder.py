@@ -158,7 +158,7 @@ class _Compiled:
     scan_modulus: int
     slots: list[_SlotPlan] = field(default_factory=list)
     mode: int = 0  # _FINGER, _PEN or _MOUSE (a single-touch screen's pointer)
-    need: int = 0  # payload bytes the layout reads
+    need: int = 0  # report bytes the layout reads, with the report id byte
     header: Reader | None = None  # Scan Time and Contact Count
     scan: ValueIndex | None = None
     count: ValueIndex | None = None
@@ -211,8 +211,7 @@ class HidDecoder:
     # -- RawDecoder --------------------------------------------------------------------
     def feed(self, t: float, data: bytes) -> list[Frame]:
         self.stats.reports += 1
-        skip = 1 if self._uses_ids else 0
-        if skip:
+        if self._uses_ids:
             if not data:
                 self.stats.undecodable[-1] += 1
                 raise ReportError(f"{self.device_id}: empty report")
@@ -224,34 +223,16 @@ class HidDecoder:
             counter = self.stats.other_reports if rid in self._declared else self.stats.undecodable
             counter[rid] += 1
             return self._expire(t)
-        if len(data) - skip < compiled.need:
+        if len(data) < compiled.need:
             self.stats.undecodable[rid] += 1
+            payload = len(data) - (1 if self._uses_ids else 0)
             raise ReportError(
-                f"{self.device_id}: report {rid} has {len(data) - skip} payload bytes, its layout needs {compiled.need}"
+                f"{self.device_id}: report {rid} has {payload} payload bytes, its layout needs {compiled.layout.payload_bytes}"
             )
         last = self._last_report_host
         frames = self._expire(t) if last is not None and t - last > self.silence_timeout else []
         self._last_report_host = t
-        frame = self._process(compiled, rid, data, t)
-        if frame is not None:
-            frames.append(frame)
-        return frames
-
-    def tick(self, t: float) -> list[Frame]:
-        return self._expire(t)
-
-    @property
-    def decodable_report_ids(self) -> list[int]:
-        return sorted(self._layouts)
-
-    @property
-    def geometry(self) -> Geometry:
-        """The logical-to-mm map of the main contact report (fingers first, then pen)."""
-        ranked = sorted(self._layouts.values(), key=lambda c: (c.mode, -len(c.slots)))
-        return ranked[0].geometry
-
-    # -- frame assembly ----------------------------------------------------------------
-    def _process(self, compiled: _Compiled, rid: int, data: bytes, t: float) -> Frame | None:
+        # -- frame assembly (the hot path, inline)
         st = compiled.state
         scan = count = None
         header = compiled.header
@@ -275,10 +256,27 @@ class HidDecoder:
             st.frame_t = self.timebase.frame_time(t, scan, compiled.scan_modulus)
         self._read_slots(compiled, rid, data, t, st.expected if self._cnt_accurate and count is not None else -1)
         if count is None or st.received >= st.expected:
-            return self._sync(compiled, rid)
+            frame = self._sync(compiled, rid)
+            if frame is not None:
+                frames.append(frame)
+            return frames
         self.stats.continued_frames += 1
-        return None
+        return frames
 
+    def tick(self, t: float) -> list[Frame]:
+        return self._expire(t)
+
+    @property
+    def decodable_report_ids(self) -> list[int]:
+        return sorted(self._layouts)
+
+    @property
+    def geometry(self) -> Geometry:
+        """The logical-to-mm map of the main contact report (fingers first, then pen)."""
+        ranked = sorted(self._layouts.values(), key=lambda c: (c.mode, -len(c.slots)))
+        return ranked[0].geometry
+
+    # -- frame assembly ----------------------------------------------------------------
     def _read_slots(self, compiled: _Compiled, rid: int, data: bytes, t: float, limit: int) -> None:
         """Every contact slot of a report into the live table, up to ``limit`` slots of the
         frame when that is not negative. The hot path: one reader call per slot, then
@@ -416,11 +414,13 @@ class HidDecoder:
             # gone (fwd's guard against the kernel's ghost fingers when an up is lost)
             for live_key in unseen:
                 self._release(live_key)
-        elif st.seen:
+            unseen = set()
+        elif seen:
             self._drop_neglected(unseen, self._last_report_host or t)
         st.received = 0
         st.seen = set()
-        return self._emit(t)
+        # every live contact was listed in this frame, so already carries its time
+        return self._emit(t, fresh=self._single_layout and not unseen)
 
     def _drop_neglected(self, unseen: set[int], t: float) -> None:
         """Serial devices report their contacts in turn, so a contact may miss frames; one
@@ -462,12 +462,15 @@ class HidDecoder:
             compiled.state.seen = set()
         return _listed(self._emit(self.timebase.advance(expiry)))
 
-    def _emit(self, t: float) -> Frame | None:
+    def _emit(self, t: float, fresh: bool = False) -> Frame | None:
+        """The frame at ``t`` of every live contact (``fresh``: all were built for it)."""
         live = self._live
         if not live:
             if not self._last_frame_nonempty:
                 return None
             contacts: tuple[Contact, ...] = ()
+        elif fresh:
+            contacts = tuple(live.values())
         else:
             for key, contact in live.items():
                 if contact.t != t:  # not reported in this frame: the same contact, now
@@ -526,7 +529,7 @@ def _compile_layouts(digitizer: Digitizer, quirks: frozenset[str], overrides: Ma
             compiled.header = compile_reader(header, {}, layout.payload_bytes, id_bytes)
             compiled.scan, compiled.count = compiled.header.values.get("scan"), compiled.header.values.get("count")
         compiled.linear = geometry.linear()
-        compiled.need = layout.payload_bytes
+        compiled.need = layout.payload_bytes + id_bytes
         # NOT_SEEN_MEANS_UP, or an exact Contact Count (fwd's guard against the kernel's
         # ghost fingers when an up is lost)
         compiled.listed_only = "NOT_SEEN_MEANS_UP" in quirks or (
