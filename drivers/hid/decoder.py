@@ -1,10 +1,11 @@
 """HID input reports to frames of contacts (pure; DESIGN §4).
 
 One :class:`HidDecoder` per device. It routes each report by its report id to a finger or
-pen layout, reads every slot with shifts and masks on the payload taken as one integer,
-applies the device's hid-multitouch quirks, assembles frames spread over several reports
-(hybrid mode: the first report carries the total Contact Count, the others 0), maps device
-contact ids to stable touch ids, and releases contacts not reported for ``release_timeout``.
+pen layout, reads every slot with one compiled reader call (``extract.py``: one
+``struct.unpack_from`` of byte-aligned containers on the common layouts), applies the
+device's hid-multitouch quirks, assembles frames spread over several reports (hybrid
+mode: the first report carries the total Contact Count, the others 0), maps device contact
+ids to stable touch ids, and releases contacts not reported for ``release_timeout``.
 """
 
 from __future__ import annotations
