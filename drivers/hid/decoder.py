@@ -164,6 +164,7 @@ class _Compiled:
     scan: ValueIndex | None = None
     count: ValueIndex | None = None
     linear: tuple[int, float, float, int, float, float] | None = None
+    limited: bool = False  # CONTACT_CNT_ACCURATE: slots beyond the Contact Count are not read
     listed_only: bool = False  # a complete frame lists every contact: the unlisted are gone
 
 
@@ -255,7 +256,7 @@ class HidDecoder:
         st.prev_scan = scan
         if st.received == 0:
             st.frame_t = self.timebase.frame_time(t, scan, compiled.scan_modulus)
-        self._read_slots(compiled, rid, data, t, st.expected if self._cnt_accurate and count is not None else -1)
+        self._read_slots(compiled, rid, data, t, st.expected if compiled.limited and count is not None else -1)
         if count is None or st.received >= st.expected:
             frame = self._sync(compiled, rid)
             if frame is not None:
@@ -407,7 +408,8 @@ class HidDecoder:
         st = compiled.state
         t = st.frame_t
         seen = st.seen
-        unseen = self._live.keys() - seen
+        live_keys = self._live.keys()
+        unseen: set[int] = set() if live_keys <= seen else live_keys - seen
         if unseen and not self._single_layout:
             unseen = {k for k in unseen if k & 0xFF == rid}
         if compiled.listed_only:
@@ -415,11 +417,11 @@ class HidDecoder:
             # gone (fwd's guard against the kernel's ghost fingers when an up is lost)
             for live_key in unseen:
                 self._release(live_key)
-            unseen = set()
+            unseen.clear()
         elif seen:
             self._drop_neglected(unseen, self._last_report_host or t)
         st.received = 0
-        st.seen = set()
+        seen.clear()
         # every live contact was listed in this frame, so already carries its time
         return self._emit(t, fresh=self._single_layout and not unseen)
 
@@ -533,6 +535,7 @@ def _compile_layouts(digitizer: Digitizer, quirks: frozenset[str], overrides: Ma
         compiled.need = layout.payload_bytes + id_bytes
         # NOT_SEEN_MEANS_UP, or an exact Contact Count (fwd's guard against the kernel's
         # ghost fingers when an up is lost)
+        compiled.limited = "CONTACT_CNT_ACCURATE" in quirks
         compiled.listed_only = "NOT_SEEN_MEANS_UP" in quirks or (
             "CONTACT_CNT_ACCURATE" in quirks and layout.contact_count is not None
         )
