@@ -417,13 +417,13 @@ class HidDecoder:
             # gone (fwd's guard against the kernel's ghost fingers when an up is lost)
             for live_key in unseen:
                 self._release(live_key)
-            unseen.clear()
         elif seen:
             self._drop_neglected(unseen, self._last_report_host or t)
+        # every live contact listed in this frame already carries its time
+        fresh = live_keys <= seen
         st.received = 0
         seen.clear()
-        # every live contact was listed in this frame, so already carries its time
-        return self._emit(t, fresh=self._single_layout and not unseen)
+        return self._emit(t, fresh)
 
     def _drop_neglected(self, unseen: set[int], t: float) -> None:
         """Serial devices report their contacts in turn, so a contact may miss frames; one
