@@ -2,10 +2,12 @@
 
 A group of values that sit close together in a report (one contact slot, or a report's
 Contact Count and Scan Time) is compiled once into a reader: one ``struct.unpack_from``
-of little-endian byte-aligned containers, each value then a container index plus a shift
-and mask when it is not a whole container itself. Values whose containers would overlap,
-exceed 64 bits or run past the report fall back to one ``int.from_bytes`` of the group's
-bytes, read with shifts and masks; both readers return a tuple, so callers need not care.
+of little-endian byte-aligned containers. A value that is a whole container is read as
+it comes out; any other (a 12-bit X, a 6-bit Contact Identifier) is shifted and masked
+once, in the reader, and appended to the tuple, so every value is one index away. Flags
+stay masked containers: their truth is all that matters. Values whose containers would
+overlap, exceed 64 bits or run past the report fall back to one ``int.from_bytes`` of
+the group's bytes, with every value shifted and masked; callers cannot tell the two apart.
 """
 
 from __future__ import annotations
