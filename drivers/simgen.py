@@ -26,10 +26,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fwd.analysis.types import CYCLIC_TYPES, LOCOMOTION_TYPES
 from fwd.model import Contact
 
-LOCOMOTION_TYPES = ("walk", "jog", "run", "sneak", "march", "jump_up", "jump_short", "jump_long")
-CYCLIC_TYPES = ("walk", "jog", "run", "sneak", "march")
 PATH_SHAPES = ("straight", "turn45", "turn90", "turn180", "curve")
 
 

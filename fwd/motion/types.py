@@ -1,7 +1,8 @@
-"""The locomotion types fwd animates (light: no numpy, so the CLI can list them cheaply)."""
+"""The locomotion types fwd animates: the same eight the classifier knows (one list, in
+``fwd.analysis.types``; light, no numpy, so the CLI can list them cheaply)."""
 
 from __future__ import annotations
 
-CYCLIC_TYPES = ("walk", "jog", "run", "sneak", "march")
-JUMP_TYPES = ("jump_up", "jump_short", "jump_long")
-LOCOMOTION_TYPES = CYCLIC_TYPES + JUMP_TYPES
+from fwd.analysis.types import CYCLIC_TYPES, JUMP_TYPES, LOCOMOTION_TYPES
+
+__all__ = ["CYCLIC_TYPES", "JUMP_TYPES", "LOCOMOTION_TYPES"]
