@@ -175,13 +175,13 @@ def _arc_index(line: np.ndarray) -> np.ndarray:
 
 
 def point_and_frame(line: np.ndarray, arc: np.ndarray, s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Position, unit tangent and left normal of the centre line at arc length ``s``."""
-    s = float(np.clip(s, 0.0, arc[-1]))
+    """Position, unit tangent and left normal of the centre line at arc length ``s``
+    (continued straight beyond either end)."""
     i = int(np.clip(np.searchsorted(arc, s) - 1, 0, len(arc) - 2))
     seg = line[i + 1] - line[i]
     seg_len = float(np.hypot(*seg)) or 1.0
     tangent = seg / seg_len
-    point = line[i] + tangent * (s - arc[i])
+    point = line[i] + tangent * (float(s) - arc[i])
     return point, tangent, np.array([-tangent[1], tangent[0]])
 
 
@@ -329,7 +329,12 @@ def simulate_performance(settings: SimSettings, t0: float, rng: np.random.Genera
     if settings.type in CYCLIC_TYPES:
         profile = PROFILES[settings.type]
         style = SubjectStyle.of(settings.subject)
-        length = (settings.steps or profile.steps) * profile.step * style.step * finger * 1.15 + finger
+        step_mm = profile.step * style.step * finger
+        steps = settings.steps or profile.steps
+        # as long as the walk itself (steps that come down together hardly advance), plus a
+        # step, so the whole turn or curve is walked rather than left beyond the last step
+        walked = (0.25 + (steps - 1) * (1.0 - 0.85 * profile.together)) * step_mm
+        length = walked + step_mm
         shape = settings.path
     else:
         length = 3.5 * JUMPS[settings.type].travel * finger + finger

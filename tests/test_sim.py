@@ -104,6 +104,20 @@ def test_double_stances_are_merged_and_steps_go_missing_sometimes() -> None:
     assert 0 < missing < 20
 
 
+@pytest.mark.parametrize("kind", ["walk", "run", "march"])
+@pytest.mark.parametrize("turn", [45, 90, 180])
+def test_the_walked_stretch_turns_by_the_requested_angle(kind: str, turn: int) -> None:
+    for seed in range(3):
+        [perf] = simulate(SimSettings(type=kind, path=f"turn{turn}", seed=seed), 1, 1.5)
+        path = perf.true_path
+        nearest = [int(np.argmin(np.linalg.norm(path - t.samples[0][1:3], axis=1))) for t in perf.touches]
+        first, last = min(nearest), max(nearest)
+        d0 = path[first + 10] - path[first]
+        d1 = path[last] - path[last - 10]
+        angle = np.degrees(np.arccos(np.clip(np.dot(d0, d1) / np.linalg.norm(d0) / np.linalg.norm(d1), -1, 1)))
+        assert abs(angle - turn) < 12, (seed, angle)
+
+
 def test_turns_turn() -> None:
     [perf] = simulate(SimSettings(type="walk", path="turn90", seed=1), 1, 1.5)
     d0 = perf.true_path[20] - perf.true_path[0]

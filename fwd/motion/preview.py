@@ -110,7 +110,7 @@ def _draw_top_view(
         ankle = positions[:, geometry.legs[side].ankle]
         ax.plot(ankle[:, 0], ankle[:, 2], color=colour, lw=0.8, alpha=0.8, label=f"{side} foot")
     _minimum_extent(ax, np.concatenate([positions[:, 0, [0, 2]], path.reshape(-1, 2)]), 3.0 * geometry.leg * 1000.0)
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal", adjustable="box")  # the limits were just set: keep them, shape the box
     ax.invert_yaxis()  # +y toward the user, at the bottom of the image
     ax.set_xlabel("table x (mm)")
     ax.set_ylabel("table y (mm, toward user)")
