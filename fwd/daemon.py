@@ -225,24 +225,32 @@ class Daemon:
                 self._dispatch(name, slot, slot.pipeline.tick(stream_now))
 
     def _dispatch(self, name: str, slot: DeviceSlot, step: Step, t: float | None = None) -> None:
-        if step.touch_events:
-            t_contacts = t if t is not None else step.touch_events[-1].contact.t
-            self._emit("contact", name, wire.contact_body(t_contacts, step.touch_events))
+        own = slot.driver.device_id if slot.driver is not None else name
+        # one driver may carry several devices (TUIO sources on one socket): each keeps its
+        # own topic; the driver's own device is published under the slot's unique name
+        label = {own: name}
+        by_device: dict[str, list] = {}
+        for touch_event in step.touch_events:
+            by_device.setdefault(touch_event.device, []).append(touch_event)
+        for device, events in by_device.items():
+            t_contacts = t if t is not None else events[-1].contact.t
+            self._emit("contact", label.get(device, device), wire.contact_body(t_contacts, events))
         for event in step.segment_events:
             perf = event.performance
+            device = label.get(perf.device, perf.device or name)
             if event.kind in ("footprint", "footprint_final") and event.footprint is not None:
                 final = event.kind == "footprint_final"
-                self._emit("footprint", name, wire.footprint_body(perf, event.footprint, final))
+                self._emit("footprint", device, wire.footprint_body(perf, event.footprint, final))
             elif event.kind == "merge" and event.footprint is not None and not event.final:
-                self._emit("footprint", name, wire.footprint_body(perf, event.footprint, False))
+                self._emit("footprint", device, wire.footprint_body(perf, event.footprint, False))
             elif event.kind in ("begin", "update"):
-                self._emit("performance", name, wire.performance_body(_published(perf), event.kind))
+                self._emit("performance", device, wire.performance_body(_published(perf), event.kind))
             elif event.kind == "end":
-                self._end_performance(name, perf)
+                self._end_performance(device, perf)
             elif event.kind == "discard":
                 body = wire.performance_body(_published(perf), "end")
                 body["discarded"] = event.reason
-                self._emit("performance", name, body)
+                self._emit("performance", device, body)
 
     def _end_performance(self, name: str, perf: Performance) -> None:
         self.performances += 1
