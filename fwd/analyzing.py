@@ -11,6 +11,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
+from fwd import wire
 from fwd.model import Performance, json_value
 
 DEFAULT_FINGER_MM = 75.0  # a typical adult index/middle finger; calibrate for real users
@@ -26,8 +27,7 @@ def performance_json(perf: Performance) -> dict[str, Any]:
         "touches": sum(1 for t in perf.touches if not t.excluded),
         "excluded": dict(perf.excluded),
     }
-    # the clip itself goes to files and the animation topic; objects starting "_" are in-process only
-    body.update({k: v for k, v in perf.analysis.items() if k != "animation_clip" and not k.startswith("_")})
+    body.update(wire.public_analysis(perf.analysis))
     return json_value(body)
 
 

@@ -13,7 +13,7 @@ import queue
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 from fwd import wire
@@ -50,13 +50,6 @@ class DeviceSlot:
     info: DeviceInfo | None = None
     #: set to stop this device's reader alone (the service drops a silent device)
     stop: threading.Event = field(default_factory=threading.Event)
-
-
-def _published(perf: Performance) -> Performance:
-    """The performance as the ``performance`` topic carries it: without in-memory objects
-    (keys starting with ``_``) and without the clip, which has its own ``animation`` topic."""
-    analysis = {k: v for k, v in perf.analysis.items() if not k.startswith("_") and k != "animation_clip"}
-    return replace(perf, analysis=analysis) if len(analysis) != len(perf.analysis) else perf
 
 
 class Daemon:
@@ -244,11 +237,11 @@ class Daemon:
             elif event.kind == "merge" and event.footprint is not None and not event.final:
                 self._emit("footprint", device, wire.footprint_body(perf, event.footprint, False))
             elif event.kind in ("begin", "update"):
-                self._emit("performance", device, wire.performance_body(_published(perf), event.kind))
+                self._emit("performance", device, wire.performance_body(perf, event.kind))
             elif event.kind == "end":
                 self._end_performance(device, perf)
             elif event.kind == "discard":
-                body = wire.performance_body(_published(perf), "end")
+                body = wire.performance_body(perf, "end")
                 body["discarded"] = event.reason
                 self._emit("performance", device, body)
 
@@ -261,7 +254,7 @@ class Daemon:
                 log.warning("%s: analysis of performance %d failed: %s", name, perf.index, exc)
             except Exception:  # a bug in one analysis must not stop the table's service
                 log.exception("%s: analysis of performance %d crashed", name, perf.index)
-        self._emit("performance", name, wire.performance_body(_published(perf), "end"))
+        self._emit("performance", name, wire.performance_body(perf, "end"))
         analysis = perf.analysis
         if "type" in analysis:
             self._emit("class", name, {"t": perf.t_end, "performance": perf.index, "type": analysis["type"],

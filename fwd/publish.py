@@ -82,8 +82,12 @@ class Publisher:
     def heartbeat_due(self, interval: float = 1.0) -> bool:
         return self.clock() - self._last_sent >= interval
 
-    def pump(self) -> None:
-        """Handle pending subscriptions: replay cached last values to the new subscriber."""
+    def pump(self, timeout: float = 0.0) -> None:
+        """Handle pending subscriptions: replay cached last values to the new subscriber.
+
+        ``timeout`` waits that long for a first one (the daemon never waits; tests do)."""
+        if timeout > 0:
+            self._socket.poll(int(timeout * 1000), zmq.POLLIN)
         while True:
             try:
                 event = self._socket.recv(zmq.NOBLOCK)

@@ -168,10 +168,10 @@ class Segmenter:
         if late_reason:
             performer.pending.remove(touch)
             return self._exclude(touch, performer, late_reason, attach=False)
-        return self._resolve(performer, event.contact.t)
+        return self._resolve(performer)
 
     # -- merging -----------------------------------------------------------------------
-    def _resolve(self, performer: _Performer, now: float) -> list[SegmentEvent]:
+    def _resolve(self, performer: _Performer) -> list[SegmentEvent]:
         """Decide footprints from the front of the pending queue as far as data allows."""
         out: list[SegmentEvent] = []
         ratio = self.options.merge_overlap
@@ -243,7 +243,7 @@ class Segmenter:
         for touch in list(performer.live.values()):
             self._touch_owner.pop(touch.id, None)
         performer.live.clear()  # ended on request: touches still down count as they are
-        out = self._resolve(performer, performer.last_activity)
+        out = self._resolve(performer)
         perf = performer.performance
         perf.t_end = max([perf.t_begin] + [t.t_up for t in perf.touches if not t.excluded])
         self._performers.remove(performer)
@@ -302,7 +302,7 @@ class Segmenter:
         if attach:
             perf.touches.append(touch)
         return [SegmentEvent("excluded", perf, reason=reason)] + (
-            [] if attach else self._resolve(performer, touch.t_up)
+            [] if attach else self._resolve(performer)
         )
 
 

@@ -105,6 +105,12 @@ def footprint_body(performance: Performance, footprint: Footprint, final: bool) 
     return body
 
 
+def public_analysis(analysis: dict[str, Any]) -> dict[str, Any]:
+    """What of a performance's analysis goes on the wire and into JSON output: not the clip
+    (it has its own ``animation`` topic and files) nor in-process objects (keys ``_...``)."""
+    return {k: v for k, v in analysis.items() if k != "animation_clip" and not k.startswith("_")}
+
+
 def performance_body(performance: Performance, state: str) -> dict[str, Any]:
     body: dict[str, Any] = {
         "t": performance.t_end,
@@ -115,9 +121,7 @@ def performance_body(performance: Performance, state: str) -> dict[str, Any]:
         "footprints": [json_value(f.to_json()) for f in performance.footprints],
         "excluded": dict(performance.excluded),
     }
-    # the clip goes on the animation topic; "_" keys are in-process objects
-    public = {k: v for k, v in performance.analysis.items() if k != "animation_clip" and not k.startswith("_")}
-    body.update(json_value(public))
+    body.update(json_value(public_analysis(performance.analysis)))
     return body
 
 

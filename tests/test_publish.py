@@ -33,8 +33,7 @@ def await_subscription(publisher: Publisher) -> None:
     """Wait (bounded) until the publisher has seen a subscription, so nothing early is lost."""
     deadline = time.monotonic() + 5
     while publisher.subscriptions == 0 and time.monotonic() < deadline:
-        publisher.pump()
-        time.sleep(0.01)
+        publisher.pump(timeout=0.1)  # waits on the socket, not on a clock
 
 
 def drain(sub: zmq.Socket, wait_ms: int = 200) -> list[tuple[str, dict]]:

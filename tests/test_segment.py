@@ -65,10 +65,6 @@ def test_configurable_idle_gap() -> None:
 
 def test_tick_ends_performance_without_new_events() -> None:
     segmenter = Segmenter()
-    events = []
-    for t in [touch(1, 0.0, 0.5, 100), touch(2, 0.6, 1.0, 130)]:
-        events += [TouchEvent("down", t.samples[0], "dev", Touch(t.id, "dev", [t.samples[0]]))]
-    # feed properly through a tracker-like flow
     ended = run_segmenter([])
     assert ended == []
     a = Touch(1, "dev", [Contact(1, 0.0, 10, 10)])

@@ -27,17 +27,16 @@ def test_page_and_event_stream_relay_published_messages() -> None:
         assert stream.readline().startswith(b": fwd live view")
         body = {"t": 1.0, "performance": 0, "x": 10.0, "y": 20.0, "t_down": 1.0, "t_up": None,
                 "touches": [1], "merged": False, "final": False}
-        received = None
+        # the relay subscribes to six kinds: wait on the socket until all six have arrived
         deadline = time.monotonic() + 10
-        while received is None and time.monotonic() < deadline:
-            publisher.publish("footprint", "sim", body)  # until the relay's subscription is live
-            publisher.publish("hb", "fwd", {"t": 1.0, "uptime": 1.0, "devices": 1})  # not relayed
-            time.sleep(0.05)
-            if relay.relayed:
-                line = stream.readline()
-                while not line.startswith(b"data: "):
-                    line = stream.readline()
-                received = json.loads(line[6:])
+        while publisher.subscriptions < 6 and time.monotonic() < deadline:
+            publisher.pump(timeout=0.1)
+        publisher.publish("hb", "fwd", {"t": 1.0, "uptime": 1.0, "devices": 1})  # not relayed
+        publisher.publish("footprint", "sim", body)
+        line = stream.readline()
+        while not line.startswith(b"data: "):
+            line = stream.readline()
+        received = json.loads(line[6:])
         assert received is not None
         assert received["kind"] == "footprint"
         assert received["body"]["x"] == 10.0 and received["body"]["seq"] >= 1

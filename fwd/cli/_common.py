@@ -62,14 +62,7 @@ class StopFlag:
 
 def frames(driver: Driver, stop: StopFlag, seconds: float | None) -> Iterator[Frame]:
     """Frames until the source ends, ``stop`` is set or ``seconds`` pass."""
-    deadline = None if seconds is None else time.monotonic() + seconds
-    with driver:
-        while not stop.stopped and not driver.exhausted:
-            if deadline is not None and time.monotonic() >= deadline:
-                return
-            frame = driver.read(0.1)
-            if frame is not None:
-                yield frame
+    return (item for item in quiet_ticks(driver, stop, seconds) if not isinstance(item, float))
 
 
 class StreamClock:
@@ -93,8 +86,8 @@ class StreamClock:
 
 
 def quiet_ticks(driver: Driver, stop: StopFlag, seconds: float | None) -> Iterator[Frame | float]:
-    """Like :func:`frames`, but also yields the stream time (a float) whenever 0.1 s passes
-    without a frame, so stateful stages can tick."""
+    """Frames until the source ends, ``stop`` is set or ``seconds`` pass, and the stream
+    time (a float) whenever 0.1 s passes without a frame, so stateful stages can tick."""
     clock = StreamClock()
     deadline = None if seconds is None else time.monotonic() + seconds
     with driver:

@@ -13,7 +13,8 @@ from fwd.analyzing import make_analyzer, performance_json
 from fwd.drivers.registry import open_driver
 from fwd.model import Performance
 from fwd.pipeline import performances_from_source
-from fwd.record import RecordingHeader, RecordingWriter
+from fwd.cli._common import StopFlag
+from fwd.cli.record import record_fwdrec
 
 # one performance of each type; the cyclic ones on different path shapes
 PROGRAMME: tuple[tuple[str, str], ...] = (
@@ -67,12 +68,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def record(uri: str, path: Path) -> None:
-    driver = open_driver(uri)
-    with driver:
-        writer = RecordingWriter(path, RecordingHeader("sim", driver.info, driver.labels))
-        with writer:
-            while (frame := driver.read(None)) is not None:
-                writer.write_frame(frame)
+    record_fwdrec(open_driver(uri), path, {}, StopFlag(), None)
 
 
 def write_outputs(perf: Performance, out: Path, name: str) -> dict[str, str]:
