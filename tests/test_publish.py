@@ -88,23 +88,29 @@ def test_early_and_late_subscribers_get_valid_messages() -> None:
 
 
 def test_a_subscriber_that_reads_nothing_does_not_slow_the_pipeline() -> None:
+    # inproc, not tcp: a TCP connection buffers megabytes in the kernel, so whether anything is
+    # dropped would depend on how fast that machine's io thread is. Over inproc the queue between
+    # the two sockets is exactly the two high-water marks, so the stuck reader must lose messages.
     context = zmq.Context()
-    publisher = Publisher("tcp://127.0.0.1:*", context=context, high_water_mark=50)
+    publisher = Publisher("inproc://stuck-reader", context=context, high_water_mark=50)
     stuck = context.socket(zmq.SUB)
     stuck.setsockopt(zmq.RCVHWM, 10)
-    stuck.setsockopt(zmq.RCVBUF, 4096)
     stuck.setsockopt(zmq.SUBSCRIBE, b"")
     stuck.connect(publisher.bound_endpoint)
     await_subscription(publisher)
     daemon = Daemon(["sim:?type=run&count=40&seed=1"], publisher)
     daemon.start()
+    deadline = time.monotonic() + 30
+    while daemon.frames < 1000 and time.monotonic() < deadline:
+        daemon.step(0.05)
+    received = drain(stuck, 200)  # the reader wakes once, mid-stream, then sleeps again
     daemon.run(seconds=60)
     driver = next(iter(daemon.slots.values())).driver
     assert daemon.frames == driver.stats.frames > 2000  # every frame was processed
     assert daemon.performances == 40
     published = sum(publisher.sent.values()) + sum(publisher.dropped.values())
     assert published > 3000
-    received = drain(stuck, 200)
+    received += drain(stuck, 200)
     assert len(received) < published  # the stuck reader lost messages; the pipeline did not wait for it
     contact_seqs = [b["seq"] for k, b in received if k == "contact"]
     assert contact_seqs and max(contact_seqs) > len(contact_seqs)  # it sees the gaps in seq

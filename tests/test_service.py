@@ -47,7 +47,10 @@ def notify_socket(tmp_path: Path) -> Iterator[tuple[socket.socket, str]]:
 def wait_for(sock: socket.socket, predicate: Any) -> list[str]:
     """Receive notifications until one satisfies ``predicate``; all of them, in order."""
     seen: list[str] = []
+    deadline = time.monotonic() + RECV_TIMEOUT  # steady pings must not keep a failing wait alive
     while True:
+        if time.monotonic() > deadline:
+            raise AssertionError(f"no matching notification within {RECV_TIMEOUT} s; saw {seen[-5:]}")
         message = sock.recv(4096).decode()
         seen.append(message)
         if predicate(message):
@@ -193,10 +196,12 @@ def test_a_tuio_port_that_goes_silent_is_dropped_and_reconnected(notify_socket: 
     thread = start(service)
 
     def next_state(device: str) -> dict[str, Any]:
-        while True:
+        deadline = time.monotonic() + RECV_TIMEOUT
+        while time.monotonic() < deadline:
             name, body = events.get(timeout=RECV_TIMEOUT)
             if name == device:
                 return body
+        raise AssertionError(f"{device}: no state within {RECV_TIMEOUT} s")
 
     assert next_state("tuio")["state"] == "open"
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sender:
@@ -271,7 +276,10 @@ class Subscriber:
         self.messages: list[tuple[str, str, dict[str, Any]]] = []
 
     def until(self, predicate: Any) -> None:
+        deadline = time.monotonic() + RECV_TIMEOUT  # a steady stream must not keep a failing wait alive
         while True:
+            if time.monotonic() > deadline:
+                raise AssertionError(f"no matching message within {RECV_TIMEOUT} s")
             topic, body = self.socket.recv_multipart()
             kind, device = wire.parse_topic(topic)
             self.messages.append((kind, device, json.loads(body)))

@@ -34,7 +34,8 @@ def test_page_and_event_stream_relay_published_messages() -> None:
         publisher.publish("hb", "fwd", {"t": 1.0, "uptime": 1.0, "devices": 1})  # not relayed
         publisher.publish("footprint", "sim", body)
         line = stream.readline()
-        while not line.startswith(b"data: "):
+        deadline = time.monotonic() + 10  # keep-alives would otherwise keep a failing wait alive
+        while not line.startswith(b"data: ") and time.monotonic() < deadline:
             line = stream.readline()
         received = json.loads(line[6:])
         assert received is not None
