@@ -419,11 +419,9 @@ class HidDecoder:
                 self._release(live_key)
         elif seen:
             self._drop_neglected(unseen, self._last_report_host or t)
-        # every live contact listed in this frame already carries its time
-        fresh = live_keys <= seen
         st.received = 0
         seen.clear()
-        return self._emit(t, fresh)
+        return self._emit(t)
 
     def _drop_neglected(self, unseen: set[int], t: float) -> None:
         """Serial devices report their contacts in turn, so a contact may miss frames; one
@@ -465,30 +463,16 @@ class HidDecoder:
             compiled.state.seen = set()
         return _listed(self._emit(self.timebase.advance(expiry)))
 
-    def _emit(self, t: float, fresh: bool = False) -> Frame | None:
-        """The frame at ``t`` of every live contact (``fresh``: all were built for it)."""
+    def _emit(self, t: float) -> Frame | None:
+        """The frame at ``t`` of every live contact. A contact that this frame did not report
+        (serial devices report one or a few per frame) is carried as it was last sampled,
+        its ``t`` the time of that sample: the frame holds every live contact (DESIGN §3), and
+        copying an unchanged contact to restamp it cost serial devices most of their decode
+        time; the tracker stamps every sample with its frame's time anyway."""
         live = self._live
-        if not live:
-            if not self._last_frame_nonempty:
-                return None
-            contacts: tuple[Contact, ...] = ()
-        elif fresh:
-            contacts = tuple(live.values())
-        else:
-            for key, contact in live.items():
-                if contact.t != t:  # not reported in this frame: the same contact, now
-                    moved = live[key] = _new(Contact)  # every field set here: see _CONTACT_FIELDS
-                    moved.id = contact.id
-                    moved.t = t
-                    moved.x = contact.x
-                    moved.y = contact.y
-                    moved.major = contact.major
-                    moved.minor = contact.minor
-                    moved.angle = contact.angle
-                    moved.pressure = contact.pressure
-                    moved.confidence = contact.confidence
-                    moved.kind = contact.kind
-            contacts = tuple(live.values())
+        if not live and not self._last_frame_nonempty:
+            return None
+        contacts = tuple(live.values())
         self._last_frame_nonempty = bool(contacts)
         self.stats.frames += 1
         frame = _new(Frame)  # every field set here: see _FRAME_FIELDS
