@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any, NamedTuple
 
@@ -22,6 +22,7 @@ from fwd.drivers.hid.extract import FlagSpec, Read, Reader, ValueIndex, compile_
 from fwd.drivers.hid.geometry import Geometry, build_geometry, check_overrides
 from fwd.drivers.hid.quirks import quirks_for
 from fwd.drivers.hid.timebase import Timebase
+from fwd.drivers.hid.uniform import UniformReport, compile_uniform
 from fwd.errors import DescriptorError, ReportError
 from fwd.model import NAN, Contact, ContactKind, DeviceInfo, Frame
 
@@ -125,17 +126,8 @@ def _plan_slot(
     id_as_key: bool,
 ) -> _SlotPlan:
     assert slot.x is not None and slot.y is not None
-    wanted: dict[str, Value | None] = {name: getattr(slot, name) for name in _SLOT_VALUES}
-    if id_as_key:  # its bits identify the contact as well as its value does, with no shift
-        wanted["contact_id"] = None
-    pressure = slot.pressure if slot.pressure and slot.pressure.logical_max > slot.pressure.logical_min else None
-    wanted["pressure"] = pressure
-    if no_area:
-        wanted["width"] = wanted["height"] = None
-    values = {name: v for name, v in wanted.items() if v is not None}
-    flags = {name: v for name in _SLOT_FLAGS if (v := getattr(slot, name)) is not None}
-    if id_as_key and slot.contact_id is not None:
-        flags["contact_key"] = slot.contact_id
+    values, flags = _slot_reads(slot, no_area, id_as_key)
+    pressure = values.get("pressure")
     reader = compile_reader(values, flags, payload_bytes, id_bytes)
     index, flag = reader.values.get, reader.flags.get
     w_scale = _mm_per_unit(slot.width, geometry.mm_per_unit_x) * size_scale if slot.width is not None else 1.0
@@ -148,6 +140,22 @@ def _plan_slot(
         flag("contact_key"), index("contact_id"), reader.values["x"], reader.values["y"], index("pressure"),
         index("width"), index("height"), index("azimuth"), w_scale, h_scale, p_min, p_inv, az_min, az_scale,
     )
+
+
+def _slot_reads(slot: SlotLayout, no_area: bool, id_as_key: bool) -> tuple[dict[str, Value], dict[str, Value]]:
+    """What a slot's reader reads: values as integers, flags for truth only."""
+    wanted: dict[str, Value | None] = {name: getattr(slot, name) for name in _SLOT_VALUES}
+    if id_as_key:  # its bits identify the contact as well as its value does, with no shift
+        wanted["contact_id"] = None
+    pressure = slot.pressure if slot.pressure and slot.pressure.logical_max > slot.pressure.logical_min else None
+    wanted["pressure"] = pressure
+    if no_area:
+        wanted["width"] = wanted["height"] = None
+    values = {name: v for name, v in wanted.items() if v is not None}
+    flags = {name: v for name in _SLOT_FLAGS if (v := getattr(slot, name)) is not None}
+    if id_as_key and slot.contact_id is not None:
+        flags["contact_key"] = slot.contact_id
+    return values, flags
 
 
 @dataclass(slots=True)
@@ -165,6 +173,8 @@ class _Compiled:
     count: ValueIndex | None = None
     linear: tuple[int, float, float, int, float, float] | None = None
     limited: bool = False  # CONTACT_CNT_ACCURATE: slots beyond the Contact Count are not read
+    uniform: UniformReport | None = None  # the whole report in one reader call, when slots are alike
+    decode: Callable[[float, bytes], list[Frame]] | None = None  # its frame reader, then
     listed_only: bool = False  # a complete frame lists every contact: the unlisted are gone
 
 
@@ -178,6 +188,7 @@ class HidDecoder:
         quirks: frozenset[str],
         overrides: Mapping[str, Any],
         max_contacts: int,
+        read_whole_reports: bool = True,
     ) -> None:
         self.digitizer = digitizer
         self.device_id = device_id
@@ -209,6 +220,13 @@ class HidDecoder:
         self._ignore_duplicates = "IGNORE_DUPLICATES" in q
         self._win8_ptp = "WIN8_PTP_BUTTONS" in q
         self._slot_rule = _slot_rule(q)
+        if read_whole_reports:
+            for rid, compiled in self._layouts.items():
+                if compiled.uniform is not None:
+                    compiled.decode = _uniform_frame_reader(self, compiled, rid)
+            routes = {rid: (c.decode, c.need) for rid, c in self._layouts.items() if c.decode is not None}
+            if routes:
+                self.feed = _router(self, routes)  # type: ignore[method-assign]  # one call less per report
 
     # -- RawDecoder --------------------------------------------------------------------
     def feed(self, t: float, data: bytes) -> list[Frame]:
@@ -231,28 +249,23 @@ class HidDecoder:
             raise ReportError(
                 f"{self.device_id}: report {rid} has {payload} payload bytes, its layout needs {compiled.layout.payload_bytes}"
             )
+        if compiled.decode is not None:  # a uniform layout: its frame reader holds the hot path
+            return compiled.decode(t, data)
         last = self._last_report_host
         frames = self._expire(t) if last is not None and t - last > self.silence_timeout else []
         self._last_report_host = t
-        # -- frame assembly (the hot path, inline)
+        # -- frame assembly, slot by slot
         st = compiled.state
         scan = count = None
-        header = compiled.header
-        if header is not None:
+        if compiled.header is not None:
+            header = compiled.header
             raw = header.read(data, header.offset)
             if compiled.scan is not None:
                 scan = raw[compiled.scan]
             if compiled.count is not None:
                 count = raw[compiled.count]
         if count is not None:
-            if self._win8_ptp and st.received == 0 and scan != st.prev_scan:
-                st.expected = count
-            elif count > 0:
-                if self.max_contacts < count <= MAX_MAX_CONTACTS:
-                    self.max_contacts = count  # the firmware understated Contact Count Maximum
-                # as the kernel: a non-zero count sets the frame size but does not restart
-                # the frame (CVTouch repeats the total count in every packet of a frame)
-                st.expected = count
+            self._count_frame(st, count, scan)
         st.prev_scan = scan
         if st.received == 0:
             st.frame_t = self.timebase.frame_time(t, scan, compiled.scan_modulus)
@@ -264,6 +277,17 @@ class HidDecoder:
             return frames
         self.stats.continued_frames += 1
         return frames
+
+    def _count_frame(self, st: _FrameState, count: int, scan: int | None) -> None:
+        """A report's Contact Count sets the size of the frame being assembled."""
+        if self._win8_ptp and st.received == 0 and scan != st.prev_scan:
+            st.expected = count
+        elif count > 0:
+            if self.max_contacts < count <= MAX_MAX_CONTACTS:
+                self.max_contacts = count  # the firmware understated Contact Count Maximum
+            # as the kernel: a non-zero count sets the frame size but does not restart
+            # the frame (CVTouch repeats the total count in every packet of a frame)
+            st.expected = count
 
     def tick(self, t: float) -> list[Frame]:
         return self._expire(t)
@@ -406,11 +430,18 @@ class HidDecoder:
 
     def _sync(self, compiled: _Compiled, rid: int) -> Frame | None:
         st = compiled.state
-        t = st.frame_t
+        if not self._live.keys() <= st.seen:
+            self._settle_unseen(compiled, rid)
+        st.received = 0
+        st.seen.clear()
+        return self._emit(st.frame_t)
+
+    def _settle_unseen(self, compiled: _Compiled, rid: int) -> None:
+        """A frame is complete and some live contacts were not in it."""
+        st = compiled.state
         seen = st.seen
-        live_keys = self._live.keys()
-        unseen: set[int] = set() if live_keys <= seen else live_keys - seen
-        if unseen and not self._single_layout:
+        unseen = self._live.keys() - seen
+        if not self._single_layout:
             unseen = {k for k in unseen if k & 0xFF == rid}
         if compiled.listed_only:
             # a complete frame of a Win8-style device lists every contact: the unlisted are
@@ -418,10 +449,7 @@ class HidDecoder:
             for live_key in unseen:
                 self._release(live_key)
         elif seen:
-            self._drop_neglected(unseen, self._last_report_host or t)
-        st.received = 0
-        seen.clear()
-        return self._emit(t)
+            self._drop_neglected(unseen, self._last_report_host or st.frame_t)
 
     def _drop_neglected(self, unseen: set[int], t: float) -> None:
         """Serial devices report their contacts in turn, so a contact may miss frames; one
@@ -460,7 +488,7 @@ class HidDecoder:
         self._release_all()
         for compiled in self._layouts.values():
             compiled.state.received = 0
-            compiled.state.seen = set()
+            compiled.state.seen.clear()  # cleared, not replaced: frame readers hold it
         return _listed(self._emit(self.timebase.advance(expiry)))
 
     def _emit(self, t: float) -> Frame | None:
@@ -480,6 +508,185 @@ class HidDecoder:
         frame.device = self.device_id
         frame.contacts = contacts
         return frame
+
+
+def _uniform_frame_reader(dec: HidDecoder, compiled: _Compiled, rid: int) -> Callable[[float, bytes], list[Frame]]:
+    """The hot path for a layout whose report is read whole: header, slots, frame sync and
+    emission in one function, every constant of the layout bound once, here. The rules are
+    those of ``HidDecoder.feed`` and ``_read_slots`` (tests compare the two on every
+    corpus recording); only how values are reached differs. It takes a report already
+    routed, checked and counted."""
+    u = compiled.uniform
+    assert u is not None
+    st = compiled.state
+    live, seen_at, missed, stats = dec._live, dec._seen_at, dec._missed, dec.stats
+    frame_time, expire, silence = dec.timebase.frame_time, dec._expire, dec.silence_timeout
+    read, offset, bases, scan_i, count_i = u.read, u.offset, u.bases, u.scan, u.count
+    modulus, limited, kind, mode = compiled.scan_modulus, compiled.limited, compiled.kind, compiled.mode
+    geometry, linear = compiled.geometry, compiled.linear
+    check_valid, is_valid = not dec._always_valid, dec._is_valid
+    by_key, slot_key = dec._slot_rule == "KEY", dec._slot_key
+    ignore_duplicates, win8_ptp = dec._ignore_duplicates, dec._win8_ptp
+    # a switch is (offset from the slot's base, bits); an absent one reads as None
+    tip_o, tip_m = u.tip or (0, 0)
+    in_range_o, in_range_m = u.in_range or (0, 0)
+    confidence_o, confidence_m = u.confidence or (0, 0)
+    button_o, button_m = u.button or (0, 0)
+    key_o, key_m = u.contact_key or (0, 0)
+    has_tip, has_in_range, has_confidence = u.tip is not None, u.in_range is not None, u.confidence is not None
+    has_key = u.contact_key is not None
+    cid_i, x_i, y_i, pressure_i, width_i, height_i, azimuth_i = u.contact_id, u.x, u.y, u.pressure, u.width, u.height, u.azimuth
+    w_scale, h_scale, p_min, p_inv, az_min, az_scale = compiled.slots[0][14:]
+    # which switch says the contact is down: Tip Switch, else a pointer's button, else In Range
+    by_tip = has_tip and mode != _MOUSE
+    by_button = mode == _MOUSE
+    has_button = u.button is not None
+    always_active = not by_tip and not by_button and not has_in_range and mode == _FINGER
+    x_min, sx, width_mm, y_min, sy, height_mm = linear if linear is not None else (0, 1.0, 0.0, 0, 1.0, 0.0)
+    to_mm = geometry.to_mm
+    pi = math.pi
+    new, contact_type, frame_type, device_id = _new, Contact, Frame, dec.device_id
+
+    def decode(t: float, data: bytes) -> list[Frame]:
+        last = dec._last_report_host
+        frames = expire(t) if last is not None and t - last > silence else []
+        dec._last_report_host = t
+        raw = read(data, offset)
+        scan = None if scan_i is None else raw[scan_i]
+        position = st.received
+        if count_i is not None:  # HidDecoder._count_frame, inline
+            count = raw[count_i]
+            if win8_ptp and position == 0 and scan != st.prev_scan:
+                st.expected = count
+            elif count > 0:
+                if dec.max_contacts < count <= MAX_MAX_CONTACTS:
+                    dec.max_contacts = count  # the firmware understated Contact Count Maximum
+                st.expected = count
+            slots = bases[: max(0, st.expected - position)] if limited else bases
+        else:
+            slots = bases
+        st.prev_scan = scan
+        if position == 0:
+            frame_t = st.frame_t = frame_time(t, scan, modulus)
+        else:
+            frame_t = st.frame_t
+        seen = st.seen
+        for b in slots:
+            position += 1
+            tip = raw[b + tip_o] & tip_m if has_tip else None
+            in_range = raw[b + in_range_o] & in_range_m if has_in_range else None
+            confidence = raw[b + confidence_o] & confidence_m if has_confidence else None
+            if check_valid and not is_valid(tip, in_range, confidence):
+                continue
+            if by_key:
+                live_key = ((raw[b + key_o] & key_m if has_key else position - 1) << 8) | rid
+            else:
+                key = slot_key(None if cid_i is None else raw[b + cid_i], position - 1)
+                if key is None:
+                    continue
+                live_key = (key << 8) | rid
+            if ignore_duplicates and live_key in seen:
+                stats.duplicates += 1
+                continue
+            seen.add(live_key)
+            # switches are tested for truth only: masked containers, not shifted to 0/1
+            if by_tip:
+                active = tip
+            elif by_button:
+                active = has_button and raw[b + button_o] & button_m
+            else:
+                active = always_active or in_range
+            if not active:
+                if live.pop(live_key, None) is not None:
+                    del seen_at[live_key]
+                    if missed:
+                        missed.pop(live_key, None)
+                continue
+            if linear is not None:
+                x = (raw[b + x_i] - x_min) * sx
+                x = 0.0 if x < 0.0 else (width_mm if x > width_mm else x)
+                y = (raw[b + y_i] - y_min) * sy
+                y = 0.0 if y < 0.0 else (height_mm if y > height_mm else y)
+            else:
+                x, y = to_mm(raw[b + x_i], raw[b + y_i])
+            previous = live.get(live_key)
+            if previous is None:
+                touch_id = dec._next_id
+                dec._next_id = touch_id + 1
+            else:
+                touch_id = previous.id
+                if missed:
+                    missed.pop(live_key, None)
+            contact = live[live_key] = new(contact_type)  # every field set here: see _CONTACT_FIELDS
+            contact.id = touch_id
+            contact.t = frame_t
+            contact.x = x
+            contact.y = y
+            if width_i is None:
+                contact.major = contact.minor = contact.angle = NAN
+            else:
+                major = raw[b + width_i] * w_scale
+                minor = raw[b + height_i] * h_scale if height_i is not None else major
+                if azimuth_i is not None:
+                    contact.angle = ((raw[b + azimuth_i] - az_min) * az_scale) % pi
+                else:
+                    contact.angle = 0.0 if major >= minor else _HALF_PI
+                if major < minor:
+                    major, minor = minor, major
+                contact.major = major
+                contact.minor = minor
+            contact.pressure = NAN if pressure_i is None else (raw[b + pressure_i] - p_min) * p_inv
+            contact.confidence = True if confidence is None else confidence != 0
+            contact.kind = kind
+            seen_at[live_key] = t
+        st.received = position
+        if count_i is not None and position < st.expected:
+            stats.continued_frames += 1
+            return frames
+        # the frame is complete: _sync and _emit, inline
+        if not live.keys() <= seen:
+            dec._settle_unseen(compiled, rid)
+        st.received = 0
+        seen.clear()
+        if not live and not dec._last_frame_nonempty:
+            return frames
+        contacts = tuple(live.values())
+        dec._last_frame_nonempty = bool(contacts)
+        stats.frames += 1
+        frame = new(frame_type)  # every field set here: see _FRAME_FIELDS
+        frame.t = frame_t
+        frame.device = device_id
+        frame.contacts = contacts
+        frames.append(frame)
+        return frames
+
+    return decode
+
+
+def _router(dec: HidDecoder, routes: Mapping[int, tuple[Callable[[float, bytes], list[Frame]], int]]) -> Callable[[float, bytes], list[Frame]]:
+    """``feed`` for a device with frame readers: a report of theirs goes straight to its
+    reader; anything else (another report, a short one) to ``HidDecoder.feed``, which
+    counts it and says what is wrong."""
+    feed, stats, get = HidDecoder.feed, dec.stats, routes.get
+    if not dec._uses_ids:
+        ((decode, need),) = routes.values()
+
+        def entry_without_ids(t: float, data: bytes) -> list[Frame]:
+            if len(data) < need:
+                return feed(dec, t, data)
+            stats.reports += 1
+            return decode(t, data)
+
+        return entry_without_ids
+
+    def entry(t: float, data: bytes) -> list[Frame]:
+        route = get(data[0]) if data else None
+        if route is None or len(data) < route[1]:
+            return feed(dec, t, data)
+        stats.reports += 1
+        return route[0](t, data)
+
+    return entry
 
 
 def _compile_layouts(digitizer: Digitizer, quirks: frozenset[str], overrides: Mapping[str, Any]) -> dict[int, _Compiled]:
@@ -515,6 +722,11 @@ def _compile_layouts(digitizer: Digitizer, quirks: frozenset[str], overrides: Ma
         if header:
             compiled.header = compile_reader(header, {}, layout.payload_bytes, id_bytes)
             compiled.scan, compiled.count = compiled.header.values.get("scan"), compiled.header.values.get("count")
+        if all(plan[14:] == compiled.slots[0][14:] for plan in compiled.slots):  # the same unit conversions
+            reads = [_slot_reads(slot, no_area, id_as_key) for slot in layout.slots]
+            compiled.uniform = compile_uniform(
+                [values for values, _ in reads], [flags for _, flags in reads], header, layout.payload_bytes, id_bytes
+            )
         compiled.linear = geometry.linear()
         compiled.need = layout.payload_bytes + id_bytes
         # NOT_SEEN_MEANS_UP, or an exact Contact Count (fwd's guard against the kernel's
@@ -570,6 +782,8 @@ def make_hid_decoder(
     info: DeviceInfo,
     device_id: str,
     overrides: dict | None = None,
+    *,
+    read_whole_reports: bool = True,
 ) -> HidDecoder:
     """A decoder for the device with this report descriptor.
 
@@ -577,6 +791,8 @@ def make_hid_decoder(
     ``flip_y``, ``x_min``/``x_max``/``y_min``/``y_max``, ``calibration`` (6 numbers),
     ``quirks`` (names, ``-NAME`` to drop one), ``release_timeout``, ``scan_time_unit_s``
     and ``max_contacts``. Raises DescriptorError when the device has no contact report.
+    ``read_whole_reports=False`` reads every report slot by slot (the reference the fast
+    whole-report readers are tested against).
     """
     options = dict(overrides or {})
     check_overrides(options)
@@ -586,7 +802,7 @@ def make_hid_decoder(
         extra = extra.replace(",", " ").split()
     quirks = quirks_for(digitizer, bus_number(info.bus), info.vendor_id, info.product_id, extra)
     max_contacts = int(options.get("max_contacts", digitizer.max_contacts))
-    decoder = HidDecoder(digitizer, device_id, quirks, options, max_contacts)
+    decoder = HidDecoder(digitizer, device_id, quirks, options, max_contacts, read_whole_reports)
     if not decoder.decodable_report_ids:
         raise DescriptorError(f"{info.name}: the descriptor has no touch, pen or single-touch report fwd can decode")
     return decoder
