@@ -1,10 +1,13 @@
 """HID report decoding throughput: fwd's decoder against hid-tools, same reports, same run.
 
 Every corpus recording (../shared/corpus/hid/recordings) is decoded by
-  fwd       make_hid_decoder(...).feed(t, report): values, quirks, frame assembly, mm
-  hid-tools ReportDescriptor.get(id, size) + HidField.get_values() for every field
-            (value extraction only; hid-tools is GPL and is used here as a yardstick)
-and the table gives reports/s for each and the ratio. Run: python bench/hid_decode.py
+  fwd         make_hid_decoder(...).feed(t, report): values, quirks, frame assembly, mm,
+              through the compiled frame reader (drivers/hid/_framereader.c) when built
+  fwd-python  the same decoder kept in pure Python (accelerate=False)
+  hid-tools   ReportDescriptor.get(id, size) + HidField.get_values() for every field
+              (value extraction only; hid-tools is GPL and is used here as a yardstick)
+and the table gives reports/s for each and its ratio to hid-tools.
+Run: python bench/hid_decode.py
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ import sys
 import time
 from pathlib import Path
 
+from fwd.drivers.hid import decoder as decoder_module
 from fwd.drivers.hid.decoder import make_hid_decoder
 from fwd.drivers.hid.hidrecorder import RecordedHidDevice, read_hid_recording
 from fwd.errors import FwdError
@@ -28,11 +32,11 @@ def load() -> list[RecordedHidDevice]:
     return devices
 
 
-def run_fwd(devices: list[RecordedHidDevice]) -> tuple[float, int]:
+def run_fwd(devices: list[RecordedHidDevice], accelerate: bool = True) -> tuple[float, int]:
     best, count = float("inf"), 0
     for _ in range(REPEAT):
         count = 0
-        decoders = [make_hid_decoder(d.descriptor, d.info, "bench") for d in devices]
+        decoders = [make_hid_decoder(d.descriptor, d.info, "bench", accelerate=accelerate) for d in devices]
         start = time.perf_counter()
         for device, decoder in zip(devices, decoders, strict=True):
             feed = decoder.feed
@@ -73,20 +77,23 @@ def main() -> int:
         print(f"corpus not found at {CORPUS}", file=sys.stderr)
         return 1
     devices = load()
-    fwd_s, fwd_n = run_fwd(devices)
+    rows = []
+    if decoder_module._framereader is not None:
+        rows.append(("fwd", *run_fwd(devices)))
+    else:
+        print("the compiled frame reader is not built: fwd runs in pure Python only", file=sys.stderr)
+    rows.append(("fwd-python", *run_fwd(devices, accelerate=False)))
     try:
-        tools_s, tools_n = run_hidtools(devices)
+        rows.append(("hid-tools", *run_hidtools(devices)))
     except ImportError:
-        print("hid-tools is not installed (pip install hid-tools): fwd only", file=sys.stderr)
-        tools_s, tools_n = float("nan"), 0
-    fwd_rate = fwd_n / fwd_s
-    tools_rate = tools_n / tools_s if tools_n else float("nan")
-    print(f"{len(devices)} devices, {fwd_n} reports, best of {REPEAT} passes")
-    print(f"{'decoder':<12}{'seconds':>10}{'reports/s':>14}{'us/report':>12}")
-    print(f"{'fwd':<12}{fwd_s:>10.3f}{fwd_rate:>14,.0f}{1e6 / fwd_rate:>12.2f}")
-    if tools_n:
-        print(f"{'hid-tools':<12}{tools_s:>10.3f}{tools_rate:>14,.0f}{1e6 / tools_rate:>12.2f}")
-        print(f"ratio fwd / hid-tools: {fwd_rate / tools_rate:.1f}x")
+        print("hid-tools is not installed (pip install hid-tools): no yardstick", file=sys.stderr)
+    tools = next((n / s for name, s, n in rows if name == "hid-tools"), None)
+    print(f"{len(devices)} devices, {rows[0][2]} reports, best of {REPEAT} passes")
+    print(f"{'decoder':<12}{'seconds':>10}{'reports/s':>14}{'us/report':>12}{'x hid-tools':>13}")
+    for name, seconds, count in rows:
+        rate = count / seconds
+        ratio = f"{rate / tools:.1f}x" if tools else "-"
+        print(f"{name:<12}{seconds:>10.3f}{rate:>14,.0f}{1e6 / rate:>12.2f}{ratio:>13}")
     return 0
 
 

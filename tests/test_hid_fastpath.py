@@ -1,9 +1,10 @@
 """The HID decoder's fast paths decode exactly as the slot-by-slot reference does.
 
-Whole-report frame readers (drivers/hid/uniform.py and the decoder's frame reader) are an
-optimisation only: on every corpus recording, and on random reports against every corpus
-descriptor, they must give the same frames, the same errors and the same statistics as
-``make_hid_decoder(..., read_whole_reports=False)``.
+Two fast paths exist: the compiled frame reader (drivers/hid/_framereader.c, where it is
+built) and Python whole-report frame readers (drivers/hid/uniform.py and the decoder's
+frame reader). Both are optimisations only: on every corpus recording, and on random
+reports against every corpus descriptor, each must give the same frames, the same errors
+and the same statistics as ``make_hid_decoder(..., read_whole_reports=False)``.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from typing import Any
 
 import pytest
 
+from fwd.drivers.hid import decoder as decoder_module
 from fwd.drivers.hid.decoder import make_hid_decoder
 from fwd.drivers.hid.descriptor import parse_hex
 from fwd.drivers.hid.digitizer import Value
@@ -55,33 +57,44 @@ def _run(decoder: Any, reports: list[tuple[float, bytes]]) -> tuple[list[tuple],
     return _frames(frames), errors, decoder.stats.to_json(), clock
 
 
-def _pair(device: RecordedHidDevice) -> tuple[Any, Any]:
-    fast = make_hid_decoder(device.descriptor, device.info, "dev")
-    reference = make_hid_decoder(device.descriptor, device.info, "dev", read_whole_reports=False)
+@pytest.fixture(params=["compiled", "python"])
+def accelerate(request: pytest.FixtureRequest) -> bool:
+    """Each fast path in turn: the compiled frame reader, then the Python one."""
+    if request.param == "compiled" and decoder_module._framereader is None:
+        pytest.skip("the compiled frame reader is not built here (no C compiler at install?)")
+    return request.param == "compiled"
+
+
+def _pair(descriptor: bytes, info: DeviceInfo, accelerate: bool) -> tuple[Any, Any]:
+    fast = make_hid_decoder(descriptor, info, "dev", accelerate=accelerate)
+    reference = make_hid_decoder(descriptor, info, "dev", read_whole_reports=False)
     return fast, reference
 
 
 @pytest.mark.parametrize("rel", FILES)
-def test_whole_report_readers_match_the_reference_on_every_recording(rel: str) -> None:
+def test_fast_paths_match_the_reference_on_every_recording(rel: str, accelerate: bool) -> None:
     for device in read_hid_recording(RECORDINGS / rel):
-        fast, reference = _pair(device)
+        fast, reference = _pair(device.descriptor, device.info, accelerate)
         assert _run(fast, device.reports) == _run(reference, device.reports), device.info.name
 
 
-def test_most_corpus_layouts_take_the_fast_path(corpus: Path) -> None:
-    """The fast path must actually be used, or this suite would compare the reference
+def test_the_fast_paths_are_taken(corpus: Path, accelerate: bool) -> None:
+    """The fast paths must actually be used, or this suite would compare the reference
     with itself."""
-    layouts = fast = 0
+    layouts = fast = devices = compiled_feeds = 0
     for path in sorted((corpus / "hid" / "recordings").rglob("*.hid")):
         for device in read_hid_recording(path):
-            decoder = make_hid_decoder(device.descriptor, device.info, "dev")
+            decoder = make_hid_decoder(device.descriptor, device.info, "dev", accelerate=accelerate)
+            devices += 1
+            compiled_feeds += "FrameReader" in repr(decoder.feed)
             for compiled in decoder._layouts.values():
                 layouts += 1
                 fast += compiled.decode is not None
-    assert layouts > 100 and fast / layouts > 0.9
+    assert layouts > 100 and fast / layouts > (0.99 if accelerate else 0.9)
+    assert compiled_feeds == (devices if accelerate else 0)
 
 
-def test_random_reports_decode_alike_on_every_descriptor(corpus: Path) -> None:
+def test_random_reports_decode_alike_on_every_descriptor(corpus: Path, accelerate: bool) -> None:
     """Random payloads with valid report ids (so the slot loops run with every switch and
     value pattern), against every corpus descriptor; seeded."""
     rng = random.Random(20261216)
@@ -92,10 +105,9 @@ def test_random_reports_decode_alike_on_every_descriptor(corpus: Path) -> None:
         info = DeviceInfo(name=entry["name"], uri="test:", bus=entry["bus"] or 3,
                           vendor_id=_hex(entry["vendor_id"]), product_id=_hex(entry["product_id"]))
         try:
-            fast = make_hid_decoder(descriptor, info, "dev")
+            fast, reference = _pair(descriptor, info, accelerate)
         except FwdError:
             continue
-        reference = make_hid_decoder(descriptor, info, "dev", read_whole_reports=False)
         ids = fast.decodable_report_ids
         size = max(c.need for c in fast._layouts.values())
         reports = []

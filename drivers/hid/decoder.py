@@ -11,9 +11,12 @@ ids to stable touch ids, and releases contacts not reported for ``release_timeou
 from __future__ import annotations
 
 import math
+import os
 from collections import Counter
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
+from functools import partial
+from types import MethodType
 from typing import Any, NamedTuple
 
 from fwd.drivers.hid.descriptor import ReportDescriptor
@@ -21,10 +24,18 @@ from fwd.drivers.hid.digitizer import MAX_MAX_CONTACTS, Digitizer, InputLayout, 
 from fwd.drivers.hid.extract import FlagSpec, Read, Reader, ValueIndex, compile_reader
 from fwd.drivers.hid.geometry import Geometry, build_geometry, check_overrides
 from fwd.drivers.hid.quirks import quirks_for
-from fwd.drivers.hid.timebase import Timebase
+from fwd.drivers.hid.timebase import MAX_DRIFT_S, RESYNC_AFTER_S, Timebase
 from fwd.drivers.hid.uniform import UniformReport, compile_uniform
 from fwd.errors import DescriptorError, ReportError
 from fwd.model import NAN, Contact, ContactKind, DeviceInfo, Frame
+
+FRAMEREADER_SPEC_VERSION = 1  # the spec _compiled_frame_reader builds; the extension must match
+try:  # the compiled hot path (drivers/hid/_framereader.c), when it was built
+    from fwd.drivers.hid import _framereader
+except ImportError:  # pragma: no cover - the pure-Python paths decode the same
+    _framereader = None
+if os.environ.get("FWD_HID_PURE_PYTHON") or getattr(_framereader, "SPEC_VERSION", None) != FRAMEREADER_SPEC_VERSION:
+    _framereader = None  # asked for, or a stale build from another checkout: decode in Python
 
 RELEASE_TIMEOUT_S = 0.1  # STICKY_FINGERS: device silent this long releases every contact
 IDLE_RELEASE_S = 30.0  # other devices may go quiet while a finger rests; not forever
@@ -65,6 +76,17 @@ class HidDecoderStats:
             "duplicates": self.duplicates,
             "timeout_releases": self.timeout_releases,
         }
+
+
+@dataclass(slots=True)
+class _DeviceState:
+    """What every layout of a device shares while decoding (a slots class: the compiled
+    frame reader reads and writes these fields in place)."""
+
+    max_contacts: int
+    next_id: int = 1  # the next stable touch id
+    last_report_host: float | None = None
+    last_frame_nonempty: bool = False
 
 
 @dataclass(slots=True)
@@ -173,6 +195,7 @@ class _Compiled:
     count: ValueIndex | None = None
     linear: tuple[int, float, float, int, float, float] | None = None
     limited: bool = False  # CONTACT_CNT_ACCURATE: slots beyond the Contact Count are not read
+    reads: list[tuple[dict[str, Value], dict[str, Value]]] = field(default_factory=list)  # per slot: values, flags
     uniform: UniformReport | None = None  # the whole report in one reader call, when slots are alike
     decode: Callable[[float, bytes], list[Frame]] | None = None  # its frame reader, then
     listed_only: bool = False  # a complete frame lists every contact: the unlisted are gone
@@ -189,11 +212,12 @@ class HidDecoder:
         overrides: Mapping[str, Any],
         max_contacts: int,
         read_whole_reports: bool = True,
+        accelerate: bool = True,
     ) -> None:
         self.digitizer = digitizer
         self.device_id = device_id
         self.quirks = quirks
-        self.max_contacts = max_contacts
+        self._state = _DeviceState(max_contacts)
         self.release_timeout = float(overrides.get("release_timeout", RELEASE_TIMEOUT_S))
         # the kernel's release timer exists for Win8 devices, which must report while touched;
         # Win7 panels (Cando, IRTOUCH) stay silent while a finger rests (kernel parity tests)
@@ -208,9 +232,6 @@ class HidDecoder:
         self._live: dict[int, Contact] = {}
         self._seen_at: dict[int, float] = {}
         self._missed: dict[int, int] = {}
-        self._last_report_host: float | None = None
-        self._next_id = 1
-        self._last_frame_nonempty = False
         q = quirks
         self._always_valid = "ALWAYS_VALID" in q
         self._valid_inrange = "VALID_IS_INRANGE" in q
@@ -221,12 +242,36 @@ class HidDecoder:
         self._win8_ptp = "WIN8_PTP_BUTTONS" in q
         self._slot_rule = _slot_rule(q)
         if read_whole_reports:
-            for rid, compiled in self._layouts.items():
-                if compiled.uniform is not None:
-                    compiled.decode = _uniform_frame_reader(self, compiled, rid)
-            routes = {rid: (c.decode, c.need) for rid, c in self._layouts.items() if c.decode is not None}
-            if routes:
-                self.feed = _router(self, routes)  # type: ignore[method-assign]  # one call less per report
+            self._install_frame_readers(accelerate and _framereader is not None)
+
+    def _install_frame_readers(self, compiled_readers: bool) -> None:
+        """The fast paths: compiled frame readers where the extension is built (every
+        layout with a linear geometry), Python whole-report readers elsewhere, and a
+        ``feed`` that routes to them without a second call."""
+        readers = {}
+        for rid, compiled in self._layouts.items():
+            if compiled_readers and (reader := _compiled_frame_reader(self, compiled, rid)) is not None:
+                readers[rid] = reader
+                compiled.decode = reader.decode
+            elif compiled.uniform is not None:
+                compiled.decode = _uniform_frame_reader(self, compiled, rid)
+        if readers:
+            entry = next(iter(readers.values()))
+            entry.route(list(readers.values()))
+            self.feed = entry.feed  # type: ignore[method-assign]
+            return
+        routes = {rid: (c.decode, c.need) for rid, c in self._layouts.items() if c.decode is not None}
+        if routes:
+            self.feed = _router(self, routes)  # type: ignore[method-assign]  # one call less per report
+
+    @property
+    def max_contacts(self) -> int:
+        """Contact Count Maximum, raised when the firmware reports more contacts."""
+        return self._state.max_contacts
+
+    @max_contacts.setter
+    def max_contacts(self, value: int) -> None:
+        self._state.max_contacts = value
 
     # -- RawDecoder --------------------------------------------------------------------
     def feed(self, t: float, data: bytes) -> list[Frame]:
@@ -251,9 +296,9 @@ class HidDecoder:
             )
         if compiled.decode is not None:  # a uniform layout: its frame reader holds the hot path
             return compiled.decode(t, data)
-        last = self._last_report_host
+        last = self._state.last_report_host
         frames = self._expire(t) if last is not None and t - last > self.silence_timeout else []
-        self._last_report_host = t
+        self._state.last_report_host = t
         # -- frame assembly, slot by slot
         st = compiled.state
         scan = count = None
@@ -382,8 +427,8 @@ class HidDecoder:
             pressure = NAN if pressure_i is None else (raw[pressure_i] - p_min) * p_inv
             previous = live.get(live_key)
             if previous is None:
-                touch_id = self._next_id
-                self._next_id += 1
+                touch_id = self._state.next_id
+                self._state.next_id += 1
             else:
                 touch_id = previous.id
                 if missed:
@@ -449,7 +494,7 @@ class HidDecoder:
             for live_key in unseen:
                 self._release(live_key)
         elif seen:
-            self._drop_neglected(unseen, self._last_report_host or st.frame_t)
+            self._drop_neglected(unseen, self._state.last_report_host or st.frame_t)
 
     def _drop_neglected(self, unseen: set[int], t: float) -> None:
         """Serial devices report their contacts in turn, so a contact may miss frames; one
@@ -481,7 +526,7 @@ class HidDecoder:
 
     def _expire(self, t: float) -> list[Frame]:
         """Release every contact once the device has been silent for its timeout."""
-        last = self._last_report_host
+        last = self._state.last_report_host
         if not self._live or last is None or t - last <= self.silence_timeout:
             return []
         expiry = last + self.silence_timeout
@@ -498,10 +543,10 @@ class HidDecoder:
         copying an unchanged contact to restamp it cost serial devices most of their decode
         time; the tracker stamps every sample with its frame's time anyway."""
         live = self._live
-        if not live and not self._last_frame_nonempty:
+        if not live and not self._state.last_frame_nonempty:
             return None
         contacts = tuple(live.values())
-        self._last_frame_nonempty = bool(contacts)
+        self._state.last_frame_nonempty = bool(contacts)
         self.stats.frames += 1
         frame = _new(Frame)  # every field set here: see _FRAME_FIELDS
         frame.t = t
@@ -519,7 +564,7 @@ def _uniform_frame_reader(dec: HidDecoder, compiled: _Compiled, rid: int) -> Cal
     u = compiled.uniform
     assert u is not None
     st = compiled.state
-    live, seen_at, missed, stats = dec._live, dec._seen_at, dec._missed, dec.stats
+    live, seen_at, missed, stats, state = dec._live, dec._seen_at, dec._missed, dec.stats, dec._state
     frame_time, expire, silence = dec.timebase.frame_time, dec._expire, dec.silence_timeout
     read, offset, bases, scan_i, count_i = u.read, u.offset, u.bases, u.scan, u.count
     modulus, limited, kind, mode = compiled.scan_modulus, compiled.limited, compiled.kind, compiled.mode
@@ -548,9 +593,9 @@ def _uniform_frame_reader(dec: HidDecoder, compiled: _Compiled, rid: int) -> Cal
     new, contact_type, frame_type, device_id = _new, Contact, Frame, dec.device_id
 
     def decode(t: float, data: bytes) -> list[Frame]:
-        last = dec._last_report_host
+        last = state.last_report_host
         frames = expire(t) if last is not None and t - last > silence else []
-        dec._last_report_host = t
+        state.last_report_host = t
         raw = read(data, offset)
         scan = None if scan_i is None else raw[scan_i]
         position = st.received
@@ -559,8 +604,8 @@ def _uniform_frame_reader(dec: HidDecoder, compiled: _Compiled, rid: int) -> Cal
             if win8_ptp and position == 0 and scan != st.prev_scan:
                 st.expected = count
             elif count > 0:
-                if dec.max_contacts < count <= MAX_MAX_CONTACTS:
-                    dec.max_contacts = count  # the firmware understated Contact Count Maximum
+                if state.max_contacts < count <= MAX_MAX_CONTACTS:
+                    state.max_contacts = count  # the firmware understated Contact Count Maximum
                 st.expected = count
             slots = bases[: max(0, st.expected - position)] if limited else bases
         else:
@@ -611,8 +656,8 @@ def _uniform_frame_reader(dec: HidDecoder, compiled: _Compiled, rid: int) -> Cal
                 x, y = to_mm(raw[b + x_i], raw[b + y_i])
             previous = live.get(live_key)
             if previous is None:
-                touch_id = dec._next_id
-                dec._next_id = touch_id + 1
+                touch_id = state.next_id
+                state.next_id = touch_id + 1
             else:
                 touch_id = previous.id
                 if missed:
@@ -648,10 +693,10 @@ def _uniform_frame_reader(dec: HidDecoder, compiled: _Compiled, rid: int) -> Cal
             dec._settle_unseen(compiled, rid)
         st.received = 0
         seen.clear()
-        if not live and not dec._last_frame_nonempty:
+        if not live and not state.last_frame_nonempty:
             return frames
         contacts = tuple(live.values())
-        dec._last_frame_nonempty = bool(contacts)
+        state.last_frame_nonempty = bool(contacts)
         stats.frames += 1
         frame = new(frame_type)  # every field set here: see _FRAME_FIELDS
         frame.t = frame_t
@@ -689,6 +734,47 @@ def _router(dec: HidDecoder, routes: Mapping[int, tuple[Callable[[float, bytes],
     return entry
 
 
+_SLOT_RULES = {"KEY": 0, "SLOT_IS_CONTACTNUMBER": 1, "SLOT_IS_CONTACTID_MINUS_ONE": 2, "CYPRESS": 3, "SLOT_IS_CONTACTID": 4}
+
+
+def _bits(v: Value | None) -> tuple[int, int, int] | None:
+    return None if v is None else (v.bit, v.size, int(v.signed))
+
+
+def _compiled_frame_reader(dec: HidDecoder, compiled: _Compiled, rid: int) -> Any:
+    """The extension's FrameReader for this layout, or None where it cannot read it (a
+    geometry that is not linear, a value wider than 32 bits): Python reads those."""
+    assert _framereader is not None
+    layout = compiled.layout
+    values = [layout.scan_time, layout.contact_count]
+    slots = []
+    for (own_values, own_flags), plan in zip(compiled.reads, compiled.slots, strict=True):
+        fields = {**own_values, **own_flags}
+        if "contact_key" in fields:  # its identity is its value, in C
+            fields["contact_id"] = fields.pop("contact_key")
+        values.extend(fields.values())
+        slots.append(({name: _bits(v) for name, v in fields.items()}, plan[14:]))
+    if compiled.linear is None or any(v is not None and v.size > 32 for v in values):
+        return None
+    spec = {
+        "rid": rid, "uses_ids": int(dec._uses_ids), "payload_bytes": layout.payload_bytes,
+        "limited": int(compiled.limited), "mode": compiled.mode, "slot_rule": _SLOT_RULES[dec._slot_rule],
+        "id_as_key": int(any("contact_key" in flags for _, flags in compiled.reads)),
+        "check_valid": int(not dec._always_valid), "valid_inrange": int(dec._valid_inrange), "nsmu": int(dec._nsmu),
+        "valid_confidence": int(dec._valid_confidence), "ignore_duplicates": int(dec._ignore_duplicates),
+        "win8_ptp": int(dec._win8_ptp), "scan": _bits(layout.scan_time), "count": _bits(layout.contact_count),
+        "scan_modulus": compiled.scan_modulus, "linear": tuple(float(v) for v in compiled.linear),
+        "silence": float(dec.silence_timeout), "resync_after": RESYNC_AFTER_S, "max_drift": MAX_DRIFT_S,
+        "max_max_contacts": float(MAX_MAX_CONTACTS), "slots": slots,
+        "kind": compiled.kind, "device_id": dec.device_id, "live": dec._live, "seen_at": dec._seen_at,
+        "missed": dec._missed, "seen": compiled.state.seen, "state": dec._state, "stats": dec.stats,
+        "frame_state": compiled.state, "timebase": dec.timebase, "expire": dec._expire,
+        "settle": partial(dec._settle_unseen, compiled, rid), "fallback": MethodType(HidDecoder.feed, dec),
+        "contact_type": Contact, "frame_type": Frame,
+    }
+    return _framereader.FrameReader(spec)
+
+
 def _compile_layouts(digitizer: Digitizer, quirks: frozenset[str], overrides: Mapping[str, Any]) -> dict[int, _Compiled]:
     """Every contact report of the device, compiled for decoding, by report id."""
     layouts: dict[int, _Compiled] = {}
@@ -722,10 +808,11 @@ def _compile_layouts(digitizer: Digitizer, quirks: frozenset[str], overrides: Ma
         if header:
             compiled.header = compile_reader(header, {}, layout.payload_bytes, id_bytes)
             compiled.scan, compiled.count = compiled.header.values.get("scan"), compiled.header.values.get("count")
+        compiled.reads = [_slot_reads(slot, no_area, id_as_key) for slot in layout.slots]
         if all(plan[14:] == compiled.slots[0][14:] for plan in compiled.slots):  # the same unit conversions
-            reads = [_slot_reads(slot, no_area, id_as_key) for slot in layout.slots]
             compiled.uniform = compile_uniform(
-                [values for values, _ in reads], [flags for _, flags in reads], header, layout.payload_bytes, id_bytes
+                [values for values, _ in compiled.reads], [flags for _, flags in compiled.reads], header,
+                layout.payload_bytes, id_bytes,
             )
         compiled.linear = geometry.linear()
         compiled.need = layout.payload_bytes + id_bytes
@@ -784,6 +871,7 @@ def make_hid_decoder(
     overrides: dict | None = None,
     *,
     read_whole_reports: bool = True,
+    accelerate: bool = True,
 ) -> HidDecoder:
     """A decoder for the device with this report descriptor.
 
@@ -792,7 +880,8 @@ def make_hid_decoder(
     ``quirks`` (names, ``-NAME`` to drop one), ``release_timeout``, ``scan_time_unit_s``
     and ``max_contacts``. Raises DescriptorError when the device has no contact report.
     ``read_whole_reports=False`` reads every report slot by slot (the reference the fast
-    whole-report readers are tested against).
+    paths are tested against); ``accelerate=False`` keeps the fast paths in Python even
+    where the compiled frame reader is built.
     """
     options = dict(overrides or {})
     check_overrides(options)
@@ -802,7 +891,7 @@ def make_hid_decoder(
         extra = extra.replace(",", " ").split()
     quirks = quirks_for(digitizer, bus_number(info.bus), info.vendor_id, info.product_id, extra)
     max_contacts = int(options.get("max_contacts", digitizer.max_contacts))
-    decoder = HidDecoder(digitizer, device_id, quirks, options, max_contacts, read_whole_reports)
+    decoder = HidDecoder(digitizer, device_id, quirks, options, max_contacts, read_whole_reports, accelerate)
     if not decoder.decodable_report_ids:
         raise DescriptorError(f"{info.name}: the descriptor has no touch, pen or single-touch report fwd can decode")
     return decoder
