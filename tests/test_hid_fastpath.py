@@ -86,7 +86,8 @@ def test_the_fast_paths_are_taken(corpus: Path, accelerate: bool) -> None:
         for device in read_hid_recording(path):
             decoder = make_hid_decoder(device.descriptor, device.info, "dev", accelerate=accelerate)
             devices += 1
-            compiled_feeds += "FrameReader" in repr(decoder.feed)
+            compiled_feeds += decoder.implementation == "compiled"
+            assert decoder.implementation in ({"compiled"} if accelerate else {"python", "reference"})
             for compiled in decoder._layouts.values():
                 layouts += 1
                 fast += compiled.decode is not None

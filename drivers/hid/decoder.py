@@ -273,6 +273,14 @@ class HidDecoder:
     def max_contacts(self, value: int) -> None:
         self._state.max_contacts = value
 
+    @property
+    def implementation(self) -> str:
+        """Which path decodes this device's contact reports: "compiled" (the C frame
+        reader), "python" (whole-report readers in Python) or "reference" (slot by slot)."""
+        if "FrameReader" in repr(self.feed):
+            return "compiled"
+        return "python" if any(c.decode is not None for c in self._layouts.values()) else "reference"
+
     # -- RawDecoder --------------------------------------------------------------------
     def feed(self, t: float, data: bytes) -> list[Frame]:
         self.stats.reports += 1

@@ -59,4 +59,5 @@ class HidObserver:
             "undecodable_reports": sum(stats.undecodable.values()),
             "non_contact_reports": sum(stats.other_reports.values()),
             "quirks": ",".join(sorted(self.decoder.quirks)),
+            "implementation": self.decoder.implementation,
         }
