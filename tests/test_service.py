@@ -331,18 +331,14 @@ def test_fwd_run_keeps_one_device_going_while_the_other_is_retried_and_stops_cle
             # ... while the walker keeps publishing
             subscriber.until(lambda k, d, b: k == "contact" and d == "walker")
             assert sum(1 for k, d, _ in subscriber.messages if k == "contact" and d == "walker") > count_at_loss
-            sent = time.monotonic()
             process.send_signal(signal.SIGTERM)
-            returncode = process.wait(timeout=5)
-            took = time.monotonic() - sent
+            returncode = process.wait(timeout=RECV_TIMEOUT)  # a bound, not a timing: bench/sigterm_exit.py times it
         finally:
             if process.poll() is None:
                 process.kill()
                 process.wait()
     subscriber.drain()
     assert returncode == 0
-    print(f"SIGTERM to exit: {took:.3f} s")
-    assert took < 1.0, f"SIGTERM took {took:.2f} s"
     rec_states = subscriber.states("rec")
     assert rec_states[rec_states.index("closed"):][:3] == ["closed", "retrying", "open"]
     assert subscriber.states("walker")[-1] == "closed"  # subscribers are told
