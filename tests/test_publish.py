@@ -130,18 +130,30 @@ def test_run_subprocess_with_listen_and_sigterm(tmp_path: Path) -> None:
         [sys.executable, "-m", "fwd", "run", "--device", "sim:?type=walk&count=0&realtime=1&steps=4&gap=2.5", "--publish", endpoint],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
     )
+    listen = subprocess.Popen(
+        [sys.executable, "-m", "fwd", "listen", endpoint, "--json", "--check", "--connect-timeout", "60"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+    )
+    wanted = {"contact", "footprint", "performance", "device", "hb"}
+    kinds: set[str] = set()
     try:
-        listen = subprocess.run(
-            [sys.executable, "-m", "fwd", "listen", endpoint, "--json", "--check", "--seconds", "14", "--connect-timeout", "15"],
-            capture_output=True, text=True, env=env, timeout=30,
-        )
+        # read until every kind has arrived (bounded), not for a fixed window: a loaded
+        # machine starts the daemon later, it does not publish less
+        deadline = time.monotonic() + 90
+        assert listen.stdout is not None
+        for line in listen.stdout:
+            kinds.add(json.loads(line)["topic"].split(".")[2])
+            if wanted <= kinds or time.monotonic() > deadline:
+                break
     finally:
+        listen.send_signal(signal.SIGTERM)
+        _, listen_err = listen.communicate(timeout=20)
         daemon.send_signal(signal.SIGTERM)
-        out, err = daemon.communicate(timeout=10)
+        out, err = daemon.communicate(timeout=20)
+    assert wanted <= kinds, kinds
+    assert listen.returncode == 0, listen_err  # with --check: no invalid body, no seq gap
+    assert "schema:" not in listen_err and "gap:" not in listen_err, listen_err
     assert daemon.returncode == 0, err
-    assert listen.returncode == 0, listen.stderr
-    kinds = {json.loads(line)["topic"].split(".")[2] for line in listen.stdout.splitlines()}
-    assert {"contact", "footprint", "performance", "device", "hb"} <= kinds
     assert "footprint at" in out
 
 
