@@ -16,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-from fwd.drivers.hid import decoder as decoder_module
+from fwd.drivers.hid import fastpath
 from fwd.drivers.hid.decoder import make_hid_decoder
 from fwd.drivers.hid.hidrecorder import RecordedHidDevice, read_hid_recording
 from fwd.errors import FwdError
@@ -78,7 +78,7 @@ def main() -> int:
         return 1
     devices = load()
     rows = []
-    if decoder_module._framereader is not None:
+    if fastpath._framereader is not None:
         rows.append(("fwd", *run_fwd(devices)))
     else:
         print("the compiled frame reader is not built: fwd runs in pure Python only", file=sys.stderr)

@@ -1,8 +1,8 @@
 """The HID decoder's fast paths decode exactly as the slot-by-slot reference does.
 
-Two fast paths exist: the compiled frame reader (drivers/hid/_framereader.c, where it is
-built) and Python whole-report frame readers (drivers/hid/uniform.py and the decoder's
-frame reader). Both are optimisations only: on every corpus recording, and on random
+Two fast paths exist (drivers/hid/fastpath.py): the compiled frame reader (_framereader.c,
+where it is built) and Python whole-report frame readers (uniform.py and a closure per
+layout). Both are optimisations only: on every corpus recording, and on random
 reports against every corpus descriptor, each must give the same frames, the same errors
 and the same statistics as ``make_hid_decoder(..., read_whole_reports=False)``.
 """
@@ -17,7 +17,7 @@ from typing import Any
 
 import pytest
 
-from fwd.drivers.hid import decoder as decoder_module
+from fwd.drivers.hid import fastpath
 from fwd.drivers.hid.decoder import make_hid_decoder
 from fwd.drivers.hid.descriptor import parse_hex
 from fwd.drivers.hid.digitizer import Value
@@ -60,7 +60,7 @@ def _run(decoder: Any, reports: list[tuple[float, bytes]]) -> tuple[list[tuple],
 @pytest.fixture(params=["compiled", "python"])
 def accelerate(request: pytest.FixtureRequest) -> bool:
     """Each fast path in turn: the compiled frame reader, then the Python one."""
-    if request.param == "compiled" and decoder_module._framereader is None:
+    if request.param == "compiled" and fastpath._framereader is None:
         pytest.skip("the compiled frame reader is not built here (no C compiler at install?)")
     return request.param == "compiled"
 

@@ -5,7 +5,7 @@
  * and every slot, apply the hid-multitouch quirks, keep the live contacts, assemble and
  * emit frames. The pure-Python decoder is the reference; tests compare the two on every
  * corpus recording and on random reports. Nothing here parses descriptors or decides
- * policy: decoder.py compiles the layout into the spec this type is built from.
+ * policy: fastpath.py compiles the layout into the spec this type is built from.
  *
  * State stays in the decoder's Python objects (slots dataclasses), which this code reads
  * and writes in place through their member offsets, so both implementations share it and
@@ -930,7 +930,7 @@ static PyTypeObject FrameReaderType = {
     PyVarObject_HEAD_INIT(NULL, 0).tp_name = "fwd.drivers.hid._framereader.FrameReader",
     .tp_basicsize = sizeof(FrameReader),
     .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_HAVE_GC,
-    .tp_doc = "The HID decoder's hot path for one contact report layout (see decoder.py).",
+    .tp_doc = "The HID decoder's hot path for one contact report layout (see fastpath.py).",
     .tp_new = PyType_GenericNew,
     .tp_init = (initproc)FrameReader_init,
     .tp_dealloc = (destructor)FrameReader_dealloc,
@@ -940,7 +940,7 @@ static PyTypeObject FrameReaderType = {
 };
 
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_framereader",
-                                    "The HID decoder's hot path, compiled (optional; decoder.py is the reference).", -1,
+                                    "The HID decoder's hot path, compiled (optional; decoder.py is the reference, fastpath.py builds it).", -1,
                                     NULL};
 
 PyMODINIT_FUNC PyInit__framereader(void)
@@ -950,7 +950,7 @@ PyMODINIT_FUNC PyInit__framereader(void)
     PyObject *m = PyModule_Create(&module);
     if (m == NULL)
         return NULL;
-    /* decoder.py uses this module only when its spec format is the one compiled here, so a
+    /* fastpath.py uses this module only when its spec format is the one compiled here, so a
        stale build of an older checkout is ignored instead of misreading reports */
     if (PyModule_AddIntConstant(m, "SPEC_VERSION", 1) < 0) {
         Py_DECREF(m);
