@@ -32,7 +32,7 @@ def test_describe_json_of_a_hid_file_matches_the_oracle(oracle: dict, capsys: py
     assert (ours["vendor_id"], ours["product_id"]) == (0x04F3, 0x0125)
 
 
-def test_describe_accepts_hex_text_and_hex_files(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_describe_accepts_hex_text_and_hex_files(corpus: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     descriptor = read_hid_recording(ELAN)[0].descriptor
     hex_text = " ".join(f"{b:02x}" for b in descriptor)
     hex_file = tmp_path / "elan.txt"
@@ -45,7 +45,7 @@ def test_describe_accepts_hex_text_and_hex_files(tmp_path: Path, capsys: pytest.
     assert from_text["size"] == len(descriptor)
 
 
-def test_describe_datasheet_reads_like_one(capsys: pytest.CaptureFixture[str]) -> None:
+def test_describe_datasheet_reads_like_one(corpus: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["describe", str(ELAN)]) == 0
     text = capsys.readouterr().out
     assert "ELAN Touchscreen" in text
@@ -64,7 +64,7 @@ def test_describe_bad_input_is_one_clear_error(tmp_path: Path, capsys: pytest.Ca
     assert "no such file" in capsys.readouterr().err
 
 
-def test_devices_lists_a_fake_sysfs_tree(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_devices_lists_a_fake_sysfs_tree(corpus: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     recorded = read_hid_recording(ELAN)[0]
     device = tmp_path / "sys" / "class" / "hidraw" / "hidraw2" / "device"
     device.mkdir(parents=True)

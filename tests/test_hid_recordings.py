@@ -97,7 +97,7 @@ def test_undecodable_reports_are_counted_by_report_id(index: dict[str, dict]) ->
     assert dict(result.decoder.stats.undecodable) == {204: index[rel]["undecoded"]}
 
 
-def test_multi_device_file_yields_every_device() -> None:
+def test_multi_device_file_yields_every_device(corpus: Path) -> None:
     rel = "multitouch/win8/elan_04f3_300b.hid"
     devices = read_hid_recording(RECORDINGS / rel)
     assert len(devices) >= 1
