@@ -233,6 +233,7 @@ class HidDecoder:
         self._ignore_duplicates = "IGNORE_DUPLICATES" in q
         self._win8_ptp = "WIN8_PTP_BUTTONS" in q
         self._slot_rule = _slot_rule(q)
+        self._implementation = "reference"  # install_frame_readers says otherwise
         if read_whole_reports:
             from fwd.drivers.hid.fastpath import install_frame_readers  # it builds on this module
 
@@ -251,9 +252,7 @@ class HidDecoder:
     def implementation(self) -> str:
         """Which path decodes this device's contact reports: "compiled" (the C frame
         reader), "python" (whole-report readers in Python) or "reference" (slot by slot)."""
-        if "FrameReader" in repr(self.feed):
-            return "compiled"
-        return "python" if any(c.decode is not None for c in self._layouts.values()) else "reference"
+        return self._implementation
 
     # -- RawDecoder --------------------------------------------------------------------
     def feed(self, t: float, data: bytes) -> list[Frame]:

@@ -52,10 +52,12 @@ def install_frame_readers(dec: HidDecoder, accelerate: bool = True) -> None:
         entry = next(iter(readers.values()))
         entry.route(list(readers.values()))
         dec.feed = entry.feed  # type: ignore[method-assign]
+        dec._implementation = "compiled"
         return
     routes = {rid: (c.decode, c.need) for rid, c in dec._layouts.items() if c.decode is not None}
     if routes:
         dec.feed = _router(dec, routes)  # type: ignore[method-assign]  # one call less per report
+        dec._implementation = "python"
 
 
 def _uniform_frame_reader(dec: HidDecoder, compiled: _Compiled, rid: int) -> Callable[[float, bytes], list[Frame]]:
