@@ -20,7 +20,7 @@ TouchEventKind = Literal["down", "move", "up"]
 # Contact and Frame are built on every report and are treated as immutable values, but they
 # are not frozen: a frozen dataclass's __init__ sets each field through object.__setattr__,
 # measured here at 3.7 us per Contact against 0.6 us unfrozen. Derive changed copies with
-# dataclasses.replace, never by assignment.
+# dataclasses.replace (or Contact.restamped on hot paths), never by assignment.
 @dataclass(slots=True)
 class Contact:
     """One sampled ellipse of one touch."""
@@ -35,6 +35,24 @@ class Contact:
     pressure: float = NAN
     confidence: bool = True
     kind: ContactKind = "finger"
+
+    def restamped(self, id: int, t: float) -> Contact:  # noqa: A002 - the field's name
+        """This sample under another id at another time (the tracker's stable id, its
+        frame's time): ``dataclasses.replace(self, id=id, t=t)`` in 0.19 us instead of 1.7,
+        by setting every field on a bare instance. tests/test_tracker.py checks that
+        every field is copied."""
+        copy = object.__new__(Contact)
+        copy.id = id
+        copy.t = t
+        copy.x = self.x
+        copy.y = self.y
+        copy.major = self.major
+        copy.minor = self.minor
+        copy.angle = self.angle
+        copy.pressure = self.pressure
+        copy.confidence = self.confidence
+        copy.kind = self.kind
+        return copy
 
 
 @dataclass(slots=True)

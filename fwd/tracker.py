@@ -53,7 +53,7 @@ class Tracker:
                 kind = "down"
             else:
                 kind = "move"
-            sample = replace(contact, id=touch.id, t=frame.t)
+            sample = contact.restamped(touch.id, frame.t)
             touch.samples.append(sample)
             state.last_seen[contact.id] = frame.t
             events.append(TouchEvent(kind, sample, frame.device, touch))

@@ -37,3 +37,14 @@ def test_duplicate_ids_keep_first_and_time_never_goes_back() -> None:
     assert len(events) == 1 and events[0].contact.x == 1.0
     events = tracker.feed(frame(0.5, (0, 2.0)))
     assert events[0].contact.t == 1.0 and tracker.backwards_frames == 1
+
+
+def test_restamped_copies_every_field_but_id_and_time() -> None:
+    from dataclasses import fields, replace
+
+    original = Contact(7, 0.5, 10.0, 20.0, 3.0, 2.0, 0.25, 0.75, False, "pen")
+    copy = original.restamped(42, 1.5)
+    assert copy == replace(original, id=42, t=1.5)
+    assert copy is not original and original.id == 7 and original.t == 0.5
+    for f in fields(Contact):  # a field added to the model and not copied would be unset here
+        getattr(copy, f.name)
