@@ -125,24 +125,6 @@ static int put_double(PyObject *obj, Py_ssize_t off, double value)
     return 0;
 }
 
-static Py_ssize_t member_offset(PyObject *obj, const char *name)
-{
-    PyObject *descr = PyObject_GetAttrString((PyObject *)Py_TYPE(obj), name);
-    if (descr == NULL)
-        return -1;
-    if (!PyObject_TypeCheck(descr, &PyMemberDescr_Type)) {
-        Py_DECREF(descr);
-        PyErr_Format(PyExc_TypeError, "frame reader: %s.%s is not a slot", Py_TYPE(obj)->tp_name, name);
-        return -1;
-    }
-    PyMemberDef *member = ((PyMemberDescrObject *)descr)->d_member;
-    Py_ssize_t offset = member->type == Py_T_OBJECT_EX ? member->offset : -1;
-    Py_DECREF(descr);
-    if (offset < 0)
-        PyErr_Format(PyExc_TypeError, "frame reader: %s.%s is not an object slot", Py_TYPE(obj)->tp_name, name);
-    return offset;
-}
-
 static Py_ssize_t type_member_offset(PyTypeObject *type, const char *name)
 {
     PyObject *descr = PyObject_GetAttrString((PyObject *)type, name);
@@ -158,6 +140,11 @@ static Py_ssize_t type_member_offset(PyTypeObject *type, const char *name)
     if (offset < 0)
         PyErr_Format(PyExc_TypeError, "frame reader: %s.%s is not an object slot", type->tp_name, name);
     return offset;
+}
+
+static Py_ssize_t member_offset(PyObject *obj, const char *name)
+{
+    return type_member_offset(Py_TYPE(obj), name);
 }
 
 /* ---- report bits ------------------------------------------------------------------ */

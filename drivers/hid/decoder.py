@@ -25,7 +25,6 @@ from fwd.drivers.hid.extract import FlagSpec, Read, Reader, ValueIndex, compile_
 from fwd.drivers.hid.geometry import Geometry, build_geometry, check_overrides
 from fwd.drivers.hid.quirks import quirks_for
 from fwd.drivers.hid.timebase import Timebase
-from fwd.drivers.hid.uniform import UniformReport, compile_uniform
 from fwd.errors import DescriptorError, ReportError
 from fwd.model import NAN, Contact, ContactKind, DeviceInfo, Frame
 
@@ -129,18 +128,23 @@ class _SlotPlan(NamedTuple):
     az_min: int
     az_scale: float
 
+    @property
+    def conversions(self) -> tuple[float, float, int, float, int, float]:
+        """w_scale, h_scale, p_min, p_inv, az_min, az_scale: what slots must share to be
+        read alike."""
+        return self.w_scale, self.h_scale, self.p_min, self.p_inv, self.az_min, self.az_scale
+
 
 def _plan_slot(
     slot: SlotLayout,
+    reads: tuple[dict[str, Value], dict[str, Value]],
     geometry: Geometry,
-    no_area: bool,
     size_scale: float,
     payload_bytes: int,
     id_bytes: int,
-    id_as_key: bool,
 ) -> _SlotPlan:
     assert slot.x is not None and slot.y is not None
-    values, flags = _slot_reads(slot, no_area, id_as_key)
+    values, flags = reads  # _slot_reads
     pressure = values.get("pressure")
     reader = compile_reader(values, flags, payload_bytes, id_bytes)
     index, flag = reader.values.get, reader.flags.get
@@ -188,8 +192,7 @@ class _Compiled:
     linear: tuple[int, float, float, int, float, float] | None = None
     limited: bool = False  # CONTACT_CNT_ACCURATE: slots beyond the Contact Count are not read
     reads: list[tuple[dict[str, Value], dict[str, Value]]] = field(default_factory=list)  # per slot: values, flags
-    uniform: UniformReport | None = None  # the whole report in one reader call, when slots are alike
-    decode: Callable[[float, bytes], list[Frame]] | None = None  # its frame reader, then
+    decode: Callable[[float, bytes], list[Frame]] | None = None  # its fast reader (fastpath.py), if any
     listed_only: bool = False  # a complete frame lists every contact: the unlisted are gone
 
 
@@ -275,7 +278,7 @@ class HidDecoder:
             raise ReportError(
                 f"{self.device_id}: report {rid} has {payload} payload bytes, its layout needs {compiled.layout.payload_bytes}"
             )
-        if compiled.decode is not None:  # a uniform layout: its frame reader holds the hot path
+        if compiled.decode is not None:  # a fast reader holds the hot path (fastpath.py)
             return compiled.decode(t, data)
         last = self._state.last_report_host
         frames = self._expire(t) if last is not None and t - last > self.silence_timeout else []
@@ -561,20 +564,15 @@ def _compile_layouts(digitizer: Digitizer, quirks: frozenset[str], overrides: Ma
         id_bytes = 1 if digitizer.descriptor.uses_report_ids else 0
         # with the KEY rule and an identifier in every slot, keys are only compared
         id_as_key = _slot_rule(quirks) == "KEY" and all(slot.contact_id is not None for slot in layout.slots)
+        compiled.reads = [_slot_reads(slot, no_area, id_as_key) for slot in layout.slots]
         compiled.slots = [
-            _plan_slot(slot, geometry, no_area, size_scale, layout.payload_bytes, id_bytes, id_as_key)
-            for slot in layout.slots
+            _plan_slot(slot, reads, geometry, size_scale, layout.payload_bytes, id_bytes)
+            for slot, reads in zip(layout.slots, compiled.reads, strict=True)
         ]
-        header = {name: v for name, v in (("scan", layout.scan_time), ("count", layout.contact_count)) if v is not None}
+        header = _header_values(layout)
         if header:
             compiled.header = compile_reader(header, {}, layout.payload_bytes, id_bytes)
             compiled.scan, compiled.count = compiled.header.values.get("scan"), compiled.header.values.get("count")
-        compiled.reads = [_slot_reads(slot, no_area, id_as_key) for slot in layout.slots]
-        if all(plan[14:] == compiled.slots[0][14:] for plan in compiled.slots):  # the same unit conversions
-            compiled.uniform = compile_uniform(
-                [values for values, _ in compiled.reads], [flags for _, flags in compiled.reads], header,
-                layout.payload_bytes, id_bytes,
-            )
         compiled.linear = geometry.linear()
         compiled.need = layout.payload_bytes + id_bytes
         # NOT_SEEN_MEANS_UP, or an exact Contact Count (fwd's guard against the kernel's
@@ -586,6 +584,11 @@ def _compile_layouts(digitizer: Digitizer, quirks: frozenset[str], overrides: Ma
         compiled.mode = {"finger": _FINGER, "pen": _PEN, "mouse": _MOUSE}[layout.kind]
         layouts[rid] = compiled
     return layouts
+
+
+def _header_values(layout: InputLayout) -> dict[str, Value]:
+    """A report's Scan Time and Contact Count, those it has."""
+    return {name: v for name, v in (("scan", layout.scan_time), ("count", layout.contact_count)) if v is not None}
 
 
 def _slot_rule(quirks: frozenset[str]) -> str:

@@ -23,9 +23,10 @@ from functools import partial
 from types import MethodType
 from typing import Any
 
-from fwd.drivers.hid.decoder import _FINGER, _HALF_PI, _MOUSE, HidDecoder, _Compiled, _new
+from fwd.drivers.hid.decoder import _FINGER, _HALF_PI, _MOUSE, HidDecoder, _Compiled, _header_values, _new
 from fwd.drivers.hid.digitizer import MAX_MAX_CONTACTS, Value
 from fwd.drivers.hid.timebase import MAX_DRIFT_S, RESYNC_AFTER_S
+from fwd.drivers.hid.uniform import UniformReport, compile_uniform
 from fwd.model import NAN, Contact, Frame
 
 FRAMEREADER_SPEC_VERSION = 1  # the spec _compiled_frame_reader builds; the extension must match
@@ -46,8 +47,8 @@ def install_frame_readers(dec: HidDecoder, accelerate: bool = True) -> None:
         if reader is not None:
             readers[rid] = reader
             compiled.decode = reader.decode
-        elif compiled.uniform is not None:
-            compiled.decode = _uniform_frame_reader(dec, compiled, rid)
+        elif (uniform := _uniform_report(dec, compiled)) is not None:
+            compiled.decode = _uniform_frame_reader(dec, compiled, rid, uniform)
     if readers:
         entry = next(iter(readers.values()))
         entry.route(list(readers.values()))
@@ -60,14 +61,26 @@ def install_frame_readers(dec: HidDecoder, accelerate: bool = True) -> None:
         dec._implementation = "python"
 
 
-def _uniform_frame_reader(dec: HidDecoder, compiled: _Compiled, rid: int) -> Callable[[float, bytes], list[Frame]]:
+def _uniform_report(dec: HidDecoder, compiled: _Compiled) -> UniformReport | None:
+    """The whole-report reader of a layout whose slots are read alike, else None."""
+    first = compiled.slots[0].conversions
+    if any(plan.conversions != first for plan in compiled.slots):
+        return None
+    layout = compiled.layout
+    return compile_uniform(
+        [values for values, _ in compiled.reads], [flags for _, flags in compiled.reads], _header_values(layout),
+        layout.payload_bytes, 1 if dec._uses_ids else 0,
+    )
+
+
+def _uniform_frame_reader(
+    dec: HidDecoder, compiled: _Compiled, rid: int, u: UniformReport
+) -> Callable[[float, bytes], list[Frame]]:
     """The hot path for a layout whose report is read whole: header, slots, frame sync and
     emission in one function, every constant of the layout bound once, here. The rules are
     those of ``HidDecoder.feed`` and ``_read_slots`` (tests compare the two on every
     corpus recording); only how values are reached differs. It takes a report already
     routed, checked and counted."""
-    u = compiled.uniform
-    assert u is not None
     st = compiled.state
     live, seen_at, missed, stats, state = dec._live, dec._seen_at, dec._missed, dec.stats, dec._state
     frame_time, expire, silence = dec.timebase.frame_time, dec._expire, dec.silence_timeout
@@ -86,7 +99,7 @@ def _uniform_frame_reader(dec: HidDecoder, compiled: _Compiled, rid: int) -> Cal
     has_tip, has_in_range, has_confidence = u.tip is not None, u.in_range is not None, u.confidence is not None
     has_key = u.contact_key is not None
     cid_i, x_i, y_i, pressure_i, width_i, height_i, azimuth_i = u.contact_id, u.x, u.y, u.pressure, u.width, u.height, u.azimuth
-    w_scale, h_scale, p_min, p_inv, az_min, az_scale = compiled.slots[0][14:]
+    w_scale, h_scale, p_min, p_inv, az_min, az_scale = compiled.slots[0].conversions
     # which switch says the contact is down: Tip Switch, else a pointer's button, else In Range
     by_tip = has_tip and mode != _MOUSE
     by_button = mode == _MOUSE
@@ -258,7 +271,7 @@ def _compiled_frame_reader(dec: HidDecoder, compiled: _Compiled, rid: int) -> An
         if "contact_key" in fields:  # its identity is its value, in C
             fields["contact_id"] = fields.pop("contact_key")
         values.extend(fields.values())
-        slots.append(({name: _bits(v) for name, v in fields.items()}, plan[14:]))
+        slots.append(({name: _bits(v) for name, v in fields.items()}, plan.conversions))
     if compiled.linear is None or any(v is not None and v.size > 32 for v in values):
         return None
     spec = {
