@@ -20,6 +20,7 @@ from fwd.model import DeviceInfo, Frame
 
 Clock = Callable[[], float]
 RawSink = Callable[[float, str, bytes], None]
+ProblemSink = Callable[[str], None]
 
 
 @dataclass(slots=True)
@@ -27,6 +28,7 @@ class DriverStats:
     frames: int = 0
     reports: int = 0
     parse_errors: Counter[str] = field(default_factory=Counter)
+    #: frames the daemon could not take in time from a live source (it was overloaded)
     drops: int = 0
     last_error: str = ""
 
@@ -52,6 +54,8 @@ class Driver(ABC):
         self.clock = clock
         self.stats = DriverStats()
         self.raw_sink: RawSink | None = None
+        #: told of a problem that does not end the driver (e.g. its recording stopped)
+        self.on_problem: ProblemSink | None = None
         self._opened = False
         self._closed = False
 
@@ -104,6 +108,14 @@ class Driver(ABC):
         return False
 
     @property
+    def can_wait(self) -> bool:
+        """True when the source makes frames only as they are read (a recording, the
+        simulator): a busy reader slows it down and nothing is lost. A live source (a device,
+        a socket) goes on regardless; frames its reader cannot pass on are dropped and
+        counted in ``stats.drops``."""
+        return False
+
+    @property
     @abstractmethod
     def info(self) -> DeviceInfo: ...
 
@@ -126,6 +138,10 @@ class Driver(ABC):
     def labels(self) -> dict[str, Any]:
         """Labels a source knows about itself (replayed recordings, the simulator)."""
         return {}
+
+    def check_source(self) -> None:
+        """Checks that need the source but do not acquire it (a recording's header), for
+        ``fwd check-config``; raise :class:`fwd.errors.FwdError` naming the problem."""
 
     @classmethod
     def detect(cls) -> list[DeviceInfo]:

@@ -84,8 +84,18 @@ class ReplayDriver(Driver):
         return self._header
 
     @property
+    def can_wait(self) -> bool:
+        return True
+
+    @property
     def exhausted(self) -> bool:
         return self._source_done and not self._queue
+
+    def check_source(self) -> None:
+        """A ``.fwdrec`` header that would fail the device at run time fails the check now
+        (a file that is not there yet is left to run time)."""
+        if self.path.is_file() and self.path.suffix.lower() not in (".hid", *EVEMU_SUFFIXES):
+            RecordingReader(self.path).close()
 
     def _open(self) -> None:
         if not self.path.is_file():

@@ -96,6 +96,10 @@ class SimDriver(Driver):
         return {"type": s.type, "subject": s.subject, "finger_mm": s.finger_mm, "path": s.path}
 
     @property
+    def can_wait(self) -> bool:
+        return True
+
+    @property
     def exhausted(self) -> bool:
         return self._done and self._pending is None
 

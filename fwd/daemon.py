@@ -4,6 +4,12 @@ Each device is read by its own thread (a blocking or slow driver never stalls th
 frames arrive on one queue and the main thread runs the pure pipeline and publishes, so
 the ZeroMQ socket is used from one thread only. Time for idle detection is the device's
 stream time advanced by host time since its last frame.
+
+No source can starve the loop: each device may have at most ``DEVICE_BACKLOG`` frames
+waiting (a recording or the simulator then waits; a live source loses the frames, counted in
+its ``drops``), and one :meth:`Daemon.step` handles at most ``STEP_MESSAGES`` messages or
+``STEP_BUDGET_S`` seconds of work, so the caller's watchdog, signals and heartbeats keep
+their cadence under any input rate.
 """
 
 from __future__ import annotations
@@ -26,6 +32,11 @@ from fwd.publish import Publisher
 from fwd.segment import SegmenterOptions
 
 log = logging.getLogger("fwd.daemon")
+#: frames one device may have waiting for the work loop (a second or more of any digitizer)
+DEVICE_BACKLOG = 512
+#: messages one step handles at most, and its time budget: the rest waits for the next step
+STEP_MESSAGES = 256
+STEP_BUDGET_S = 0.1
 PerformanceHook = Callable[[Performance], None]
 EventHook = Callable[[str, str, dict[str, Any]], None]  # (kind, device, body)
 
@@ -34,7 +45,7 @@ EventHook = Callable[[str, str, dict[str, Any]], None]  # (kind, device, body)
 class _DeviceMessage:
     device: str
     frame: Frame | None = None
-    state: str = ""  # open / closed / lost / failed
+    state: str = ""  # open / closed / lost / failed; empty: a problem reported, state unchanged
     error: str = ""
 
 
@@ -50,6 +61,10 @@ class DeviceSlot:
     info: DeviceInfo | None = None
     #: set to stop this device's reader alone (the service drops a silent device)
     stop: threading.Event = field(default_factory=threading.Event)
+    #: a problem reported while the device was starting, published with the state it reaches
+    problem: str = ""
+    #: room for this device's frames in the inbox, so a flooding device cannot crowd out others
+    backlog: threading.BoundedSemaphore = field(default_factory=lambda: threading.BoundedSemaphore(DEVICE_BACKLOG))
 
 
 class Daemon:
@@ -72,11 +87,14 @@ class Daemon:
         self.driver_factory = driver_factory
         self.slots: dict[str, DeviceSlot] = {}
         self._uris = list(uris)
-        self._inbox: queue.Queue[_DeviceMessage] = queue.Queue(maxsize=10_000)
+        # unbounded itself: every device's frames in it are bounded by the device's backlog
+        self._inbox: queue.Queue[_DeviceMessage] = queue.Queue()
         self.stop_event = threading.Event()
         self.frames = 0
         self.performances = 0
         self.loop_iterations = 0
+        #: steps that ended on their bound with messages still waiting (the loop is overloaded)
+        self.busy_steps = 0
 
     # -- lifecycle ---------------------------------------------------------------------
     def start(self) -> None:
@@ -103,14 +121,19 @@ class Daemon:
         return 0
 
     def step(self, timeout: float) -> None:
-        """One iteration of the work loop: drain frames, tick idle devices, heartbeat."""
+        """One iteration of the work loop: bounded work on frames, tick idle devices, heartbeat."""
         self.loop_iterations += 1
         try:
             message = self._inbox.get(timeout=timeout)
         except queue.Empty:
             message = None
+        handled, budget_end = 0, self.clock() + STEP_BUDGET_S
         while message is not None:
             self._handle(message)
+            handled += 1
+            if handled >= STEP_MESSAGES or self.clock() >= budget_end:
+                self.busy_steps += not self._inbox.empty()
+                break
             try:
                 message = self._inbox.get_nowait()
             except queue.Empty:
@@ -156,8 +179,9 @@ class Daemon:
     def _start_reader(self, name: str, slot: DeviceSlot) -> None:
         assert slot.driver is not None
         slot.stop = threading.Event()
+        slot.driver.on_problem = lambda error: self._inbox.put(_DeviceMessage(name, error=error))
         slot.thread = threading.Thread(
-            target=self._reader, args=(name, slot.driver, slot.stop), daemon=True, name=f"fwd-{name}"
+            target=self._reader, args=(name, slot.driver, slot.stop, slot.backlog), daemon=True, name=f"fwd-{name}"
         )
         slot.thread.start()
 
@@ -167,24 +191,25 @@ class Daemon:
         for slot in self.slots.values():
             if slot.thread is not None:
                 slot.thread.join(timeout=1.0)
-        while not self._inbox.empty():
-            self._handle(self._inbox.get_nowait())
+        self._handle_waiting()
         for name, slot in self.slots.items():
             self._dispatch(name, slot, slot.pipeline.flush())
             if slot.driver is not None:
                 slot.driver.close()
+                self._handle_waiting()  # e.g. its recording could not be closed
             if slot.state not in ("closed", "failed", "lost"):
                 self._set_state(name, slot, "closed")
 
     # -- reader threads ----------------------------------------------------------------
-    def _reader(self, name: str, driver: Driver, stop: threading.Event) -> None:
+    def _reader(self, name: str, driver: Driver, stop: threading.Event, backlog: threading.BoundedSemaphore) -> None:
         try:
             driver.open()
             self._inbox.put(_DeviceMessage(name, state="open"))
             while not self.stop_event.is_set() and not stop.is_set():
                 frame = driver.read(0.1)
                 if frame is not None:
-                    self._inbox.put(_DeviceMessage(name, frame))
+                    if self._make_room(driver, stop, backlog):
+                        self._inbox.put(_DeviceMessage(name, frame))
                 elif driver.exhausted:
                     self._inbox.put(_DeviceMessage(name, state="closed"))
                     return
@@ -198,12 +223,33 @@ class Daemon:
             log.exception("%s: reader failed", name)
             self._inbox.put(_DeviceMessage(name, state="failed", error=f"{type(exc).__name__}: {exc}"))
 
+    def _make_room(self, driver: Driver, stop: threading.Event, backlog: threading.BoundedSemaphore) -> bool:
+        """Room for one more frame of this device: wait for it, or (live source) drop the frame."""
+        if not driver.can_wait:
+            if backlog.acquire(blocking=False):
+                return True
+            driver.stats.drops += 1
+            return False
+        while not backlog.acquire(timeout=0.1):
+            if self.stop_event.is_set() or stop.is_set():
+                return False
+        return True
+
     # -- main thread -------------------------------------------------------------------
+    def _handle_waiting(self) -> None:
+        while not self._inbox.empty():
+            self._handle(self._inbox.get_nowait())
+
     def _handle(self, message: _DeviceMessage) -> None:
         slot = self.slots[message.device]
         if message.frame is None:
-            self._set_state(message.device, slot, message.state, message.error)
+            if not message.state and slot.state == "starting":
+                slot.problem = message.error  # no state to publish it with yet: it goes with "open"
+                return
+            error, slot.problem = message.error or slot.problem, ""
+            self._set_state(message.device, slot, message.state or slot.state, error)
             return
+        slot.backlog.release()
         self.frames += 1
         slot.last_frame_t = message.frame.t
         slot.last_frame_host = self.clock()
@@ -266,11 +312,17 @@ class Daemon:
                                            "clip": analysis["animation_clip"]})
 
     def _set_state(self, name: str, slot: DeviceSlot, state: str, error: str = "") -> None:
+        changed = state != slot.state
         slot.state = state
         driver = slot.driver
-        if driver is not None and state == "open":
-            slot.info = driver.info
-            slot.pipeline.set_area(slot.info.width_mm, slot.info.height_mm)
+        if driver is not None and state == "open" and changed:
+            try:
+                slot.info = driver.info
+                slot.pipeline.set_area(slot.info.width_mm, slot.info.height_mm)
+            except Exception as exc:  # a bad device (e.g. a malformed recording header) is its own failure
+                slot.stop.set()
+                slot.info, slot.state, state = None, "failed", "failed"
+                error = f"{slot.uri}: unusable device description: {type(exc).__name__}: {exc}"
         info = slot.info or DeviceInfo(name=name, uri=slot.uri)
         stats = driver.stats.to_json() if driver is not None else {}
         if error:

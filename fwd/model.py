@@ -85,14 +85,44 @@ class DeviceInfo:
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> DeviceInfo:
+        """Raises ValueError naming the field when a value has the wrong type (e.g. from a
+        recording's header), so a bad description fails where it is read, not downstream."""
+        if not isinstance(data, dict):
+            raise ValueError(f"device must be an object, got {data!r}")
         known = {f.name for f in fields(cls)}
         values = {k: v for k, v in data.items() if k in known}
         for key in ("width_mm", "height_mm", "report_rate_hz"):
             if values.get(key) is None:
                 values.pop(key, None)
-        if "backends" in values:
-            values["backends"] = tuple(values["backends"] or ())
+        backends = values.get("backends") or ()
+        if isinstance(backends, list | tuple):
+            values["backends"] = tuple(backends)
+        for key, value in values.items():
+            if not _INFO_CHECKS[key](value):
+                raise ValueError(f"device.{key} must be {_INFO_WANTED[key]}, got {value!r}")
         return cls(**values)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+_INFO_CHECKS: dict[str, Any] = {
+    "name": lambda v: isinstance(v, str), "uri": lambda v: isinstance(v, str), "bus": lambda v: isinstance(v, str),
+    "vendor_id": _is_int, "product_id": _is_int, "max_contacts": _is_int,
+    "width_mm": _is_number, "height_mm": _is_number, "report_rate_hz": _is_number,
+    "node": lambda v: v is None or isinstance(v, str),
+    "backends": lambda v: isinstance(v, tuple) and all(isinstance(b, str) for b in v),
+}
+_INFO_WANTED = {key: "text" for key in ("name", "uri", "bus")} | {
+    key: "a whole number" for key in ("vendor_id", "product_id", "max_contacts")
+} | {key: "a number" for key in ("width_mm", "height_mm", "report_rate_hz")} | {
+    "node": "text or null", "backends": "a list of text",
+}
 
 
 @dataclass(frozen=True, slots=True)

@@ -105,9 +105,19 @@ class RecordingWriter:
 
     def close(self) -> None:
         if not self._file.closed:
-            self._file.flush()
-            os.fsync(self._file.fileno())
+            try:
+                self._file.flush()
+                os.fsync(self._file.fileno())
+            finally:
+                self._file.close()
+
+    def abandon(self) -> None:
+        """Close after a write failed (e.g. a full disk): what reached the disk stays, a torn
+        last line included, which readers skip; nothing more is tried."""
+        try:
             self._file.close()
+        except OSError:
+            pass  # the buffered rest cannot be written either
 
     def __enter__(self) -> RecordingWriter:
         return self

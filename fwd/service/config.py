@@ -79,7 +79,8 @@ def device_uri(value: str) -> str | None:
 
 
 def _driver_accepts(uri: Any) -> str | None:
-    """Construct (never open) the driver so its parameters are checked now, not at run time.
+    """Construct (never open) the driver so its parameters (and a recording's header) are checked
+    now, not at run time.
 
     A driver whose optional dependency is missing is left to run time, where opening it
     reports the extra to install.
@@ -92,7 +93,7 @@ def _driver_accepts(uri: Any) -> str | None:
     except DriverUnavailable:
         return None
     try:
-        driver_class(uri)
+        driver_class(uri).check_source()
     except FwdError as exc:
         return str(exc)
     except (TypeError, ValueError) as exc:

@@ -4,7 +4,9 @@
 loop needs no knowledge of configuration: the device id comes from ``name``, frames are
 rescaled, rotated and flipped into table coordinates, quirks reach HID drivers as their
 ``quirks`` URI parameter, and with recording enabled every session is written to a
-``.fwdrec`` file (raw records when the source has them, frames otherwise).
+``.fwdrec`` file (raw records when the source has them, frames otherwise). A recording that
+cannot be written (a full disk, a removed folder) stops alone: the device goes on unrecorded
+and says why through ``on_problem``.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from fwd.service.orient import Orientation, Orienter
 log = logging.getLogger("fwd.service.devices")
 HID_SCHEMES = ("hidraw", "hidapi", "usb")
 DriverFactory = Callable[[str], Driver]
+WriterFactory = Callable[[Path, RecordingHeader], RecordingWriter]
 
 
 def effective_uri(device: DeviceSettings) -> str:
@@ -51,6 +54,7 @@ class ConfiguredDriver(Driver):
         recording_dir: Path | None = None,
         wall_clock: Callable[[], float] = time.time,
         labels: Mapping[str, Any] | None = None,
+        writer: WriterFactory = RecordingWriter,
     ) -> None:
         super().__init__(inner.uri, clock=inner.clock)
         self.inner = inner
@@ -60,6 +64,7 @@ class ConfiguredDriver(Driver):
         self.wall_clock = wall_clock
         self.extra_labels = dict(labels or {})
         self.recording: RecordingWriter | None = None
+        self._writer = writer
         self._orienter: Orienter | None = None
         self.orientation = Orientation(
             settings.width_mm, settings.height_mm, settings.rotation, settings.flip_x, settings.flip_y
@@ -81,6 +86,10 @@ class ConfiguredDriver(Driver):
         return self.inner.exhausted
 
     @property
+    def can_wait(self) -> bool:
+        return self.inner.can_wait
+
+    @property
     def hid_descriptor(self) -> bytes | None:
         return self.inner.hid_descriptor
 
@@ -97,16 +106,23 @@ class ConfiguredDriver(Driver):
         self.inner.open()
         self._orienter = Orienter(self.orientation, self.inner.info)
         if self.recording_dir is not None:
-            self._start_recording(self.recording_dir)
+            try:
+                self._start_recording(self.recording_dir)
+            except OSError as exc:
+                self._recording_failed(exc, self.recording_dir)
 
     def _close(self) -> None:
         try:
             self.inner.close()
         finally:
-            if self.recording is not None:
-                self.recording.close()
-                log.info("%s: recording %s closed (%d records)", self.device_id, self.recording.path,
-                         self.recording.records)
+            recording = self.recording
+            if recording is not None:
+                try:
+                    recording.close()
+                except OSError as exc:
+                    self._recording_failed(exc, recording.path)
+                else:
+                    log.info("%s: recording %s closed (%d records)", self.device_id, recording.path, recording.records)
 
     def read(self, timeout: float | None = None) -> Frame | None:
         # the inner driver owns the deadline and counts frames in the shared statistics
@@ -119,7 +135,10 @@ class ConfiguredDriver(Driver):
         if frame is None:
             return None
         if self.recording is not None and self.inner.stats.reports == 0:
-            self.recording.write_frame(frame)  # sources without raw records are recorded as frames
+            try:
+                self.recording.write_frame(frame)  # sources without raw records are recorded as frames
+            except OSError as exc:
+                self._recording_failed(exc, self.recording.path)
         assert self._orienter is not None
         return self._orienter.frame(frame, self.device_id)
 
@@ -136,12 +155,27 @@ class ConfiguredDriver(Driver):
             self.inner.hid_descriptor,
             dict(decoder) if isinstance(decoder, dict) else {},
         )
-        self.recording = RecordingWriter(path, header)
+        self.recording = self._writer(path, header)
         log.info("%s: recording to %s", self.device_id, path)
+
+    def _recording_failed(self, exc: OSError, where: Path) -> None:
+        """Stop recording (what was written stays readable); the device itself goes on."""
+        recording, self.recording = self.recording, None
+        if recording is not None:
+            recording.abandon()
+        problem = f"recording stopped: {where}: {exc.strerror or exc}"
+        self.stats.last_error = problem
+        if self.on_problem is not None:
+            self.on_problem(problem)  # the daemon publishes it and writes the journal line
+        else:
+            log.error("%s: %s (the device goes on, unrecorded)", self.device_id, problem)
 
     def _forward_raw(self, t: float, kind: str, data: bytes) -> None:
         if self.recording is not None:
-            self.recording.write_raw(t, kind, data)
+            try:
+                self.recording.write_raw(t, kind, data)
+            except OSError as exc:
+                self._recording_failed(exc, self.recording.path)
         if self.raw_sink is not None:
             self.raw_sink(t, kind, data)
 
@@ -151,12 +185,13 @@ def configured_driver_factory(
     recording_dir: Path | None,
     make: DriverFactory = open_driver,
     labels: Mapping[str, Any] | None = None,
+    writer: WriterFactory = RecordingWriter,
 ) -> DriverFactory:
     """A factory the daemon calls with a configured URI to get a fresh configured driver."""
     by_uri = {d.uri: d for d in devices}
 
     def factory(uri: str) -> Driver:
         settings = by_uri.get(uri) or DeviceSettings(uri=uri)
-        return ConfiguredDriver(make(effective_uri(settings)), settings, recording_dir, labels=labels)
+        return ConfiguredDriver(make(effective_uri(settings)), settings, recording_dir, labels=labels, writer=writer)
 
     return factory
