@@ -65,3 +65,16 @@ def test_literal_paper_method_fails_to_converge_in_turns(results: list) -> None:
     assert len(stuck) >= len(turning) // 2
     straight = [r for r in results if r[0].group == "straight_walk"]
     assert all(r[1]["cpa_paper"][1] == 1 for r in straight)
+
+
+def test_leave_one_clip_out_picks_the_setting_best_on_the_other_clips() -> None:
+    from fwd.analysis.mocap import leave_one_clip_out
+
+    # setting 0 suits clips 0 and 1, setting 1 only clip 2 (which it suits a lot)
+    errors = np.array([[0.1, 0.3], [0.1, 0.3], [0.9, 0.0]])
+    chosen, held_out = leave_one_clip_out(errors)
+    # without clip 0: means (0.5, 0.15) -> 1; without clip 1: the same; without clip 2: (0.1, 0.3) -> 0
+    assert chosen.tolist() == [1, 1, 0]
+    assert held_out.tolist() == pytest.approx([0.3, 0.3, 0.9])
+    with pytest.raises(ValueError):
+        leave_one_clip_out(errors[:1])

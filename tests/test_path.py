@@ -213,3 +213,18 @@ def test_pivot_on_a_double_stance_is_a_corner() -> None:
     assert path.projected[5].tolist() == [190.0, 0.0]
     assert np.abs(path.projected[:5, 1]).max() < 4.0  # the east leg stays near its midline (feet at ±10)
     assert np.abs(path.projected[6:, 0] - 190.0).max() < 4.0  # and the north leg near its own
+
+
+def test_distance_to_polyline_matches_every_segment_by_brute_force() -> None:
+    rng = np.random.default_rng(3)
+    angle = np.linspace(0.0, 6.0 * math.pi, 900)  # a dense spiral that passes near itself
+    points = np.column_stack((angle * np.cos(angle), angle * np.sin(angle))) * 10.0
+    points[400:420] += rng.normal(0.0, 3.0, (20, 2))  # and a kinked stretch with long segments
+    query = rng.uniform(-200.0, 200.0, (300, 2))
+    a, ab = points[:-1], np.diff(points, axis=0)
+    rel = query[:, None, :] - a[None]
+    t = np.clip((rel * ab).sum(axis=2) / (ab**2).sum(axis=1), 0.0, 1.0)
+    brute = np.sqrt(((rel - t[..., None] * ab) ** 2).sum(axis=2)).min(axis=1)
+    assert np.allclose(distance_to_polyline(points, query), brute, rtol=0.0, atol=1e-9)
+    assert distance_to_polyline(points[:1], query[:2]).tolist() == pytest.approx(
+        np.linalg.norm(query[:2] - points[0], axis=1).tolist())

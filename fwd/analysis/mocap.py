@@ -21,6 +21,8 @@ from fwd.model import Contact, Footprint, Performance, Touch
 
 FINGER_MM = 75.0
 GROUPS = ("straight_walk", "turning_walk", "jog_run", "turn_sessions", "jumps")
+# Clip classes by gait and path shape (march and sneak count as walks).
+CLASSES = ("walk straight", "walk turn", "jog/run straight", "jog/run turn", "jumps")
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,6 +51,14 @@ class MocapClip:
     @property
     def turning(self) -> bool:
         return any(tag.startswith(("turn", "curve")) for tag in self.tags)
+
+    @property
+    def path_class(self) -> str:
+        """One of CLASSES: the gait (walk, jog/run, jump) and whether the clip turns."""
+        if self.type.startswith("jump"):
+            return "jumps"
+        gait = "jog/run" if self.type in ("jog", "run") else "walk"
+        return f"{gait} {'turn' if self.turning else 'straight'}"
 
 
 def clip_group(kind: str, tags: tuple[str, ...]) -> str:
@@ -115,13 +125,27 @@ def path_error(clip: MocapClip, estimate: PathEstimate, finger_mm: float = FINGE
 NO_LEAN = "default_no_lean"  # ablation: the default estimator without its lean into turns
 
 
-def evaluate_clip(clip: MocapClip, methods: tuple[str, ...]) -> dict[str, tuple[float, int]]:
-    """Error (finger lengths) and iterations of each method on one clip."""
+def evaluate_clip(clip: MocapClip, methods: tuple[str, ...]) -> dict[str, tuple[float, int, bool]]:
+    """Error (finger lengths), iterations and convergence of each method on one clip."""
     results = {}
     for method in methods:
         if method == NO_LEAN:
             estimate = estimate_path(clip.footprints, "default", lean_time_s2=0.0)
         else:
             estimate = estimate_path(clip.footprints, method)
-        results[method] = (path_error(clip, estimate), estimate.iterations)
+        results[method] = (path_error(clip, estimate), estimate.iterations, estimate.converged)
     return results
+
+
+def leave_one_clip_out(errors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cross-validate settings: ``errors[c, g]`` is clip c's error at setting g.
+
+    For each clip, the setting with the lowest mean error on all the other clips, and the
+    left-out clip's error at it. Returns (chosen setting per clip, error per clip).
+    """
+    errors = np.asarray(errors, dtype=float)
+    if len(errors) < 2:
+        raise ValueError("leave-one-clip-out needs at least two clips")
+    others = (errors.sum(axis=0)[None, :] - errors) / (len(errors) - 1)
+    chosen = np.argmin(others, axis=1)
+    return chosen, errors[np.arange(len(errors)), chosen]

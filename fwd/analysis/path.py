@@ -144,17 +144,39 @@ def _project_polyline(points: np.ndarray, query: np.ndarray) -> np.ndarray:
 
 
 def distance_to_polyline(points: np.ndarray, query: np.ndarray) -> np.ndarray:
-    """Distance of each query point (M x 2) to the polyline ``points`` (N x 2)."""
+    """Distance of each query point (M x 2) to the polyline ``points`` (N x 2), exactly.
+
+    The segments whose midpoints are nearest each query are measured exactly; a query whose
+    k-th candidate might still hide a nearer segment (its midpoint distance minus the
+    longest half segment is below the best found) is measured against every segment.
+    """
+    query = np.asarray(query, dtype=float).reshape(-1, 2)
     if len(points) == 1:
         return np.linalg.norm(query - points[0], axis=1)
-    a, b = points[:-1], points[1:]
-    ab = b - a
-    ab2 = np.maximum((ab**2).sum(axis=1), 1e-18)
-    out = np.empty(len(query))
-    for i, point in enumerate(query):
-        t = np.clip(((point - a) * ab).sum(axis=1) / ab2, 0.0, 1.0)
-        out[i] = math.sqrt(((a + t[:, None] * ab - point) ** 2).sum(axis=1).min())
-    return out
+    from scipy.spatial import cKDTree  # only the accuracy benchmark measures many points
+
+    a, ab = points[:-1], np.diff(points, axis=0)
+    k = min(_CANDIDATE_SEGMENTS, len(a))
+    mid_distance, index = cKDTree(a + 0.5 * ab).query(query, k=k)
+    index = index.reshape(len(query), k)
+    best = _segment_distances(query[:, None, :], a[index], ab[index]).min(axis=1)
+    reach = 0.5 * float(np.sqrt((ab**2).sum(axis=1)).max())
+    unsure = np.asarray(mid_distance).reshape(len(query), k)[:, -1] - reach < best
+    if k < len(a) and unsure.any():
+        rows = np.flatnonzero(unsure)
+        best[rows] = [_segment_distances(query[i][None, None, :], a[None], ab[None]).min() for i in rows]
+    return best
+
+
+_CANDIDATE_SEGMENTS = 16
+
+
+def _segment_distances(query: np.ndarray, a: np.ndarray, ab: np.ndarray) -> np.ndarray:
+    """Distance from each query (..., 1, 2) to segments a -> a + ab (..., S, 2)."""
+    ab2 = np.maximum((ab**2).sum(axis=-1), 1e-18)
+    rel = query - a
+    t = np.clip((rel * ab).sum(axis=-1) / ab2, 0.0, 1.0)
+    return np.sqrt(((rel - t[..., None] * ab) ** 2).sum(axis=-1))
 
 
 # --- degenerate inputs -------------------------------------------------------------------
