@@ -9,10 +9,13 @@ from __future__ import annotations
 import importlib
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from fwd import wire
 from fwd.model import Performance, json_value
+
+if TYPE_CHECKING:
+    from fwd.motion.world import WorldScale
 
 DEFAULT_FINGER_MM = 75.0  # a typical adult index/middle finger; calibrate for real users
 
@@ -39,8 +42,11 @@ def _stage(module: str, name: str) -> Callable[..., Any] | None:
         return None
 
 
-def make_analyzer(finger_mm: float | None = None, model: Any = None, animate: bool = False) -> Callable[[Performance], None]:
-    """A hook that analyses one performance in place (``perf.analysis``)."""
+def make_analyzer(
+    finger_mm: float | None = None, model: Any = None, animate: bool = False, world: WorldScale | None = None,
+) -> Callable[[Performance], None]:
+    """A hook that analyses one performance in place (``perf.analysis``); the animation's
+    JSON clip is in ``world`` (human scale by default)."""
     analyze = _stage("fwd.analysis", "analyze_performance")
 
     def run(perf: Performance) -> None:
@@ -51,12 +57,12 @@ def make_analyzer(finger_mm: float | None = None, model: Any = None, animate: bo
         if analyze is not None and perf.footprints:
             perf.analysis.update(analyze(perf, finger, model))
         if animate:
-            _animate(perf, finger)
+            _animate(perf, finger, world)
 
     return run
 
 
-def _animate(perf: Performance, finger_mm: float) -> None:
+def _animate(perf: Performance, finger_mm: float, world: WorldScale | None) -> None:
     animate = _stage("fwd.motion.edit", "animate_along_path")
     path = perf.analysis.get("path")
     if animate is None or not path or len(path.get("points", [])) < 2 or "type" not in perf.analysis:
@@ -71,5 +77,5 @@ def _animate(perf: Performance, finger_mm: float) -> None:
         perf.analysis["animation"] = {"error": str(exc)}
         return
     perf.analysis["animation"] = animation.summary()
-    perf.analysis["animation_clip"] = animation.to_json()
+    perf.analysis["animation_clip"] = animation.to_json() if world is None else animation.to_json(world)
     perf.analysis["_animation"] = animation

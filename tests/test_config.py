@@ -229,3 +229,18 @@ def test_check_config_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert capsys.readouterr().err == (
         f"fwd check-config: error: {bad}:2: unknown key 'log_levle' in [service]; did you mean 'log_level'?\n"
     )
+
+
+def test_motion_world_scale_settings() -> None:
+    settings = parse_settings('[motion]\nscale = "finger"\nhuman_leg_m = 0.9\norigin_mm = [500, 310]\n', SRC)
+    assert (settings.motion.scale, settings.motion.human_leg_m, settings.motion.origin_mm) == ("finger", 0.9, (500.0, 310.0))
+    assert Settings().motion.scale == "human"
+    assert error_of('[motion]\nscale = "giant"\n') == (
+        "/etc/fwd/fwd.toml:2: motion.scale: must be one of 'human', 'finger'; got 'giant'"
+    )
+    assert error_of("[motion]\norigin_mm = [1, 2, 3]\n") == (
+        "/etc/fwd/fwd.toml:2: motion.origin_mm: must be a table point [x, y] in mm, got 3 numbers"
+    )
+    assert error_of("[motion]\nhuman_leg_m = 82\n") == (
+        "/etc/fwd/fwd.toml:2: motion.human_leg_m: must be between 0.1 and 5, got 82.0"
+    )

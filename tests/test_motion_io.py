@@ -48,7 +48,7 @@ def test_json_clip_rebuilds_the_same_pose(walk) -> None:
         else:
             rot[j] = quat.multiply(rot[p], rotations[j])
             pos[j] = pos[p] + quat.rotate(rot[p], offsets[j])
-    _, expected = forward_kinematics(walk.clip)
+    _, expected = forward_kinematics(walk.world_clip())
     assert np.abs(pos - expected[5]).max() < 1e-5
 
 
@@ -56,8 +56,38 @@ def test_bvh_output_reads_back_in_metres(walk) -> None:
     again = read_bvh(walk.to_bvh(), unit_to_m=1.0)
     assert again.frame_count == walk.clip.frame_count
     _, a = forward_kinematics(again)
-    _, b = forward_kinematics(walk.clip)
+    _, b = forward_kinematics(walk.world_clip())
     assert np.abs(a - b).max() < 1e-5
+
+
+def test_outputs_are_at_human_scale_by_default(walk) -> None:
+    from fwd.motion.skeleton import leg_length
+    from fwd.motion.world import WorldScale
+
+    data = walk.to_json()
+    assert data["scale"] == "human" and data["leg_m"] == pytest.approx(0.82)
+    assert data["metres_per_table_mm"] == pytest.approx(0.82 / 80.0)
+    human = read_bvh(walk.to_bvh())  # unit detection sees a person in metres
+    assert human.meta["unit_to_m"] == 1.0
+    assert leg_length(human.skeleton) == pytest.approx(0.82, rel=1e-4)
+    # the root travels the table path times leg / finger: 300 mm of table -> 3.075 m
+    _, pos = forward_kinematics(human)
+    travelled = np.ptp(pos[:, 0, 2])
+    _, finger_pos = forward_kinematics(walk.clip)
+    assert travelled == pytest.approx(np.ptp(finger_pos[:, 0, 2]) * 1000 * 0.82 / 80.0, rel=1e-4)
+    assert 2.4 < travelled < 3.6
+    centimetres = read_bvh(walk.to_bvh(unit="cm"), unit_to_m=0.01)
+    assert np.abs(forward_kinematics(centimetres)[1] - pos).max() < 1e-5
+    # finger scale is the table itself, in metres: the old output
+    finger = walk.to_json(WorldScale("finger"))
+    assert finger["scale"] == "finger" and finger["metres_per_table_mm"] == pytest.approx(0.001)
+    assert np.allclose([f["root_position"] for f in finger["frames"]], walk.clip.positions[:, 0], atol=1e-6)
+    # a chosen leg and origin: the table point (250, 450) lands on the world origin
+    moved = walk.to_json(WorldScale("human", human_leg_m=1.0, origin_mm=(250.0, 450.0)))
+    first = np.array(moved["frames"][0]["root_position"])
+    assert moved["metres_per_table_mm"] == pytest.approx(1.0 / 80.0)
+    expected_xz = (walk.clip.positions[0, 0, [0, 2]] * 1000 - [250.0, 450.0]) / 80.0
+    assert first[[0, 2]] == pytest.approx(expected_xz, abs=1e-5)
 
 
 def test_preview_png_is_written(tmp_path: Path, walk) -> None:

@@ -16,6 +16,7 @@ from fwd.cli._common import print_json, source_uri
 from fwd.errors import ConfigError, FwdError, MotionError
 from fwd.model import Performance, json_value
 from fwd.motion.types import LOCOMOTION_TYPES
+from fwd.motion.world import BVH_UNITS, SCALES, WorldScale
 
 if TYPE_CHECKING:
     from fwd.motion.skeleton import Clip
@@ -27,18 +28,27 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "animate", help="edit a full-body animation along each performance's path",
         description="Estimate each performance's path, classify its locomotion type (or take --type), "
-        "edit the canonical clip of that type along the path with the character's leg length equal to "
-        "the finger length, and write BVH (metres, Y up; X = table x, Z = table y) or a JSON clip. "
+        "edit the canonical clip of that type along the path, and write BVH or a JSON clip (Y up; X = table x, "
+        "Z = table y). By default the character has human scale (a 0.82 m leg, or --human-leg-m) and one table "
+        "millimetre is leg / finger length metres, as engines and animation tools expect; --scale finger "
+        "keeps the leg equal to the finger (one table mm = one mm), overlaying the table. BVH numbers are "
+        "metres (--bvh-unit cm for tools that assume centimetres). "
         "SOURCE is a recording / device URI or a footprints JSON file {\"footprints\": [{x, y, t_down, t_up}]}. "
         "With several performances, OUT gets a -2, -3, ... suffix for the second and later ones.",
         epilog="examples:\n  fwd animate walk.fwdrec -o walk.bvh --preview walk.png\n"
-        "  fwd animate steps.json --type jog --finger-mm 80 -o jog.json",
+        "  fwd animate steps.json --type jog --finger-mm 80 -o jog.json\n"
+        "  fwd animate walk.fwdrec -o walk.bvh --bvh-unit cm          (MotionBuilder, Maya)",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("source", metavar="SOURCE", help="recording, device URI or footprints JSON file")
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.bvh|OUT.json")
     parser.add_argument("--type", choices=LOCOMOTION_TYPES, help="locomotion type (default: classified)")
     parser.add_argument("--finger-mm", type=float, metavar="F", help="finger length in mm (default: recording label, else 75)")
+    parser.add_argument("--scale", choices=SCALES, default="human",
+                        help="human: a person's leg (default); finger: leg = finger length, table millimetres")
+    parser.add_argument("--human-leg-m", type=float, metavar="M",
+                        help="the character's leg at human scale (default: the clip's own, 0.82 m)")
+    parser.add_argument("--bvh-unit", choices=tuple(BVH_UNITS), default="m", help="unit of BVH numbers (default m)")
     parser.add_argument("--clip", type=Path, metavar="FILE.bvh", help="edit this BVH clip instead of the canonical one")
     parser.add_argument("--loop", metavar="START:STOP", help="loop frame range of --clip (default: searched)")
     parser.add_argument("--clips", type=Path, metavar="FOLDER", help="a clip library folder with clips.json")
@@ -60,6 +70,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"output {args.output} must end in .bvh or .json")
     if args.finger_mm is not None and not (math.isfinite(args.finger_mm) and args.finger_mm > 0):
         raise ConfigError(f"--finger-mm must be a positive number, got {args.finger_mm}")
+    world = _world(args)
     from fwd.motion.edit import animate_along_path
 
     performances = _performances(args.source)
@@ -75,9 +86,9 @@ def run(args: argparse.Namespace) -> int:
         out = _numbered(args.output, number)
         out.parent.mkdir(parents=True, exist_ok=True)
         if out.suffix.lower() == ".bvh":
-            out.write_text(animation.to_bvh())
+            out.write_text(animation.to_bvh(world, args.bvh_unit))
         else:
-            out.write_text(json.dumps(json_value(animation.to_json())) + "\n")
+            out.write_text(json.dumps(json_value(animation.to_json(world))) + "\n")
         summary = animation.summary()
         preview = None
         if args.preview:
@@ -88,6 +99,15 @@ def run(args: argparse.Namespace) -> int:
         _report(number, job.kind, finger, out, preview, summary, args.json)
         written += 1
     return 0 if written else 1
+
+
+def _world(args: argparse.Namespace) -> WorldScale:
+    leg = args.human_leg_m
+    if leg is not None and not (math.isfinite(leg) and 0.1 <= leg <= 5.0):
+        raise ConfigError(f"--human-leg-m must be a leg length in metres (0.1 to 5), got {leg}")
+    if leg is not None and args.scale == "finger":
+        raise ConfigError("--human-leg-m applies to --scale human")
+    return WorldScale(args.scale, leg)
 
 
 def _performances(source: str) -> list[Performance]:

@@ -30,7 +30,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Simulate one finger-walking performance of each locomotion type (some turning), record each "
         "to a .fwdrec file, replay it through the pipeline (tracking, segmentation, path, features, "
         "classification, motion editing where available) and print a table. Outputs (recordings, JSON results, "
-        "BVH animations and previews when motion is available) go to ./fwd-demo/.",
+        "BVH animations at human scale in metres and previews when motion is available) go to ./fwd-demo/.",
         epilog="example:\n  fwd demo --finger-mm 80 --seed 3",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

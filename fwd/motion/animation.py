@@ -20,14 +20,16 @@ from fwd.motion.metrics import (
 )
 from fwd.motion.paths import table_to_world
 from fwd.motion.skeleton import Clip
+from fwd.motion.world import BVH_UNITS, WorldScale
 
 JSON_DECIMALS = 6
 
 
 @dataclass
 class Animation:
-    """``clip`` is in metres of the table world (X = table x, Z = table y, Y up) at the
-    user's scale; ``scale`` = animation metres per metre of the source clip."""
+    """``clip`` is in metres of the table world (X = table x, Z = table y, Y up) at finger
+    scale (leg = finger); ``scale`` = animation metres per metre of the source clip. The
+    BVH and JSON forms are in the output world of a :class:`WorldScale` (human by default)."""
 
     clip: Clip
     path_xy_mm: np.ndarray
@@ -43,15 +45,26 @@ class Animation:
             self._geometry = ClipGeometry.of(self.clip)
         return self._geometry
 
-    def to_bvh(self) -> str:
-        return write_bvh(self.clip)
+    @property
+    def finger_mm(self) -> float:
+        return self.scale * self.human_leg_m * 1000.0
 
-    def to_json(self) -> dict[str, Any]:
-        clip = self.clip
+    def world_clip(self, world: WorldScale = WorldScale()) -> Clip:
+        """The clip in ``world`` (metres)."""
+        return world.clip(self.clip, self.finger_mm, self.human_leg_m)
+
+    def to_bvh(self, world: WorldScale = WorldScale(), unit: str = "m") -> str:
+        if unit not in BVH_UNITS:
+            raise ValueError(f"BVH unit must be one of {', '.join(BVH_UNITS)}, got {unit!r}")
+        return write_bvh(self.world_clip(world).scaled(BVH_UNITS[unit]))
+
+    def to_json(self, world: WorldScale = WorldScale()) -> dict[str, Any]:
+        clip = self.world_clip(world)
         sk = clip.skeleton
         r = JSON_DECIMALS
         root = np.round(clip.positions[:, 0], r) + 0.0
         rotations = np.round(clip.rotations, r) + 0.0
+        mapping = world.describe(self.finger_mm, self.human_leg_m)
         return {
             "format": "fwd-animation",
             "version": 1,
@@ -59,7 +72,9 @@ class Animation:
             "units": "m",
             "up_axis": "Y",
             "quaternion_order": "wxyz",
-            "axis_mapping": "X = table x / 1000, Z = table y / 1000 (toward the user), Y up",
+            **mapping,
+            "axis_mapping": "X = (table x - origin x) * metres_per_table_mm, "
+            "Z = (table y - origin y) * metres_per_table_mm (toward the user), Y up",
             "skeleton": {
                 "joints": list(sk.names),
                 "parents": list(sk.parents),

@@ -123,6 +123,12 @@ def zmq_endpoint(value: str) -> str | None:
     return f"must be a ZeroMQ endpoint such as 'tcp://127.0.0.1:5556', got {value!r}"
 
 
+def table_point(value: tuple[float, ...]) -> str | None:
+    if len(value) == 2:
+        return None
+    return f"must be a table point [x, y] in mm, got {len(value)} numbers"
+
+
 def setting(default: Any = dataclasses.MISSING, check: Check | None = None, **kw: Any) -> Any:
     """A dataclass field with a value check."""
     metadata = {"check": check} if check else {}
@@ -191,6 +197,13 @@ class AnalysisSettings:
 class MotionSettings:
     #: edit the canonical clip along each performance's path and publish the animation
     animate: bool = True
+    #: the world engines read (animation clips, VMC): "human" gives the character a person's
+    #: leg, one table mm = human_leg_m / finger length; "finger" keeps table millimetres
+    scale: Literal["human", "finger"] = "human"
+    #: the character's leg at human scale in metres; unset = the clip's own (0.82 m)
+    human_leg_m: float | None = setting(None, between(0.1, 5.0))
+    #: the table point (mm) that becomes the world origin
+    origin_mm: tuple[float, ...] = setting((0.0, 0.0), table_point)
 
 
 @dataclass(frozen=True, slots=True)

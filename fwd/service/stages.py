@@ -5,10 +5,11 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from fwd.daemon import PerformanceHook
-from fwd.service.config import AnalysisSettings, Settings
+from fwd.service.config import AnalysisSettings, MotionSettings, Settings
 
 if TYPE_CHECKING:
     from fwd.analysis.model import LocomotionModel
+    from fwd.motion.world import WorldScale
 
 
 def analysis_model(analysis: AnalysisSettings) -> LocomotionModel | None:
@@ -38,4 +39,12 @@ def performance_hook(settings: Settings, finger_mm: float | None = None) -> Perf
     from fwd.analyzing import make_analyzer
 
     finger = finger_mm if finger_mm is not None else settings.profile.finger_mm
-    return make_analyzer(finger, model=analysis_model(settings.analysis), animate=settings.motion.animate)
+    return make_analyzer(finger, model=analysis_model(settings.analysis), animate=settings.motion.animate,
+                         world=world_scale(settings.motion))
+
+
+def world_scale(motion: MotionSettings) -> WorldScale:
+    """The configured table-to-world mapping of everything engines read."""
+    from fwd.motion.world import WorldScale
+
+    return WorldScale(motion.scale, motion.human_leg_m, motion.origin_mm)
