@@ -20,7 +20,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from fwd import wire
 from fwd.drivers.base import Driver
@@ -30,6 +30,9 @@ from fwd.model import DeviceInfo, Frame, Performance
 from fwd.pipeline import Pipeline, Step
 from fwd.publish import Publisher
 from fwd.segment import SegmenterOptions
+
+if TYPE_CHECKING:
+    from fwd.live import LiveStage
 
 log = logging.getLogger("fwd.daemon")
 #: frames one device may have waiting for the work loop (a second or more of any digitizer)
@@ -78,8 +81,11 @@ class Daemon:
         on_event: EventHook | None = None,
         clock: Callable[[], float] = time.monotonic,
         driver_factory: Callable[[str], Driver] = open_driver,
+        live: LiveStage | None = None,
     ) -> None:
         self.publisher = publisher
+        #: the live characters and their pose stream (None: no poses)
+        self.live = live
         self.options = options
         self.on_performance = on_performance
         self.on_event = on_event
@@ -124,7 +130,7 @@ class Daemon:
         """One iteration of the work loop: bounded work on frames, tick idle devices, heartbeat."""
         self.loop_iterations += 1
         try:
-            message = self._inbox.get(timeout=timeout)
+            message = self._inbox.get(timeout=self._wait(timeout))
         except queue.Empty:
             message = None
         handled, budget_end = 0, self.clock() + STEP_BUDGET_S
@@ -139,6 +145,7 @@ class Daemon:
             except queue.Empty:
                 message = None
         self._tick_idle()
+        self._live_poses()
         if self.publisher is not None:
             self.publisher.pump()
             if self.publisher.heartbeat_due():
@@ -251,10 +258,39 @@ class Daemon:
             return
         slot.backlog.release()
         self.frames += 1
+        if self.live is not None:  # the poses due before this frame, from what came before it
+            for kind, device, body in self.live.due(message.device, message.frame.t, before=True):
+                self._emit(kind, device, body)
         slot.last_frame_t = message.frame.t
         slot.last_frame_host = self.clock()
         step = slot.pipeline.feed(message.frame)
         self._dispatch(message.device, slot, step, message.frame.t)
+
+    def _stream_now(self, slot: DeviceSlot, now: float) -> float | None:
+        if slot.last_frame_t is None:
+            return None
+        return slot.last_frame_t + (now - slot.last_frame_host)
+
+    def _wait(self, timeout: float) -> float:
+        """How long the loop may wait for frames: no longer than the next pose is due."""
+        if self.live is None:
+            return timeout
+        now = self.clock()
+        for name, slot in self.slots.items():
+            due, stream_now = self.live.next_due(name), self._stream_now(slot, now)
+            if due is not None and stream_now is not None:
+                timeout = min(timeout, max(due - stream_now, 0.0))
+        return timeout
+
+    def _live_poses(self) -> None:
+        if self.live is None:
+            return
+        now = self.clock()
+        for name, slot in self.slots.items():
+            stream_now = self._stream_now(slot, now)
+            if stream_now is not None:
+                for kind, device, body in self.live.due(name, stream_now, catch_up=False):
+                    self._emit(kind, device, body)
 
     def _tick_idle(self) -> None:
         now = self.clock()
@@ -274,6 +310,9 @@ class Daemon:
         for device, events in by_device.items():
             t_contacts = t if t is not None else events[-1].contact.t
             self._emit("contact", label.get(device, device), wire.contact_body(t_contacts, events))
+        if self.live is not None:
+            for kind, device, body in self.live.observe(name, label, step):
+                self._emit(kind, device, body)
         for event in step.segment_events:
             perf = event.performance
             device = label.get(perf.device, perf.device or name)
@@ -287,6 +326,8 @@ class Daemon:
             elif event.kind == "end":
                 self._end_performance(device, perf)
             elif event.kind == "discard":
+                if self.live is not None:
+                    self.live.drop(perf)
                 body = wire.performance_body(perf, "end")
                 body["discarded"] = event.reason
                 self._emit("performance", device, body)
@@ -301,6 +342,9 @@ class Daemon:
             except Exception:  # a bug in one analysis must not stop the table's service
                 log.exception("%s: analysis of performance %d crashed", name, perf.index)
         self._emit("performance", name, wire.performance_body(perf, "end"))
+        if self.live is not None:
+            for kind, device, body in self.live.finish(perf):
+                self._emit(kind, device, body)
         analysis = perf.analysis
         if "type" in analysis:
             self._emit("class", name, {"t": perf.t_end, "performance": perf.index, "type": analysis["type"],

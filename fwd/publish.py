@@ -4,7 +4,7 @@ The pipeline never waits on subscribers: sends are non-blocking, and ZeroMQ drop
 for a subscriber whose queue is past the high-water mark (that subscriber alone loses it and
 sees the gap in ``seq``; the others are unaffected). ``dropped`` counts the rarer case where
 the socket refuses a send outright. Late joiners get the latest ``device`` message and the last
-``performance`` state of every device as soon as their subscription arrives.
+``performance`` state and live ``skeleton`` of every device as soon as their subscription arrives.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from fwd import wire
 from fwd.errors import PublishError
 
 DEFAULT_ENDPOINT = "tcp://127.0.0.1:5556"
-CACHED_KINDS = ("device", "performance")
+CACHED_KINDS = ("device", "performance", "skeleton")
 
 
 class Publisher:

@@ -16,7 +16,7 @@ from fwd.model import Contact, DeviceInfo, Footprint, Performance, TouchEvent, j
 
 MAJOR = 1
 MINOR = 1
-KINDS = ("contact", "footprint", "performance", "class", "path", "animation", "device", "hb")
+KINDS = ("contact", "footprint", "performance", "class", "path", "animation", "pose", "skeleton", "device", "hb")
 
 NUMBER = (int, float)
 NULLABLE_NUMBER = (int, float, type(None))
@@ -35,6 +35,15 @@ SCHEMAS: dict[str, dict[str, tuple[type, ...]]] = {
     "class": {"performance": (int,), "type": (str,), "probabilities": (dict,)},
     "path": {"performance": (int,), "points": (list,), "iterations": (int,), "length_mm": NUMBER},
     "animation": {"performance": (int,), "format": (str,), "clip": (dict,)},
+    "pose": {
+        "performance": (int,), "frame": (int,), "type": (str,), "confidence": NUMBER,
+        "provisional": (bool,), "scale": (str,), "root": (list,), "feet": (dict,),
+        "joints": (list,), "root_rotation": (list,),
+    },
+    "skeleton": {
+        "performance": (int,), "scale": (str,), "joints": (list,), "parents": (list,),
+        "offsets": (list,), "scale_factor": NUMBER, "units": (str,),
+    },
     "device": {"state": (str,), "info": (dict,), "stats": (dict,)},
     "hb": {"uptime": NUMBER, "devices": (int,)},
 }
@@ -43,6 +52,7 @@ CONTACT_KEYS: dict[str, tuple[type, ...]] = {
     "minor": NULLABLE_NUMBER, "angle": NULLABLE_NUMBER, "pressure": NULLABLE_NUMBER,
 }
 PERFORMANCE_STATES = ("begin", "update", "end")
+POSE_SCALES = ("finger",)  # pose positions and skeleton offsets: the performer's finger scale
 DEVICE_STATES = ("open", "lost", "retrying", "closed", "failed")
 
 
@@ -82,6 +92,51 @@ def validate(kind: str, body: dict[str, Any]) -> list[str]:
         problems.append(f"performance: state {body.get('state')!r} not in {PERFORMANCE_STATES}")
     if kind == "device" and body.get("state") not in DEVICE_STATES:
         problems.append(f"device: state {body.get('state')!r} not in {DEVICE_STATES}")
+    if kind == "pose":
+        problems += _pose_problems(body)
+    if kind == "skeleton":
+        problems += _skeleton_problems(body)
+    return problems
+
+
+def _numbers(value: Any, count: int) -> bool:
+    return isinstance(value, list) and len(value) == count and all(
+        isinstance(v, NUMBER) and not isinstance(v, bool) for v in value)
+
+
+def _pose_problems(body: dict[str, Any]) -> list[str]:
+    problems = []
+    if body.get("scale") not in POSE_SCALES:
+        problems.append(f"pose: scale {body.get('scale')!r} not in {POSE_SCALES}")
+    if not _numbers(body.get("root"), 3):
+        problems.append("pose: 'root' must be [x, y, z]")
+    feet = body.get("feet")
+    if not (isinstance(feet, dict) and all(_numbers(feet.get(side), 3) for side in ("left", "right"))):
+        problems.append("pose: 'feet' must be {\"left\": [x, y, z], \"right\": [x, y, z]}")
+    joints = body.get("joints")
+    if not (isinstance(joints, list) and joints and all(_numbers(q, 4) for q in joints)):
+        problems.append("pose: 'joints' must be a list of [w, x, y, z]")
+    if not _numbers(body.get("root_rotation"), 4):
+        problems.append("pose: 'root_rotation' must be [w, x, y, z]")
+    confidence = body.get("confidence")
+    if isinstance(confidence, NUMBER) and not 0.0 <= confidence <= 1.0:
+        problems.append(f"pose: confidence {confidence} outside 0..1")
+    return problems
+
+
+def _skeleton_problems(body: dict[str, Any]) -> list[str]:
+    names, parents, offsets = body.get("joints"), body.get("parents"), body.get("offsets")
+    if not (isinstance(names, list) and isinstance(parents, list) and isinstance(offsets, list)):
+        return []  # the type checks above already said so
+    problems = []
+    if not (len(names) == len(parents) == len(offsets)):
+        problems.append("skeleton: joints, parents and offsets differ in length")
+    if not all(isinstance(p, int) and -1 <= p < i for i, p in enumerate(parents)):
+        problems.append("skeleton: every parent must be -1 (the root) or an earlier joint")
+    if not all(_numbers(o, 3) for o in offsets):
+        problems.append("skeleton: 'offsets' must be [x, y, z] per joint")
+    if body.get("scale") not in POSE_SCALES:
+        problems.append(f"skeleton: scale {body.get('scale')!r} not in {POSE_SCALES}")
     return problems
 
 
@@ -123,6 +178,23 @@ def performance_body(performance: Performance, state: str) -> dict[str, Any]:
     }
     body.update(json_value(public_analysis(performance.analysis)))
     return body
+
+
+def pose_body(t: float, performance: int, frame: int, locomotion_type: str, confidence: float,
+              provisional: bool, root: list[float], feet: dict[str, list[float]], joints: list[list[float]],
+              scale: str = "finger") -> dict[str, Any]:
+    """One live pose: positions in table mm (z up), rotations wxyz (``joints[0]`` is the root's)."""
+    return {
+        "t": t, "performance": performance, "frame": frame, "type": locomotion_type,
+        "confidence": confidence, "provisional": provisional, "scale": scale, "root": root,
+        "feet": feet, "joints": joints, "root_rotation": joints[0],
+    }
+
+
+def skeleton_body(t: float, performance: int, skeleton: dict[str, Any], scale: str = "finger") -> dict[str, Any]:
+    """The live character's skeleton, sent before its first pose (``skeleton`` as
+    :meth:`fwd.motion.live.LiveCharacter.skeleton_json` gives it)."""
+    return {"t": t, "performance": performance, "scale": scale, **skeleton}
 
 
 def device_body(t: float, info: DeviceInfo, state: str, stats: dict[str, Any], error: str = "") -> dict[str, Any]:

@@ -341,32 +341,6 @@ def test_any_turn_at_any_finger_length_keeps_feet_planted_and_on_the_path(
     assert np.all(np.isfinite(animation.clip.rotations)) and np.all(np.isfinite(animation.clip.positions))
 
 
-def test_live_animation_grows_step_by_step_without_revising_frames() -> None:
-    from fwd.motion.live import LiveAnimator
-
-    path = test_paths(0.080)["turn90"]  # a 90-degree turn sized for an 80 mm finger
-    live = LiveAnimator("walk", finger_mm=80.0)
-    chunks = []
-    for end in range(8, len(path) + 1, 6):
-        chunk = live.extend(path[:end])
-        if chunk is not None:
-            assert chunk.meta["first_frame"] == sum(c.frame_count for c in chunks)
-            chunks.append(chunk)
-    final = live.finish(path)
-    assert final is not None
-    chunks.append(final)
-    assert len(chunks) >= 3
-    rotations = np.concatenate([c.rotations for c in chunks])
-    positions = np.concatenate([c.positions for c in chunks])
-    whole = animate_along_path(path, "walk", finger_mm=80.0).clip
-    assert len(rotations) == whole.frame_count
-    # released frames match the all-at-once edit closely, and the seams do not jump
-    assert np.abs(positions[:, 0] - whole.positions[:, 0]).max() < 0.02 * 0.080
-    steps = np.linalg.norm(np.diff(positions[:, 0], axis=0), axis=1)
-    assert steps.max() < 1.5 * np.linalg.norm(np.diff(whole.positions[:, 0], axis=0), axis=1).max()
-    assert LiveAnimator("jump_long", 80.0).extend(path) is None  # jumps are placed when they end
-
-
 def test_resample_interpolates_poses_in_time() -> None:
     from fwd.motion.skeleton import forward_kinematics, resample
 

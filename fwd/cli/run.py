@@ -82,6 +82,8 @@ def _apply_options(settings: Settings, args: argparse.Namespace) -> Settings:
     """Command-line options override the configuration."""
     if args.publish:
         settings = replace(settings, publish=replace(settings.publish, endpoint=args.publish))
+    if args.finger_mm is not None:  # the live character's scale too, not only the analysis'
+        settings = replace(settings, profile=replace(settings.profile, finger_mm=args.finger_mm))
     if args.idle_gap is not None:
         settings = replace(settings, segmentation=replace(settings.segmentation, idle_gap_s=args.idle_gap))
     return settings

@@ -1,65 +1,418 @@
-"""Live editing: an animation that grows step by step along a growing path (the paper's
-conclusion: frames streamed while the performance is still going).
+"""The live character: a full-body pose at any moment of a performance still under way.
 
-Each call re-edits the whole path so far (editing is cheap: tens of ms) and releases only
-the frames that lie at least ``settle_leg`` leg lengths behind the path's current end, so
-later footprints no longer change them; ``finish`` releases the rest. Frames already
-released are never revised.
+Pure state machine fed footprints and times (``land``, ``lift``, ``revise``, ``set_type``)
+and asked for poses at increasing times (``pose``). What it does:
+
+- feet: each finger touch is a foot plant from the moment it lands (:mod:`live_steps`); a
+  lifted foot swings toward its predicted next plant; when the real plant differs from
+  where the swing foot was, the difference fades out (:mod:`blend`) within a fraction of a
+  second, so the foot is down at once and no joint jumps;
+- root: on the central path the default estimator draws through the footprints so far,
+  re-estimated at every landing; the root's progress along it is interpolated between the
+  landings (midway between the feet at each touch-down) and continues at the walk's pace
+  through airborne phases until the next landing is due;
+- body: the canonical clip of the current type, sampled at the gait phase the landings set
+  (jumps: crouch, flight and landing mapped onto the contact timing); the legs are solved
+  by two-bone IK to reach the feet, the root lowered (smoothly) where a foot is out of reach;
+- type: the current guess; a change fades from the old gait's pose to the new one's.
+
+Positions are table millimetres (x, y as contacts, z up) at finger scale; rotations are in
+the animation world of the ``animation`` clip (X = table x, Y up, Z = table y), wxyz.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any
+
 import numpy as np
 
 from fwd.errors import MotionError
-from fwd.motion.animation import Animation
-from fwd.motion.edit import animate_along_path
-from fwd.motion.gaits import CYCLIC_TYPES, LOCOMOTION_TYPES
-from fwd.motion.skeleton import Clip
+from fwd.model import Footprint
+from fwd.motion import pose1, quat
+from fwd.motion.blend import RotationOffset, VectorOffset
+from fwd.motion.contacts import ClipGeometry, flights, foot_contacts
+from fwd.motion.gaits import CYCLIC_TYPES, LOCOMOTION_TYPES, canonical_clip
+from fwd.motion.ik import MAX_REACH
+from fwd.motion.live_steps import SIDES, StepModel, left_of
+from fwd.motion.skeleton import Clip, Skeleton
 
-SETTLE_LEG = 1.5  # target smoothing (3 sigma) and replant blending reach less far back
+ROOT_BLEND_S = 0.3  # path revisions fade out over this
+BODY_BLEND_S = 0.3  # gait type changes and phase corrections
+FOOT_CORRECTION_FL_S = 0.75  # a landing correction moves the foot this fast (finger lengths/s) ...
+FOOT_BLEND_MIN_S, FOOT_BLEND_MAX_S = 0.05, 0.2  # ... within these bounds
+HEADING_SPAN_FL = 0.3  # the heading is the path's direction over +- this (rounds corners)
+DROP_RELEASE_S = 0.25  # the root comes back up this slowly after a reach drop
 
 
-class LiveAnimator:
-    def __init__(self, locomotion_type: str, finger_mm: float, clip: Clip | None = None,
-                 settle_leg: float = SETTLE_LEG) -> None:
+@dataclass(frozen=True)
+class GaitSampler:
+    """One type's canonical clip, ready to sample at a fractional frame."""
+
+    locomotion_type: str
+    clip: Clip
+    ankle_rotations: np.ndarray  # (F, 2, 4) global rotation of the left and right ankle
+    cycle: int  # frames of one gait cycle (cyclic types)
+    leg: float  # metres (human)
+    ankle_height: float  # metres above the floor of a planted ankle
+    swing_height_fl: float  # how high a foot rises in swing, leg (= finger) lengths
+    flight: tuple[int, int]  # jumps: take-off and landing frames
+
+    @classmethod
+    def of(cls, locomotion_type: str) -> GaitSampler:
+        return _sampler(locomotion_type)
+
+    @property
+    def cyclic(self) -> bool:
+        return self.locomotion_type in CYCLIC_TYPES
+
+    def at(self, frame: float) -> tuple[np.ndarray, np.ndarray]:
+        """Local rotations (J + 2, 4: the joints, then the two ankles' global rotations) and
+        the root's local position (3,) at a fractional ``frame``."""
+        last = self.clip.frame_count - 1
+        f = min(max(frame, 0.0), float(last))
+        lo = int(math.floor(f))
+        hi = min(lo + 1, last)
+        w = f - lo
+        a = np.concatenate([self.clip.rotations[lo], self.ankle_rotations[lo]])
+        b = np.concatenate([self.clip.rotations[hi], self.ankle_rotations[hi]])
+        rotations = quat.slerp(a, b, np.full(len(a), w))
+        root = self.clip.positions[lo, 0] * (1 - w) + self.clip.positions[hi, 0] * w
+        return rotations, root
+
+
+@lru_cache(maxsize=None)
+def _sampler(locomotion_type: str) -> GaitSampler:
+    if locomotion_type not in LOCOMOTION_TYPES:
+        raise MotionError(f"unknown locomotion type {locomotion_type!r}; known: {', '.join(LOCOMOTION_TYPES)}")
+    clip = canonical_clip(locomotion_type)
+    geometry = ClipGeometry.of(clip)
+    legs = [geometry.legs[side] for side in SIDES]
+    ankles = np.stack([geometry.global_rot[:, leg.ankle] for leg in legs], axis=1)
+    heights = np.stack([geometry.global_pos[:, leg.ankle, 1] for leg in legs], axis=1)
+    floor = float(heights.min())
+    cycle = int(clip.meta["loop"][1]) if locomotion_type in CYCLIC_TYPES else clip.frame_count - 1
+    found = flights(foot_contacts(geometry), clip.fps)
+    flight = found[0] if found else (clip.frame_count // 3, 2 * clip.frame_count // 3)
+    return GaitSampler(locomotion_type, clip, ankles, cycle, geometry.leg, floor,
+                       float((heights.max() - floor) / geometry.leg), flight)
+
+
+@dataclass(frozen=True)
+class LivePose:
+    t: float
+    locomotion_type: str
+    confidence: float
+    root: np.ndarray  # (3,) table mm, z up
+    feet: dict[str, np.ndarray]  # side -> (3,) table mm, z up (the ankle's ground point)
+    joints: np.ndarray  # (J, 4) local rotations, skeleton order; joints[0] is the root's world rotation
+    planted: dict[str, bool]  # each foot's finger is down
+
+    @property
+    def root_rotation(self) -> np.ndarray:
+        return self.joints[0]
+
+
+@dataclass
+class _Raw:
+    root: np.ndarray  # (3,) table mm
+    yaw: float
+    feet: dict[str, np.ndarray]
+    planted: dict[str, bool]
+    body: np.ndarray  # (J + 2, 4)
+
+
+@dataclass
+class _Path:
+    """The root's path: dense points, their arc lengths, and the root's progress knots."""
+
+    points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    cumulative: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    knot_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    knot_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+class LiveCharacter:
+    def __init__(self, finger_mm: float, locomotion_type: str = "walk") -> None:
+        if not (math.isfinite(finger_mm) and finger_mm > 0):
+            raise MotionError(f"finger length must be a positive number of mm, got {finger_mm!r}")
+        self.finger_mm = float(finger_mm)
+        self.steps = StepModel(self.finger_mm)
         if locomotion_type not in LOCOMOTION_TYPES:
             raise MotionError(f"unknown locomotion type {locomotion_type!r}; known: {', '.join(LOCOMOTION_TYPES)}")
         self.locomotion_type = locomotion_type
-        self.finger_mm = finger_mm
-        self.clip = clip
-        self.settle_mm = settle_leg * finger_mm
-        self.released = 0
-        self.latest: Animation | None = None
+        self.confidence = 0.0
+        skeleton = self._sampler().clip.skeleton
+        self.skeleton: Skeleton = skeleton
+        self._path = _Path()
+        self._root_offset = VectorOffset(3)
+        self._yaw_offset = VectorOffset(1)
+        self._foot_offsets = {side: VectorOffset(3) for side in SIDES}
+        self._body_offset = RotationOffset(skeleton.joint_count + 2)
+        self._last_t = -math.inf
+        self._drop = 0.0
+        self._legs = ClipGeometry.of(self._sampler().clip).legs
+        offsets = skeleton.offsets * self.scale
+        self._offsets = [tuple(o) for o in offsets.tolist()]
+        self._reach = {side: MAX_REACH * float(np.linalg.norm(offsets[leg.knee]) + np.linalg.norm(offsets[leg.ankle]))
+                       for side, leg in self._legs.items()}
 
-    def extend(self, path_xy_mm: np.ndarray) -> Clip | None:
-        """New settled frames for the path so far, or None (too short yet, or a jump, which
-        is placed whole when the performance ends)."""
-        if self.locomotion_type not in CYCLIC_TYPES:
-            return None
-        try:
-            animation = animate_along_path(path_xy_mm, self.locomotion_type, self.finger_mm, clip=self.clip)
-        except MotionError as exc:
-            if "shorter than one step" in str(exc):
-                return None
-            raise
-        self.latest = animation
-        arc_mm = np.asarray(animation.clip.meta["path_arc"]) * 1000.0
-        length_mm = float(np.sum(np.linalg.norm(np.diff(np.asarray(path_xy_mm, float), axis=0), axis=1)))
-        settled = int(np.searchsorted(arc_mm, length_mm - self.settle_mm))
-        return self._release(animation.clip, settled)
+    # -- scale -------------------------------------------------------------------------
+    @property
+    def scale(self) -> float:
+        """Finger-scale metres per metre of the (human) canonical clip."""
+        return (self.finger_mm / 1000.0) / self._sampler().leg
 
-    def finish(self, path_xy_mm: np.ndarray) -> Clip | None:
-        """Every frame not yet released, edited along the final path."""
-        animation = animate_along_path(path_xy_mm, self.locomotion_type, self.finger_mm, clip=self.clip)
-        self.latest = animation
-        return self._release(animation.clip, animation.clip.frame_count)
+    def skeleton_json(self) -> dict[str, Any]:
+        """Names, parents and offsets (mm at finger scale, the skeleton's own Y-up axes)."""
+        sk = self.skeleton
+        offsets = np.round(sk.offsets * self.scale * 1000.0, 4) + 0.0
+        return {
+            "joints": list(sk.names), "parents": list(sk.parents), "offsets": offsets.tolist(),
+            "end_sites": list(sk.end_sites), "scale_factor": self.scale, "finger_mm": self.finger_mm,
+            "units": "mm", "up_axis": "Y",
+            "quaternion_order": "wxyz",
+            "rotation_frame": "X = table x, Y up, Z = table y (toward the user), as the animation clip",
+        }
 
-    def _release(self, clip: Clip, upto: int) -> Clip | None:
-        if upto <= self.released:
-            return None
-        chunk = clip.frames(self.released, upto)
-        chunk.meta.pop("path_arc", None)
-        chunk.meta["first_frame"] = self.released
-        self.released = upto
-        return chunk
+    # -- events ------------------------------------------------------------------------
+    def land(self, touch: int, x: float, y: float, t: float, footprints: Sequence[Footprint] = ()) -> None:
+        """A finger came down at (x, y): that foot is planted there from ``t``."""
+        def change() -> None:
+            self.steps.land(touch, x, y, t)
+            if footprints:
+                self._estimate_path(footprints)
+        self._revise(t, change, landing=True)
+
+    def lift(self, touch: int, t: float) -> None:
+        if self.steps.owns(touch):
+            self._revise(t, lambda: self.steps.lift(touch, t))
+
+    def revise(self, footprints: Sequence[Footprint], t: float) -> None:
+        """The footprints so far changed (decided, merged): estimate the path again."""
+        if footprints:
+            self._revise(t, lambda: self._estimate_path(footprints))
+
+    def set_type(self, locomotion_type: str, confidence: float, t: float) -> None:
+        if locomotion_type not in LOCOMOTION_TYPES:
+            raise MotionError(f"unknown locomotion type {locomotion_type!r}; known: {', '.join(LOCOMOTION_TYPES)}")
+        self.confidence = float(confidence)
+        if locomotion_type == self.locomotion_type:
+            return
+
+        def change() -> None:
+            self.locomotion_type = locomotion_type
+        self._revise(t, change)
+
+    # -- poses -------------------------------------------------------------------------
+    def pose(self, t: float) -> LivePose:
+        """The pose at ``t`` (times must not decrease; an earlier one is taken as the last)."""
+        t = max(float(t), self._last_t)
+        raw = self._raw(t)
+        root = raw.root + self._root_offset.at(t)
+        yaw = raw.yaw + float(self._yaw_offset.at(t)[0])
+        feet = {side: raw.feet[side] + self._foot_offsets[side].at(t) for side in SIDES}
+        for side in SIDES:
+            feet[side][2] = max(feet[side][2], 0.0)
+        body = self._body_offset.apply(t, raw.body)
+        joints, root, feet = self._solve(t, root, yaw, feet, body)
+        self._last_t = t
+        return LivePose(t, self.locomotion_type, self.confidence, root, feet, joints, raw.planted)
+
+    # -- internals ---------------------------------------------------------------------
+    def _sampler(self) -> GaitSampler:
+        return GaitSampler.of(self.locomotion_type)
+
+    def _revise(self, t: float, change: Any, landing: bool = False) -> None:
+        """Apply ``change`` at ``t`` keeping every output where it was (offsets fade)."""
+        at = max(float(t), self._last_t) if math.isfinite(self._last_t) else float(t)
+        if not self.steps.plants:  # the character appears with its first footprint
+            change()
+            return
+        before = self._raw(at)
+        change()
+        after = self._raw(at)
+        self._root_offset.fold(at, before.root - after.root, ROOT_BLEND_S)
+        jump = (before.yaw - after.yaw + math.pi) % (2 * math.pi) - math.pi
+        self._yaw_offset.fold(at, np.array([jump]), ROOT_BLEND_S)
+        for side in SIDES:
+            delta = before.feet[side] - after.feet[side]
+            if not np.any(delta):
+                continue
+            size = float(np.linalg.norm(delta)) / (FOOT_CORRECTION_FL_S * self.finger_mm)
+            self._foot_offsets[side].fold(at, delta, min(max(size, FOOT_BLEND_MIN_S), FOOT_BLEND_MAX_S))
+        self._body_offset.fold(at, before.body, after.body, BODY_BLEND_S)
+
+    def _raw(self, t: float) -> _Raw:
+        sampler = self._sampler()
+        frame = self.steps.phase(t) * sampler.cycle if sampler.cyclic else self._jump_frame(t, sampler)
+        body, root_local = sampler.at(frame)
+        mm_per_clip_m = self.finger_mm / sampler.leg
+        point, heading = self._path_at(self._root_arc(t))
+        xy = point + left_of(heading) * root_local[0] * mm_per_clip_m  # the clip's +X is its left
+        root = np.array([xy[0], xy[1], root_local[1] * mm_per_clip_m])
+        feet, planted = {}, {}
+        for side in SIDES:
+            state = self.steps.foot(side, t, sampler.swing_height_fl)
+            feet[side], planted[side] = state.position, state.planted
+        return _Raw(root, math.atan2(heading[0], heading[1]), feet, planted, body)
+
+    def _jump_frame(self, t: float, sampler: GaitSampler) -> float:
+        """Jumps: the clip's crouch while the fingers are down before take-off, its flight
+        while none is, its landing after one; frames follow the fingers' timing."""
+        take_off, landing = sampler.flight
+        fps = sampler.clip.fps
+        plants = [p for p in self.steps.plants if p.t_down <= t]
+        if not plants:
+            return 0.0
+        down = [p for p in plants if p.t_up is None or p.t_up > t]
+        if not down:
+            lifted = max(p.t_up for p in plants if p.t_up is not None)
+            flight_s = (landing - take_off) / fps
+            u = min((t - lifted) / flight_s, 1.0)
+            return take_off + (landing - take_off) * u
+        landed = min(p.t_down for p in down)
+        before = [p for p in plants if p.t_down < landed]
+        # every earlier finger had lifted before this landing: it ends a flight
+        if before and all(p.t_up is not None and p.t_up <= landed for p in before):
+            return min(landing + (t - landed) * fps, sampler.clip.frame_count - 1.0)
+        first = plants[0].t_down
+        return min((t - first) * fps, take_off - 1.0)
+
+    def _estimate_path(self, footprints: Sequence[Footprint]) -> None:
+        from fwd.analysis.path import estimate_path
+
+        usable = [
+            Footprint(f.x, f.y, f.t_down, f.t_up if math.isfinite(f.t_up) else f.t_down, f.touches, f.merged)
+            for f in footprints
+        ]
+        usable.sort(key=lambda f: f.t_down)
+        if len(usable) == 2:
+            points, arcs = self._two_footprint_path(usable)
+        else:
+            estimate = estimate_path(usable)
+            points, arcs = estimate.points, np.asarray(estimate.arc_lengths, dtype=float)
+        steps = np.linalg.norm(np.diff(points, axis=0), axis=1) if len(points) > 1 else np.zeros(0)
+        cumulative = np.concatenate([[0.0], np.cumsum(steps)])
+        times = np.array([f.t_down for f in usable])
+        gaps = np.abs(np.diff(arcs))
+        half = 0.5 * (float(np.median(gaps[gaps > 0.05 * self.finger_mm])) if np.any(gaps > 0.05 * self.finger_mm)
+                      else self.steps.step_mm())
+        if len(arcs) < 2:  # standing on the first footprint
+            half = 0.0
+        knot_s = np.concatenate([[arcs[0] - half], 0.5 * (arcs[1:] + arcs[:-1]), [arcs[-1] + half]])
+        knot_t = np.concatenate([[times[0]], times[1:], [times[-1] + self.steps.period()]])
+        knot_t = np.maximum.accumulate(knot_t)
+        self._path = _Path(points, cumulative, knot_t, knot_s)
+
+    def _two_footprint_path(self, footprints: Sequence[Footprint]) -> tuple[np.ndarray, np.ndarray]:
+        """Two footprints of opposite feet: the line between the feet, along the heading the
+        step model takes from them (a path through both would run diagonally across)."""
+        a, b = (np.array([f.x, f.y]) for f in footprints)
+        heading = self.steps.heading()
+        centre = 0.5 * (a + b)
+        along = np.array([np.dot(a - centre, heading), np.dot(b - centre, heading)])
+        points = centre + np.outer(np.linspace(along.min(), along.max(), 2), heading)
+        return points, along - along.min()
+
+    def _root_arc(self, t: float) -> float:
+        path = self._path
+        if len(path.knot_t) == 0:
+            return 0.0
+        return float(np.interp(t, path.knot_t, path.knot_s))
+
+    def _path_at(self, s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Point and unit heading of the root path at arc length ``s`` (continued straight
+        beyond its ends)."""
+        span = HEADING_SPAN_FL * self.finger_mm
+        ahead, behind = self._point(s + span), self._point(s - span)
+        direction = ahead - behind
+        norm = float(np.linalg.norm(direction))
+        heading = direction / norm if norm > 1e-6 else self.steps.heading()
+        return self._point(s), heading
+
+    def _point(self, s: float) -> np.ndarray:
+        path = self._path
+        if len(path.points) == 0:
+            origin = self.steps.plants[0].xy if self.steps.plants else np.zeros(2)
+            return origin + self.steps.heading() * s
+        if len(path.points) == 1 or path.cumulative[-1] < 1e-6:
+            return path.points[0] + self.steps.heading() * s
+        cum = path.cumulative
+        if s <= 0.0:
+            return path.points[0] + _end_direction(path.points, cum, start=True) * s
+        if s >= cum[-1]:
+            return path.points[-1] + _end_direction(path.points, cum, start=False) * (s - cum[-1])
+        return np.array([np.interp(s, cum, path.points[:, 0]), np.interp(s, cum, path.points[:, 1])])
+
+    def _solve(self, t: float, root: np.ndarray, yaw: float, feet: dict[str, np.ndarray],
+               body: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """Joint rotations for the root and feet: FK, a smooth root drop where a foot is out
+        of reach, two-bone IK per leg; returns (joints, root, feet) as reached."""
+        sampler = self._sampler()
+        sk = self.skeleton
+        count = sk.joint_count
+        facing = (math.cos(0.5 * yaw), 0.0, math.sin(0.5 * yaw), 0.0)
+        rotations = [tuple(q) for q in body[:count].tolist()]
+        rotations[0] = pose1.qmul(facing, rotations[0])
+        offsets = self._offsets
+        root_world = tuple(_to_world(root).tolist())
+        global_rot, global_pos = pose1.forward(sk.parents, offsets, rotations, root_world)
+        ankle_h = sampler.ankle_height * self.scale
+        targets = {side: tuple((_to_world(feet[side]) + np.array([0.0, ankle_h, 0.0])).tolist()) for side in SIDES}
+        drop = self._reach_drop(t, global_pos, targets)
+        if drop > 0.0:
+            root_world = (root_world[0], root_world[1] - drop, root_world[2])
+            global_pos = [(p[0], p[1] - drop, p[2]) for p in global_pos]
+        for i, side in enumerate(SIDES):
+            leg = self._legs[side]
+            foot = pose1.qmul(facing, tuple(body[count + i].tolist()))
+            pose1.solve_leg(rotations, sk.parents, leg.hip, leg.knee, leg.ankle, global_rot, global_pos,
+                            targets[side], foot)
+        _, reached = pose1.forward(sk.parents, offsets, rotations, root_world)
+        out_feet = {}
+        for side in SIDES:
+            ankle = reached[self._legs[side].ankle]
+            out_feet[side] = _to_table(np.array([ankle[0], ankle[1] - ankle_h, ankle[2]]))
+        return np.array(rotations), _to_table(np.array(root_world)), out_feet
+
+    def _reach_drop(self, t: float, global_pos: list[tuple[float, float, float]],
+                    targets: dict[str, tuple[float, float, float]]) -> float:
+        """How far the root must come down for both feet to be in reach; the drop follows
+        the need at once (the need changes smoothly) and recovers slowly."""
+        need = 0.0
+        for side in SIDES:
+            leg = self._legs[side]
+            hip = global_pos[leg.hip]
+            target = targets[side]
+            horizontal = math.hypot(target[0] - hip[0], target[2] - hip[2])
+            reach = self._reach[side]
+            allowed = math.sqrt(max(reach * reach - horizontal * horizontal, 0.0))
+            need = max(need, (hip[1] - target[1]) - allowed)
+        dt = t - self._last_t if math.isfinite(self._last_t) else 0.0
+        self._drop = max(need, self._drop * math.exp(-dt / DROP_RELEASE_S))
+        return self._drop
+
+
+def _end_direction(points: np.ndarray, cumulative: np.ndarray, start: bool) -> np.ndarray:
+    """Unit direction of the path at one end (over its first or last 10 mm)."""
+    if start:
+        j = int(np.searchsorted(cumulative, min(10.0, cumulative[-1])))
+        direction = points[min(j, len(points) - 1)] - points[0]
+    else:
+        j = int(np.searchsorted(cumulative, max(cumulative[-1] - 10.0, 0.0)))
+        direction = points[-1] - points[max(j - 1, 0)]
+    norm = float(np.linalg.norm(direction))
+    return direction / norm if norm > 1e-9 else np.array([0.0, -1.0])
+
+
+def _to_world(table_mm: np.ndarray) -> np.ndarray:
+    """Table mm (x, y, z up) -> animation world metres (X = x, Y up, Z = y)."""
+    return np.array([table_mm[0], table_mm[2], table_mm[1]]) / 1000.0
+
+
+def _to_table(world_m: np.ndarray) -> np.ndarray:
+    return np.array([world_m[0], world_m[2], world_m[1]]) * 1000.0

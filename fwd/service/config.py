@@ -207,6 +207,12 @@ class MotionSettings:
 
 
 @dataclass(frozen=True, slots=True)
+class LiveSettings:
+    #: pose messages per second for each performance under way (0 turns the pose stream off)
+    rate_hz: float = setting(60.0, between(0.0, 240.0))
+
+
+@dataclass(frozen=True, slots=True)
 class PublishSettings:
     endpoint: str = setting("tcp://127.0.0.1:5556", zmq_endpoint)
     heartbeat_s: float = setting(1.0, positive)
@@ -237,6 +243,7 @@ class Settings:
     segmentation: SegmentationSettings = SegmentationSettings()
     analysis: AnalysisSettings = AnalysisSettings()
     motion: MotionSettings = MotionSettings()
+    live: LiveSettings = LiveSettings()
     publish: PublishSettings = PublishSettings()
     recording: RecordingSettings = RecordingSettings()
     profile: ProfileSettings = ProfileSettings()

@@ -9,7 +9,9 @@ from fwd.service.config import AnalysisSettings, MotionSettings, Settings
 
 if TYPE_CHECKING:
     from fwd.analysis.model import LocomotionModel
+    from fwd.live import LiveStage
     from fwd.motion.world import WorldScale
+    from fwd.live import LiveStage
 
 
 def analysis_model(analysis: AnalysisSettings) -> LocomotionModel | None:
@@ -45,6 +47,16 @@ def performance_hook(settings: Settings, finger_mm: float | None = None) -> Perf
 
 def world_scale(motion: MotionSettings) -> WorldScale:
     """The configured table-to-world mapping of everything engines read."""
+    from fwd.live import LiveStage
     from fwd.motion.world import WorldScale
 
     return WorldScale(motion.scale, motion.human_leg_m, motion.origin_mm)
+
+
+def live_stage(settings: Settings) -> LiveStage | None:
+    """The live characters' pose stream at ``[live] rate_hz`` (None when it is 0)."""
+    if settings.live.rate_hz <= 0:
+        return None
+    from fwd.live import LiveStage
+
+    return LiveStage(settings.live.rate_hz, settings.profile.finger_mm, analysis_model(settings.analysis))

@@ -34,6 +34,7 @@ from fwd.service.backoff import Backoff
 from fwd.service.config import DeviceSettings, PublishSettings, Settings, load_settings
 from fwd.service.devices import DriverFactory, configured_driver_factory
 from fwd.service.notify import Notifier, WatchdogPinger, watchdog_interval
+from fwd.service.stages import live_stage
 
 log = logging.getLogger("fwd.service")
 ENDED_STATES = ("closed", "failed", "lost")
@@ -235,7 +236,7 @@ class Service:
         daemon = Daemon(
             [d.uri for d in settings.enabled_devices], self.publisher,
             options=segmenter_options(settings), on_performance=hook, on_event=self.on_event,
-            clock=self.clock, driver_factory=factory,
+            clock=self.clock, driver_factory=factory, live=live_stage(settings),
         )
         daemon.start()
         self.backoffs = {}

@@ -1,0 +1,182 @@
+"""The daemon's live stage: a live character for every performance under way, and its
+``pose`` messages at a fixed rate of stream time.
+
+It is fed the pipeline's steps (touch lifts, landings, merges, decided footprints) and asked
+for the poses due up to a stream time; it never blocks and keeps no thread. The provisional
+type is asked again at every landing and decided footprint; a different guess is taken when
+the classifier gives it at least ``SWITCH_PROBABILITY`` or guesses it twice running, so one
+odd footprint does not make the character change gait back and forth.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from fwd import wire
+from fwd.analysis.provisional import Guess, provisional_type
+from fwd.analyzing import DEFAULT_FINGER_MM
+from fwd.model import Footprint, Performance
+from fwd.motion.live import LiveCharacter, LivePose
+from fwd.pipeline import Step
+
+Message = tuple[str, str, dict[str, Any]]  # (kind, device, body)
+SWITCH_PROBABILITY = 0.5
+MAX_BACKLOG_FRAMES = 3  # further behind than this (a stalled loop): skip to now
+POSITION_DECIMALS = 2  # mm
+ROTATION_DECIMALS = 5
+
+
+@dataclass
+class _Performer:
+    performance: Performance
+    slot: str
+    device: str
+    character: LiveCharacter
+    t0: float
+    frame: int = 0
+    footprints: dict[tuple[int, ...], Footprint] = field(default_factory=dict)
+    last_guess: str = ""
+    last_pose: LivePose | None = None
+
+    def footprint_list(self) -> list[Footprint]:
+        return sorted(self.footprints.values(), key=lambda f: f.t_down)
+
+
+class LiveStage:
+    def __init__(self, rate_hz: float = 60.0, finger_mm: float | None = None, model: Any = None) -> None:
+        self.rate_hz = float(rate_hz)
+        self.finger_mm = finger_mm if finger_mm and math.isfinite(finger_mm) else DEFAULT_FINGER_MM
+        self.model = model
+        self._performers: dict[int, _Performer] = {}
+        self.poses = 0
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.rate_hz
+
+    # -- pipeline input ----------------------------------------------------------------
+    def observe(self, slot: str, label: dict[str, str], step: Step) -> list[Message]:
+        """Take one pipeline step of device slot ``slot``; returns skeleton messages of the
+        performances it began (``label`` maps a driver's device id to its topic name)."""
+        out: list[Message] = []
+        for event in step.touch_events:
+            if event.kind == "up":
+                for performer in self._of_slot(slot):
+                    performer.character.lift(event.contact.id, event.contact.t)
+        for event in step.segment_events:
+            perf = event.performance
+            if event.kind == "begin":
+                out.append(self._begin(slot, label.get(perf.device, perf.device or slot), perf))
+                continue
+            performer = self._performers.get(perf.index)
+            if performer is None or event.footprint is None:
+                continue
+            if event.kind == "footprint":
+                self._land(performer, event.footprint)
+            elif event.kind in ("merge", "footprint_final"):
+                self._decide(performer, event.footprint, reclassify=event.kind == "footprint_final")
+        return out
+
+    def _begin(self, slot: str, device: str, perf: Performance) -> Message:
+        character = LiveCharacter(self.finger_mm)
+        performer = _Performer(perf, slot, device, character, perf.t_begin)
+        self._performers[perf.index] = performer
+        return "skeleton", device, wire.skeleton_body(perf.t_begin, perf.index, character.skeleton_json())
+
+    def _land(self, performer: _Performer, footprint: Footprint) -> None:
+        performer.footprints[footprint.touches] = footprint
+        touch = footprint.touches[0]
+        performer.character.land(touch, footprint.x, footprint.y, footprint.t_down, performer.footprint_list())
+        self._reclassify(performer, footprint.t_down)
+
+    def _decide(self, performer: _Performer, footprint: Footprint, reclassify: bool) -> None:
+        for touches in list(performer.footprints):
+            if set(touches) & set(footprint.touches):
+                del performer.footprints[touches]
+        performer.footprints[footprint.touches] = footprint
+        t = performer.last_pose.t if performer.last_pose is not None else footprint.t_down
+        performer.character.revise(performer.footprint_list(), t)
+        if reclassify:
+            self._reclassify(performer, t)
+
+    def _reclassify(self, performer: _Performer, t: float) -> None:
+        guess = provisional_type(performer.performance, performer.footprint_list(), t, self.finger_mm, self.model)
+        character = performer.character
+        kind = _chosen_type(character.locomotion_type, guess, performer.last_guess)
+        performer.last_guess = guess.locomotion_type
+        character.set_type(kind, guess.confidence_of(kind), t)
+
+    # -- poses -------------------------------------------------------------------------
+    def next_due(self, slot: str) -> float | None:
+        """Stream time of the next pose of device slot ``slot`` (None: nothing under way)."""
+        times = [p.t0 + p.frame * self.period for p in self._of_slot(slot)]
+        return min(times) if times else None
+
+    def due(self, slot: str, stream_now: float, *, before: bool = False, catch_up: bool = True) -> list[Message]:
+        """The poses of slot ``slot``'s performers due up to ``stream_now`` (``before``:
+        only those due before it, e.g. ahead of a frame stamped ``stream_now``).
+
+        ``catch_up`` False: when the loop has fallen more than a few frames behind, skip to
+        now (the skipped frame numbers show the gap) instead of sending a burst of stale poses.
+        """
+        out: list[Message] = []
+        for performer in self._of_slot(slot):
+            if not catch_up:
+                behind = int((stream_now - performer.t0) / self.period) - performer.frame
+                if behind > MAX_BACKLOG_FRAMES:
+                    performer.frame += behind
+            while True:
+                t = performer.t0 + performer.frame * self.period
+                if t > stream_now or (before and t >= stream_now):
+                    break
+                out.append(self._pose_message(performer, t, True))
+        return out
+
+    def finish(self, perf: Performance) -> list[Message]:
+        """The performance ended: its final pose, of the final type (not provisional)."""
+        performer = self._performers.pop(perf.index, None)
+        if performer is None:
+            return []
+        kind = perf.analysis.get("type")
+        t = performer.t0 + performer.frame * self.period
+        if isinstance(kind, str) and kind != performer.character.locomotion_type:
+            probability = float(perf.analysis.get("probabilities", {}).get(kind, 0.0))
+            performer.character.set_type(kind, probability, t)
+        elif isinstance(kind, str):
+            performer.character.confidence = float(perf.analysis.get("probabilities", {}).get(kind, 0.0))
+        return [self._pose_message(performer, t, False)]
+
+    def drop(self, perf: Performance) -> None:
+        """A discarded performance (a stray tap): no final pose."""
+        self._performers.pop(perf.index, None)
+
+    def _pose_message(self, performer: _Performer, t: float, provisional: bool) -> Message:
+        pose = performer.character.pose(t)
+        performer.last_pose = pose
+        body = wire.pose_body(
+            t, performer.performance.index, performer.frame, pose.locomotion_type,
+            round(min(max(pose.confidence, 0.0), 1.0), 4), provisional,
+            _rounded(pose.root, POSITION_DECIMALS),
+            {side: _rounded(p, POSITION_DECIMALS) for side, p in pose.feet.items()},
+            [_rounded(q, ROTATION_DECIMALS) for q in pose.joints],
+        )
+        performer.frame += 1
+        self.poses += 1
+        return "pose", performer.device, body
+
+    def _of_slot(self, slot: str) -> list[_Performer]:
+        return [p for p in self._performers.values() if p.slot == slot]
+
+
+def _chosen_type(current: str, guess: Guess, previous_guess: str) -> str:
+    if guess.locomotion_type == current or guess.probability == 0.0:
+        return current
+    if guess.probability >= SWITCH_PROBABILITY or guess.locomotion_type == previous_guess:
+        return guess.locomotion_type
+    return current
+
+
+def _rounded(values: Any, decimals: int) -> list[float]:
+    return [round(float(v), decimals) + 0.0 for v in values]

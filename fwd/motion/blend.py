@@ -1,0 +1,63 @@
+"""Corrections that fade in instead of jumping.
+
+When what the character should do changes at once (a footprint lands where the swing foot
+was not, the path estimate is revised, the gait type changes), the output keeps its value
+at that instant: the difference between the old and the new target becomes an offset that
+decays to zero with a smoothstep. A new correction during a fade folds into the offset
+still left, so the output never jumps however often the targets are revised.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fwd.motion import quat
+
+
+def fade(t: float, start: float, duration: float) -> float:
+    """Weight of an offset at ``t``: 1 at ``start``, 0 after ``duration`` (smoothstep)."""
+    if duration <= 0.0:
+        return 0.0
+    u = min(max((t - start) / duration, 0.0), 1.0)
+    return 1.0 - u * u * (3.0 - 2.0 * u)
+
+
+class VectorOffset:
+    """A decaying offset added to a vector (a position, an angle)."""
+
+    def __init__(self, size: int) -> None:
+        self._value = np.zeros(size)
+        self._start = 0.0
+        self._duration = 0.0
+
+    def at(self, t: float) -> np.ndarray:
+        return self._value * fade(t, self._start, self._duration)
+
+    def fold(self, t: float, jump: np.ndarray, duration: float) -> None:
+        """Absorb ``jump`` (old target minus new target at ``t``)."""
+        self._value = self.at(t) + np.asarray(jump, dtype=float)
+        self._start, self._duration = t, duration
+
+
+class RotationOffset:
+    """A decaying rotation applied before per-joint rotations (J, 4)."""
+
+    def __init__(self, joints: int) -> None:
+        self._value = quat.identity((joints,))
+        self._start = 0.0
+        self._duration = 0.0
+
+    def at(self, t: float) -> np.ndarray:
+        w = fade(t, self._start, self._duration)
+        if w == 0.0:
+            return quat.identity(self._value.shape[:-1])
+        return quat.slerp(quat.identity(self._value.shape[:-1]), self._value, np.full(self._value.shape[:-1], w))
+
+    def apply(self, t: float, rotations: np.ndarray) -> np.ndarray:
+        return quat.multiply(self.at(t), rotations)
+
+    def fold(self, t: float, before: np.ndarray, after: np.ndarray, duration: float) -> None:
+        """Keep the output at ``t`` where it was: ``before`` (old) becomes ``after`` (new)."""
+        current = quat.multiply(self.at(t), before)
+        self._value = quat.normalize(quat.multiply(current, quat.conjugate(after)))
+        self._start, self._duration = t, duration

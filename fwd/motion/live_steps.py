@@ -1,0 +1,206 @@
+"""Where the live character's feet are while the fingers walk (pure: landings in, feet out).
+
+Every finger touch is a foot plant: the foot is on the touch's first point of contact from
+the moment the finger lands until it lifts. A lifted foot swings toward where its next plant
+is predicted from the walk so far (cadence, stride and heading) and arrives when that plant
+is due; it waits there if the finger is late. With a single footprint the direction is
+unknown: the character stands on it, the other foot beside it. Feet alternate: a landing goes to the foot that
+is not down, or, with both free, to the foot that did not land last.
+
+Positions are table millimetres (x, y as contacts, z up); times are stream seconds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+SIDES = ("left", "right")
+DEFAULT_PERIOD_S = 0.5  # finger walks land ~1.9 contacts/s until two landings tell
+DEFAULT_STEP_FL = 0.5  # contact-to-contact distance, finger lengths, until two landings tell
+LATERAL_FL = 0.11  # half the distance between the two fingers' lines, finger lengths
+TOGETHER_S = 0.06  # landings closer than this come down together (a jump, a merged stance)
+MIN_SWING_S = 0.08
+DEFAULT_HEADING = (0.0, -1.0)  # with one footprint: away from the user, up the table
+RECENT = 4  # landings that set cadence and stride
+
+
+@dataclass(slots=True)
+class Plant:
+    touch: int
+    x: float
+    y: float
+    t_down: float
+    side: str
+    t_up: float | None = None  # None while the finger is down
+
+    @property
+    def xy(self) -> np.ndarray:
+        return np.array([self.x, self.y])
+
+
+@dataclass(frozen=True, slots=True)
+class FootState:
+    position: np.ndarray  # (3,) table mm, z up
+    planted: bool
+    plant: Plant | None  # the plant it stands on, when planted
+
+
+def left_of(heading: np.ndarray) -> np.ndarray:
+    """The character's left in table coordinates when it faces ``heading`` (z up, y toward
+    the user: a walker coming toward the user has its left on the user's right)."""
+    return np.array([heading[1], -heading[0]])
+
+
+def smoothstep5(u: float) -> float:
+    u = min(max(u, 0.0), 1.0)
+    return u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
+
+
+class StepModel:
+    """The plants so far and what they predict."""
+
+    def __init__(self, finger_mm: float) -> None:
+        self.finger_mm = finger_mm
+        self.plants: list[Plant] = []
+        self._by_touch: dict[int, Plant] = {}
+
+    # -- events ------------------------------------------------------------------------
+    def land(self, touch: int, x: float, y: float, t: float) -> Plant:
+        plant = Plant(touch, float(x), float(y), float(t), self._side_for_landing())
+        self.plants.append(plant)
+        self._by_touch[touch] = plant
+        if len(self.plants) == 3:
+            self._check_sides()
+        return plant
+
+    def _check_sides(self) -> None:
+        """The first feet were labelled by turn, not by place: with three alternating plants
+        the middle one's side of the line through the other two says which foot it is."""
+        a, b, c = self.plants
+        if not (a.side == c.side != b.side):
+            return
+        heading = c.xy - a.xy
+        if float(np.linalg.norm(heading)) < 1e-6:
+            return
+        on_left = float(np.dot(b.xy - a.xy, left_of(heading))) > 0.0
+        if on_left != (b.side == "left"):
+            for plant in self.plants:
+                plant.side = "right" if plant.side == "left" else "left"
+
+    def lift(self, touch: int, t: float) -> Plant | None:
+        plant = self._by_touch.get(touch)
+        if plant is not None and plant.t_up is None:
+            plant.t_up = max(float(t), plant.t_down)
+        return plant
+
+    def owns(self, touch: int) -> bool:
+        return touch in self._by_touch
+
+    def _side_for_landing(self) -> str:
+        down = {p.side for p in self._latest_by_side().values() if p.t_up is None}
+        if len(down) == 1:
+            return "right" if "left" in down else "left"
+        if not self.plants:
+            return "left"
+        return "right" if self.plants[-1].side == "left" else "left"
+
+    # -- what the plants say ---------------------------------------------------------------
+    def _latest_by_side(self) -> dict[str, Plant]:
+        latest: dict[str, Plant] = {}
+        for plant in self.plants:
+            latest[plant.side] = plant
+        return latest
+
+    def period(self) -> float:
+        """Seconds between landings: the median of the recent intervals (landings that
+        came down together count as one)."""
+        times = [p.t_down for p in self.plants[-(RECENT + 1):]]
+        gaps = [b - a for a, b in zip(times, times[1:]) if b - a >= TOGETHER_S]
+        return float(np.median(gaps)) if gaps else DEFAULT_PERIOD_S
+
+    def heading(self) -> np.ndarray:
+        """Unit direction of travel (table xy) from the recent plants."""
+        strides = self._strides()
+        if len(strides):
+            direction = strides.mean(axis=0)
+        elif len(self.plants) >= 2:
+            # two plants: which foot is which is not known yet, so neither is the sideways
+            # offset between them; the step itself is the best direction
+            direction = self.plants[-1].xy - self.plants[-2].xy
+        else:
+            direction = np.array(DEFAULT_HEADING)
+        norm = float(np.linalg.norm(direction))
+        return direction / norm if norm > 1e-9 else np.array(DEFAULT_HEADING)
+
+    def _strides(self) -> np.ndarray:
+        """Recent same-foot displacements (p[i] - p[i-2] when they alternate)."""
+        recent = self.plants[-(RECENT + 2):]
+        out = [b.xy - a.xy for a, b in zip(recent, recent[2:]) if a.side == b.side]
+        return np.array(out).reshape(-1, 2)
+
+    def stride(self) -> np.ndarray:
+        """Predicted displacement of a foot from one plant to its next (table mm)."""
+        strides = self._strides()
+        if len(strides):
+            return strides[-2:].mean(axis=0)
+        heading = self.heading()
+        if len(self.plants) >= 2:
+            step = float(np.dot(self.plants[-1].xy - self.plants[-2].xy, heading))
+            return heading * 2.0 * max(step, 0.0)
+        return heading * 2.0 * DEFAULT_STEP_FL * self.finger_mm
+
+    def step_mm(self) -> float:
+        return float(np.linalg.norm(self.stride())) / 2.0
+
+    def predict(self, side: str) -> tuple[np.ndarray, float]:
+        """Where and when ``side`` lands next (table xy mm, stream seconds)."""
+        period = self.period()
+        if not self.plants:
+            return np.zeros(2), period
+        last = self.plants[-1]
+        own = self._latest_by_side().get(side)
+        stride = self.stride()
+        when = last.t_down + (period if last.side != side else 2.0 * period)
+        if own is not None:
+            return own.xy + stride, when
+        # the foot that never landed: a step ahead of the first plant, on the other side
+        sign = -1.0 if side == "right" else 1.0
+        beside = left_of(self.heading()) * sign * 2 * LATERAL_FL * self.finger_mm
+        return last.xy + stride / 2.0 + beside, when
+
+    # -- feet ---------------------------------------------------------------------------
+    def foot(self, side: str, t: float, swing_height_fl: float) -> FootState:
+        """Raw position of one foot at ``t``: on its plant, or on its swing arc."""
+        if not self.plants:
+            sign = 1.0 if side == "left" else -1.0
+            xy = left_of(np.array(DEFAULT_HEADING)) * sign * LATERAL_FL * self.finger_mm
+            return FootState(np.array([xy[0], xy[1], 0.0]), True, None)
+        own = self._latest_by_side().get(side)
+        if own is None:
+            # one footprint says nothing of the direction: the other foot stands beside it
+            first = self.plants[0]
+            sign = -1.0 if side == "right" else 1.0
+            xy = first.xy + left_of(self.heading()) * sign * 2 * LATERAL_FL * self.finger_mm
+            return FootState(np.array([xy[0], xy[1], 0.0]), True, None)
+        if own.t_up is None or t < own.t_up:
+            return FootState(np.array([own.x, own.y, 0.0]), True, own)
+        start, t_lift = own.xy, float(own.t_up)
+        target, t_land = self.predict(side)
+        duration = max(t_land - t_lift, MIN_SWING_S)
+        u = (t - t_lift) / duration
+        xy = start + (target - start) * smoothstep5(u)
+        lift = swing_height_fl * self.finger_mm * math.sin(math.pi * min(max(u, 0.0), 1.0))
+        return FootState(np.array([xy[0], xy[1], lift]), False, None)
+
+    def phase(self, t: float) -> float:
+        """Gait-cycle phase in [0, 1): 0 when the left foot lands, 0.5 the right; between
+        landings it runs at the cadence and waits just short of the next landing."""
+        if len(self.plants) < 2:
+            return 0.0  # standing until a second footprint gives the walk a direction
+        last = max((p for p in self.plants if p.t_down <= t), key=lambda p: p.t_down, default=self.plants[0])
+        base = 0.0 if last.side == "left" else 0.5
+        progress = min(max((t - last.t_down) / self.period(), 0.0), 0.98)
+        return (base + 0.5 * progress) % 1.0

@@ -1,0 +1,194 @@
+"""The live character and its pose stream: decisions checked on fed footprints and times."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fwd import wire
+from fwd.analysis.provisional import provisional_type
+from fwd.daemon import Daemon
+from fwd.live import LiveStage
+from fwd.model import Footprint, Performance
+from fwd.motion import quat
+from fwd.motion.live import LiveCharacter
+
+FINGER = 75.0
+RATE = 60.0
+
+
+def straight_walk(steps: int = 8, period: float = 0.5, duty: float = 1.1, step_mm: float = 40.0,
+                  lateral_mm: float = 8.0, y: float = 300.0):
+    """(t, kind, touch, x, y) events of fingers walking along +x: alternate sides."""
+    events = []
+    for i in range(steps):
+        side = 1.0 if i % 2 == 0 else -1.0
+        t_down = 1.0 + i * period
+        x = 100.0 + i * step_mm
+        events.append((t_down, "land", i, x, y + side * lateral_mm))
+        events.append((t_down + duty * period, "lift", i, x, y + side * lateral_mm))
+    return sorted(events, key=lambda e: (e[0], e[1] == "land"))
+
+
+def run_character(events, character: LiveCharacter | None = None, until: float | None = None):
+    character = character or LiveCharacter(FINGER)
+    landed: list[Footprint] = []
+    poses = []
+    t = events[0][0]
+    end = until if until is not None else events[-1][0] + 0.5
+    i = 0
+    while t <= end:
+        while i < len(events) and events[i][0] <= t:
+            te, kind, touch, x, y = events[i]
+            if kind == "land":
+                landed.append(Footprint(x, y, te, te, (touch,)))
+                character.land(touch, x, y, te, landed)
+            else:
+                character.lift(touch, te)
+            i += 1
+        poses.append(character.pose(t))
+        t += 1.0 / RATE
+    return character, poses
+
+
+def test_a_landing_finger_plants_a_foot_on_its_footprint_by_the_next_pose() -> None:
+    events = straight_walk()
+    _, poses = run_character(events)
+    times = np.array([p.t for p in poses])
+    for t_down, kind, touch, x, y in events:
+        if kind != "land":
+            continue
+        k = int(np.searchsorted(times, t_down - 1e-9))
+        feet = poses[k].feet
+        distance = min(math.hypot(f[0] - x, f[1] - y) for f in feet.values())
+        nearest = min(feet.values(), key=lambda f: math.hypot(f[0] - x, f[1] - y))
+        # within the benchmark's "planted" tolerances from the first pose at touch-down
+        # or, when the prediction was off, within the correction's fade (at most 0.2 s)
+        fade = int(np.searchsorted(times, t_down + 0.2))
+        late = min(math.hypot(f[0] - x, f[1] - y) for f in poses[fade].feet.values())
+        assert late < 0.1 * FINGER
+        if touch >= 3:  # once cadence and stride are known the foot is there at once
+            assert distance < 0.25 * FINGER and nearest[2] < 0.05 * FINGER
+
+
+def test_feet_alternate_and_stay_planted_while_the_finger_is_down() -> None:
+    events = straight_walk()
+    character, poses = run_character(events)
+    sides = [p.side for p in character.steps.plants]
+    # walking +x with y toward the user, the first finger (larger y) is on the right
+    assert sides == ["right", "left"] * 4
+    plant = character.steps.plants[5]
+    during = [p for p in poses if plant.t_down + 0.21 <= p.t < plant.t_up]
+    assert during
+    track = np.array([p.feet[plant.side] for p in during])
+    assert np.abs(track[:, 0] - plant.x).max() < 0.5 and np.abs(track[:, 1] - plant.y).max() < 0.5
+    assert track[:, 2].max() < 0.5
+
+
+def test_no_joint_or_position_jumps_between_poses() -> None:
+    _, poses = run_character(straight_walk())
+    root = np.array([p.root for p in poses])
+    feet = np.array([[p.feet["left"], p.feet["right"]] for p in poses])
+    joints = np.array([p.joints for p in poses])
+    assert np.linalg.norm(np.diff(root, axis=0), axis=1).max() < 0.1 * FINGER
+    assert np.linalg.norm(np.diff(feet, axis=0), axis=2).max() < 0.15 * FINGER
+    turn = quat.angle(quat.multiply(quat.conjugate(joints[:-1]), joints[1:]))
+    assert np.degrees(turn).max() < 30.0  # per 1/60 s frame
+
+
+def test_the_root_walks_the_path_between_the_feet() -> None:
+    _, poses = run_character(straight_walk())
+    # from the fourth footprint on (the first two say little of the direction)
+    walking = [p for p in poses if 2.4 <= p.t <= 4.0]
+    root = np.array([p.root for p in walking])
+    assert np.abs(root[:, 1] - 300.0).max() < 0.1 * FINGER  # on the centre line
+    assert np.all(np.diff(root[:, 0]) > -0.5)  # forward along +x
+    facing = quat.yaw_angle(np.array([p.root_rotation for p in walking]))
+    # +x in the table is +X in the animation world: heading +90 degrees
+    assert np.degrees(np.abs(facing - math.pi / 2)).max() < 20.0
+    assert 0.6 * FINGER < root[:, 2].mean() < 1.3 * FINGER  # hips at about a leg's height
+
+
+def test_airborne_phases_keep_moving() -> None:
+    # a run: each finger lifts before the other lands (duty 0.6)
+    events = straight_walk(steps=10, period=0.22, duty=0.6, step_mm=60.0)
+    character = LiveCharacter(FINGER, "run")
+    character, poses = run_character(events, character)
+    down = [(e[0], next(f[0] for f in events if f[1] == "lift" and f[2] == e[2])) for e in events if e[1] == "land"]
+    airborne = [p for p in poses if 1.5 < p.t < 2.8 and not any(a <= p.t < b for a, b in down)]
+    assert len(airborne) >= 5
+    for p in airborne:
+        before = min(poses, key=lambda q: abs(q.t - (p.t - 1 / RATE)))
+        assert p.root[0] > before.root[0]  # the root travels through the flight
+        assert not any(p.planted.values())
+
+
+def test_a_type_change_fades_instead_of_cutting() -> None:
+    events = straight_walk()
+    cut_character, cut = run_character(events, until=2.5)
+    character, poses = run_character(events, until=2.5)
+    character.set_type("sneak", 0.7, 2.5)
+    after = [character.pose(2.5 + k / RATE) for k in range(1, 40)]
+    steps = [quat.angle(quat.multiply(quat.conjugate(a.joints), b.joints)).max()
+             for a, b in zip([poses[-1]] + after, after)]
+    sneak_now = LiveCharacter(FINGER, "sneak")
+    _, direct = run_character(events, sneak_now, until=2.5)
+    cut_jump = quat.angle(quat.multiply(quat.conjugate(poses[-1].joints), direct[-1].joints)).max()
+    assert after[0].locomotion_type == "sneak" and after[0].confidence == 0.7
+    assert max(steps) < 0.5 * cut_jump
+
+
+def test_provisional_type_is_walk_with_no_confidence_until_three_footprints() -> None:
+    perf = Performance(0, "sim", 1.0, 1.5)
+    footprints = [Footprint(100, 300, 1.0, 1.5, (0,)), Footprint(140, 310, 1.5, 2.0, (1,))]
+    guess = provisional_type(perf, footprints, 1.6, FINGER)
+    assert (guess.locomotion_type, guess.confidence) == ("walk", 0.0)
+
+
+def test_pose_and_skeleton_bodies_follow_their_schemas() -> None:
+    character = LiveCharacter(FINGER)
+    character.land(0, 100.0, 300.0, 1.0)
+    pose = character.pose(1.0)
+    common = {"v": wire.MINOR, "seq": 1, "device": "sim"}
+    body = wire.pose_body(1.0, 3, 0, pose.locomotion_type, 0.0, True, pose.root.tolist(),
+                          {s: f.tolist() for s, f in pose.feet.items()}, pose.joints.tolist())
+    assert wire.validate("pose", {**common, **body}) == []
+    assert len(body["joints"]) == len(character.skeleton.names)
+    skeleton = wire.skeleton_body(1.0, 3, character.skeleton_json())
+    assert wire.validate("skeleton", {**common, **skeleton}) == []
+    assert skeleton["scale_factor"] == pytest.approx(FINGER / 1000 / 0.82, rel=0.02)
+    bad = {**common, **body, "feet": {"left": [1, 2]}, "confidence": 1.5, "scale": "giant"}
+    problems = wire.validate("pose", bad)
+    assert any("feet" in p for p in problems) and any("confidence" in p for p in problems)
+    assert any("scale" in p for p in problems)
+    broken = {**common, **skeleton, "parents": [0] + skeleton["parents"][1:]}
+    assert any("parent" in p for p in wire.validate("skeleton", broken))
+
+
+def test_the_daemon_streams_poses_for_each_performance_at_the_rate() -> None:
+    from fwd.analyzing import make_analyzer
+
+    seen: list[tuple[str, str, dict]] = []
+    daemon = Daemon(["sim:?type=jog&count=2&seed=4"], None, live=LiveStage(RATE),
+                    on_performance=make_analyzer(animate=False), clock=lambda: 0.0,
+                    on_event=lambda kind, device, body: seen.append((kind, device, body)))
+    daemon.run()
+    kinds = [k for k, _, _ in seen]
+    classes = {b["performance"]: b["type"] for k, _, b in seen if k == "class"}
+    assert len(classes) == 2
+    for perf, final_type in classes.items():
+        poses = [b for k, _, b in seen if k == "pose" and b["performance"] == perf]
+        frames = [b["frame"] for b in poses]
+        assert frames == list(range(len(frames)))  # every frame, from 0
+        assert np.allclose(np.diff([b["t"] for b in poses]), 1.0 / RATE)
+        assert all(b["provisional"] for b in poses[:-1]) and not poses[-1]["provisional"]
+        assert poses[-1]["type"] == final_type
+        assert poses[0]["type"] == "walk"  # the default with the first footprints
+        skeleton_at = next(i for i, (k, _, b) in enumerate(seen) if k == "skeleton" and b["performance"] == perf)
+        first_pose = next(i for i, (k, _, b) in enumerate(seen) if k == "pose" and b["performance"] == perf)
+        assert skeleton_at < first_pose
+    for kind, device, body in seen:
+        assert wire.validate(kind, {"v": wire.MINOR, "seq": 1, "device": device, **body}) == []
+    assert kinds.count("skeleton") == 2
