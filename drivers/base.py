@@ -116,6 +116,13 @@ class Driver(ABC):
         return False
 
     @property
+    def paced(self) -> bool:
+        """True when frames come as the stream's time passes (a live device, a paced replay),
+        so host time since the last frame is stream time too; False for a source read as
+        fast as possible, whose time only its frames advance."""
+        return True
+
+    @property
     @abstractmethod
     def info(self) -> DeviceInfo: ...
 
@@ -171,3 +178,52 @@ class Driver(ABC):
         self.stats.parse_errors[kind] += 1
         if not isinstance(error, str):
             self.stats.last_error = str(error)
+
+
+class WrappingDriver(Driver):
+    """A driver around another, ``inner``: its facts, statistics and read deadline are the
+    inner driver's (so frames are counted once); subclasses change what passes through."""
+
+    def __init__(self, inner: Driver) -> None:
+        super().__init__(inner.uri, clock=inner.clock)
+        self.inner = inner
+        self.stats = inner.stats
+
+    @property
+    def info(self) -> DeviceInfo:
+        return self.inner.info
+
+    @property
+    def device_id(self) -> str:
+        return self.inner.device_id
+
+    @property
+    def exhausted(self) -> bool:
+        return self.inner.exhausted
+
+    @property
+    def paced(self) -> bool:
+        return self.inner.paced
+
+    @property
+    def can_wait(self) -> bool:
+        return self.inner.can_wait
+
+    @property
+    def hid_descriptor(self) -> bytes | None:
+        return self.inner.hid_descriptor
+
+    @property
+    def decoder_settings(self) -> dict[str, Any]:
+        return self.inner.decoder_settings
+
+    @property
+    def labels(self) -> dict[str, Any]:
+        return self.inner.labels
+
+    def read(self, timeout: float | None = None) -> Frame | None:
+        if self._closed:
+            raise DriverError(f"{self.uri.text}: read after close")
+        if not self._opened:
+            self.open()
+        return self._read_internal(timeout)

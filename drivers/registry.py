@@ -8,11 +8,12 @@ imports optional dependencies; third-party drivers register in the entry-point g
 from __future__ import annotations
 
 import importlib
+from dataclasses import replace
 from importlib.metadata import entry_points
 
 from fwd.drivers.base import Clock, Driver
-from fwd.drivers.uri import DeviceURI
-from fwd.errors import DriverUnavailable, UnknownScheme
+from fwd.drivers.uri import DeviceURI, boolean
+from fwd.errors import DriverUnavailable, InvalidParameter, UnknownScheme
 
 BUILTIN_DRIVERS: dict[str, tuple[str, str]] = {
     "sim": ("fwd.drivers.sim", "SimDriver"),
@@ -54,7 +55,28 @@ def resolve_driver(scheme: str) -> type[Driver]:
 
 
 def open_driver(uri: str | DeviceURI, *, clock: Clock | None = None) -> Driver:
-    """Construct (but do not open) the driver a URI names."""
+    """Construct (but do not open) the driver a URI names.
+
+    ``loop=1`` (any scheme, meant for finite ones) plays the source again each time it ends.
+    """
     parsed = uri if isinstance(uri, DeviceURI) else DeviceURI.parse(uri)
     cls = resolve_driver(parsed.scheme)
+    if "loop" in parsed.params:
+        return _looping(parsed, cls, clock)
     return cls(parsed) if clock is None else cls(parsed, clock=clock)
+
+
+def _looping(uri: DeviceURI, cls: type[Driver], clock: Clock | None) -> Driver:
+    from fwd.drivers.looping import LoopingDriver
+
+    try:
+        loop = boolean(uri.params["loop"])
+    except ValueError as exc:
+        raise InvalidParameter(f"{uri.text!r}: bad value for 'loop': {exc}") from None
+    params = {k: v for k, v in uri.params.items() if k != "loop"}
+    inner = replace(uri, params=params)
+
+    def make() -> Driver:
+        return cls(inner) if clock is None else cls(inner, clock=clock)
+
+    return LoopingDriver(make) if loop else make()

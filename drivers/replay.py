@@ -88,6 +88,10 @@ class ReplayDriver(Driver):
         return True
 
     @property
+    def paced(self) -> bool:
+        return self._pacer is not None
+
+    @property
     def exhausted(self) -> bool:
         return self._source_done and not self._queue
 
@@ -142,7 +146,7 @@ class ReplayDriver(Driver):
             return
         self._last_t = record.t
         if isinstance(record, Frame):
-            self._queue.append(replace(record, device=self.device_id))
+            self._queue.append(replace(record, device=record.device or self.device_id))
             return
         decoder = self._decoder(record.kind)
         self._emit_raw(record.t, record.kind, record.data)

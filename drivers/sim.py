@@ -100,6 +100,10 @@ class SimDriver(Driver):
         return True
 
     @property
+    def paced(self) -> bool:
+        return self.realtime
+
+    @property
     def exhausted(self) -> bool:
         return self._done and self._pending is None
 

@@ -30,6 +30,8 @@ def performance_json(perf: Performance) -> dict[str, Any]:
         "touches": sum(1 for t in perf.touches if not t.excluded),
         "excluded": dict(perf.excluded),
     }
+    if perf.discarded:
+        body["discarded"] = perf.discarded
     body.update(wire.public_analysis(perf.analysis))
     return json_value(body)
 

@@ -3,7 +3,14 @@
 Each device is read by its own thread (a blocking or slow driver never stalls the others);
 frames arrive on one queue and the main thread runs the pure pipeline and publishes, so
 the ZeroMQ socket is used from one thread only. Time for idle detection is the device's
-stream time advanced by host time since its last frame.
+stream time advanced by host time since its last frame (for a source read faster than real
+time, a recording or an unpaced simulation, only its frames advance its time).
+
+Every performance that begins ends exactly once: when its idle gap passes, or when its
+device closes, is lost or fails, on reload and on shutdown; as ``end`` (then analysed) or
+``end`` with ``discarded`` and the reason. Messages about a device go out in stream-time
+order: each carries, as ``t``, the stream time at which it was decided. Performance numbers
+come from one counter for the daemon's life (the service shares it across reloads).
 
 No source can starve the loop: each device may have at most ``DEVICE_BACKLOG`` frames
 waiting (a recording or the simulator then waits; a live source loses the frames, counted in
@@ -14,10 +21,12 @@ their cadence under any input rate.
 
 from __future__ import annotations
 
+import itertools
 import logging
 import queue
 import threading
 import time
+from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -25,7 +34,7 @@ from typing import TYPE_CHECKING, Any
 from fwd import wire
 from fwd.drivers.base import Driver
 from fwd.drivers.registry import open_driver
-from fwd.errors import DeviceGone, FwdError
+from fwd.errors import DeviceGone, DriverUnavailable, FwdError
 from fwd.model import DeviceInfo, Frame, Performance
 from fwd.pipeline import Pipeline, Step
 from fwd.publish import Publisher
@@ -42,6 +51,7 @@ STEP_MESSAGES = 256
 STEP_BUDGET_S = 0.1
 PerformanceHook = Callable[[Performance], None]
 EventHook = Callable[[str, str, dict[str, Any]], None]  # (kind, device, body)
+ENDED_STATES = ("closed", "failed", "lost")
 
 
 @dataclass(slots=True)
@@ -50,6 +60,7 @@ class _DeviceMessage:
     frame: Frame | None = None
     state: str = ""  # open / closed / lost / failed; empty: a problem reported, state unchanged
     error: str = ""
+    final: bool = False  # a failure retrying cannot fix (e.g. a missing optional extra)
 
 
 @dataclass(slots=True)
@@ -68,6 +79,15 @@ class DeviceSlot:
     problem: str = ""
     #: room for this device's frames in the inbox, so a flooding device cannot crowd out others
     backlog: threading.BoundedSemaphore = field(default_factory=lambda: threading.BoundedSemaphore(DEVICE_BACKLOG))
+    #: stream time of the last message about this device (messages never go back in time)
+    said_t: float | None = None
+    #: its failure is one that retrying cannot fix
+    final: bool = False
+
+    @property
+    def paced(self) -> bool:
+        """Whether its frames come as stream time passes, so host time counts as stream time."""
+        return bool(getattr(self.driver, "paced", True))
 
 
 class Daemon:
@@ -82,6 +102,7 @@ class Daemon:
         clock: Callable[[], float] = time.monotonic,
         driver_factory: Callable[[str], Driver] = open_driver,
         live: LiveStage | None = None,
+        numbers: Callable[[], int] | None = None,
     ) -> None:
         self.publisher = publisher
         #: the live characters and their pose stream (None: no poses)
@@ -96,8 +117,11 @@ class Daemon:
         # unbounded itself: every device's frames in it are bounded by the device's backlog
         self._inbox: queue.Queue[_DeviceMessage] = queue.Queue()
         self.stop_event = threading.Event()
+        self.numbers = numbers or itertools.count().__next__
         self.frames = 0
-        self.performances = 0
+        self.begun = 0
+        self.performances = 0  # ended and analysed
+        self.discarded: Counter[str] = Counter()  # ended and set aside, by reason
         self.loop_iterations = 0
         #: steps that ended on their bound with messages still waiting (the loop is overloaded)
         self.busy_steps = 0
@@ -108,7 +132,7 @@ class Daemon:
         drivers = [(uri, self.driver_factory(uri)) for uri in self._uris]
         for uri, driver in drivers:
             name = self._unique_name(driver.device_id)
-            slot = DeviceSlot(uri, driver, Pipeline(self.options))
+            slot = DeviceSlot(uri, driver, self._pipeline())
             self.slots[name] = slot
             self._start_reader(name, slot)
 
@@ -121,7 +145,7 @@ class Daemon:
             if deadline is not None and self.clock() >= deadline:
                 break
             self.step(0.05)
-            if all(s.state in ("closed", "failed", "lost") for s in self.slots.values()) and self._inbox.empty():
+            if all(s.state in ENDED_STATES for s in self.slots.values()) and self._inbox.empty():
                 break
         self.shutdown()
         return 0
@@ -166,9 +190,11 @@ class Daemon:
             slot.driver.close()
         slot.driver = self.driver_factory(slot.uri)
         # a new session has its own time base: end what the old one left open
-        self._dispatch(name, slot, slot.pipeline.flush())
-        slot.pipeline = Pipeline(self.options)
+        self._finish(name, slot, slot.state if slot.state in ENDED_STATES else "lost")
+        slot.pipeline = self._pipeline()
         slot.last_frame_t = None
+        slot.said_t = None
+        slot.final = False
         slot.state = "starting"
         self._start_reader(name, slot)
 
@@ -178,7 +204,7 @@ class Daemon:
         slot.stop.set()
         if slot.thread is not None:
             slot.thread.join(timeout=1.0)
-        self._dispatch(name, slot, slot.pipeline.flush())
+        self._finish(name, slot, "lost")
         if slot.driver is not None:
             slot.driver.close()
         self._set_state(name, slot, "lost", error)
@@ -192,20 +218,26 @@ class Daemon:
         )
         slot.thread.start()
 
-    def shutdown(self) -> None:
-        """Stop readers, end open performances, tell subscribers the devices closed."""
+    def shutdown(self, cause: str = "shutdown") -> None:
+        """Stop readers, end open performances (``cause`` says why: shutdown or reload),
+        tell subscribers the devices closed."""
         self.stop_event.set()
         for slot in self.slots.values():
             if slot.thread is not None:
                 slot.thread.join(timeout=1.0)
         self._handle_waiting()
         for name, slot in self.slots.items():
-            self._dispatch(name, slot, slot.pipeline.flush())
+            self._finish(name, slot, cause)
             if slot.driver is not None:
                 slot.driver.close()
                 self._handle_waiting()  # e.g. its recording could not be closed
-            if slot.state not in ("closed", "failed", "lost"):
+            if slot.state not in ENDED_STATES:
                 self._set_state(name, slot, "closed")
+
+    @property
+    def finished(self) -> int:
+        """Performances ended so far, analysed or discarded (equals ``begun`` once all ended)."""
+        return self.performances + sum(self.discarded.values())
 
     # -- reader threads ----------------------------------------------------------------
     def _reader(self, name: str, driver: Driver, stop: threading.Event, backlog: threading.BoundedSemaphore) -> None:
@@ -222,6 +254,8 @@ class Daemon:
                     return
         except DeviceGone as exc:
             self._inbox.put(_DeviceMessage(name, state="lost", error=str(exc)))
+        except DriverUnavailable as exc:  # installing the extra fixes it, retrying does not
+            self._inbox.put(_DeviceMessage(name, state="failed", error=str(exc), final=True))
         except FwdError as exc:
             self._inbox.put(_DeviceMessage(name, state="failed", error=str(exc)))
         except OSError as exc:
@@ -253,6 +287,9 @@ class Daemon:
             if not message.state and slot.state == "starting":
                 slot.problem = message.error  # no state to publish it with yet: it goes with "open"
                 return
+            if message.state in ENDED_STATES:  # the source ended: so do its performances, first
+                self._finish(message.device, slot, message.state)
+                slot.final = message.final
             error, slot.problem = message.error or slot.problem, ""
             self._set_state(message.device, slot, message.state or slot.state, error)
             return
@@ -293,13 +330,31 @@ class Daemon:
                     self._emit(kind, device, body)
 
     def _tick_idle(self) -> None:
-        now = self.clock()
         for name, slot in self.slots.items():
-            if slot.last_frame_t is not None:
-                stream_now = slot.last_frame_t + (now - slot.last_frame_host)
-                self._dispatch(name, slot, slot.pipeline.tick(stream_now))
+            if slot.last_frame_t is not None and slot.paced:
+                stream_now = self._decision_time(slot)
+                self._dispatch(name, slot, slot.pipeline.tick(stream_now), stream_now)
 
-    def _dispatch(self, name: str, slot: DeviceSlot, step: Step, t: float | None = None) -> None:
+    def _decision_time(self, slot: DeviceSlot) -> float:
+        """The device's stream time now, as far as what is decided now is concerned."""
+        if slot.last_frame_t is None:
+            return slot.said_t or 0.0
+        if not slot.paced:
+            return slot.last_frame_t
+        return slot.last_frame_t + (self.clock() - slot.last_frame_host)
+
+    def _finish(self, name: str, slot: DeviceSlot, cause: str) -> None:
+        """End every performance still open on this device; ``cause`` is one of wire.END_CAUSES."""
+        self._dispatch(name, slot, slot.pipeline.flush(), self._decision_time(slot), cause)
+
+    def _pipeline(self) -> Pipeline:
+        return Pipeline(self.options, numbers=self.numbers)
+
+    def _dispatch(self, name: str, slot: DeviceSlot, step: Step, t: float, cause: str = "idle") -> None:
+        """Publish what one frame, tick or flush decided at stream time ``t``."""
+        if slot.said_t is not None and t < slot.said_t:
+            t = slot.said_t  # a tick estimated ahead of a frame that was still queued
+        slot.said_t = t
         own = slot.driver.device_id if slot.driver is not None else name
         # one driver may carry several devices (TUIO sources on one socket): each keeps its
         # own topic; the driver's own device is published under the slot's unique name
@@ -308,8 +363,7 @@ class Daemon:
         for touch_event in step.touch_events:
             by_device.setdefault(touch_event.device, []).append(touch_event)
         for device, events in by_device.items():
-            t_contacts = t if t is not None else events[-1].contact.t
-            self._emit("contact", label.get(device, device), wire.contact_body(t_contacts, events))
+            self._emit("contact", label.get(device, device), wire.contact_body(t, events))
         if self.live is not None:
             for kind, device, body in self.live.observe(name, label, step):
                 self._emit(kind, device, body)
@@ -318,42 +372,41 @@ class Daemon:
             device = label.get(perf.device, perf.device or name)
             if event.kind in ("footprint", "footprint_final") and event.footprint is not None:
                 final = event.kind == "footprint_final"
-                self._emit("footprint", device, wire.footprint_body(perf, event.footprint, final))
+                self._emit("footprint", device, wire.footprint_body(perf, event.footprint, final, t))
             elif event.kind == "merge" and event.footprint is not None and not event.final:
-                self._emit("footprint", device, wire.footprint_body(perf, event.footprint, False))
+                self._emit("footprint", device, wire.footprint_body(perf, event.footprint, False, t))
             elif event.kind in ("begin", "update"):
-                self._emit("performance", device, wire.performance_body(perf, event.kind))
-            elif event.kind == "end":
-                self._end_performance(device, perf)
-            elif event.kind == "discard":
-                if self.live is not None:
-                    self.live.drop(perf)
-                body = wire.performance_body(perf, "end")
-                body["discarded"] = event.reason
-                self._emit("performance", device, body)
+                self.begun += event.kind == "begin"
+                self._emit("performance", device, wire.performance_body(perf, event.kind, t))
+            elif event.kind in ("end", "discard"):
+                self._end_performance(device, perf, t, cause)
 
-    def _end_performance(self, name: str, perf: Performance) -> None:
-        self.performances += 1
-        if self.on_performance is not None:
-            try:
-                self.on_performance(perf)
-            except FwdError as exc:
-                log.warning("%s: analysis of performance %d failed: %s", name, perf.index, exc)
-            except Exception:  # a bug in one analysis must not stop the table's service
-                log.exception("%s: analysis of performance %d crashed", name, perf.index)
-        self._emit("performance", name, wire.performance_body(perf, "end"))
-        if self.live is not None:
+    def _end_performance(self, name: str, perf: Performance, t: float, cause: str) -> None:
+        if perf.discarded:
+            self.discarded[perf.discarded] += 1
+            if self.live is not None:
+                self.live.drop(perf)
+        else:
+            self.performances += 1
+            self._analyse(name, perf)
+        ended = wire.ended_bodies(perf, t, cause)
+        kind, body = ended[0]  # the end, then the live character's last word, then the analysis
+        self._emit(kind, name, body)
+        if self.live is not None and not perf.discarded:
             for kind, device, body in self.live.finish(perf):
                 self._emit(kind, device, body)
-        analysis = perf.analysis
-        if "type" in analysis:
-            self._emit("class", name, {"t": perf.t_end, "performance": perf.index, "type": analysis["type"],
-                                       "probabilities": analysis.get("probabilities", {})})
-        if "path" in analysis:
-            self._emit("path", name, {"t": perf.t_end, "performance": perf.index, **analysis["path"]})
-        if "animation_clip" in analysis:
-            self._emit("animation", name, {"t": perf.t_end, "performance": perf.index, "format": "fwd-clip-json",
-                                           "clip": analysis["animation_clip"]})
+        for kind, body in ended[1:]:
+            self._emit(kind, name, body)
+
+    def _analyse(self, name: str, perf: Performance) -> None:
+        if self.on_performance is None:
+            return
+        try:
+            self.on_performance(perf)
+        except FwdError as exc:
+            log.warning("%s: analysis of performance %d failed: %s", name, perf.index, exc)
+        except Exception:  # a bug in one analysis must not stop the table's service
+            log.exception("%s: analysis of performance %d crashed", name, perf.index)
 
     def _set_state(self, name: str, slot: DeviceSlot, state: str, error: str = "") -> None:
         changed = state != slot.state

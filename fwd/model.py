@@ -201,6 +201,8 @@ class Performance:
     excluded: dict[str, int] = field(default_factory=dict)
     finger_mm: float = NAN
     analysis: dict[str, Any] = field(default_factory=dict)
+    #: why the segmenter set it aside instead of ending it (e.g. "stray"); "" when it ended
+    discarded: str = ""
 
     @property
     def duration(self) -> float:

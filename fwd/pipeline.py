@@ -6,7 +6,9 @@ batch commands (``fwd analyze``, training, tests).
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 from fwd.drivers.base import Driver
@@ -31,14 +33,20 @@ class Pipeline:
     ``release_timeout`` is the tracker's last resort for a device that went silent; drivers
     that know better release contacts themselves (HID ~100 ms, TUIO per sender), and
     TUIO senders may legitimately say nothing while a finger holds still, hence 1 s.
+
+    ``numbers`` gives performance numbers; the daemon passes one source for its whole life,
+    so a reopened device or a reload never reuses a number.
     """
 
-    def __init__(self, options: SegmenterOptions | None = None, release_timeout: float = 1.0) -> None:
+    def __init__(
+        self, options: SegmenterOptions | None = None, release_timeout: float = 1.0,
+        numbers: Callable[[], int] | None = None,
+    ) -> None:
         self.options = options
         self.tracker = Tracker(release_timeout)
         self.segmenters: dict[str, Segmenter] = {}
         self.frames = 0
-        self._next_index = 0
+        self._numbers = numbers or itertools.count().__next__
 
     def feed(self, frame: Frame) -> Step:
         self.frames += 1
@@ -83,8 +91,7 @@ class Pipeline:
 
     def next_index(self) -> int:
         """Performance numbers unique across this pipeline's devices."""
-        index, self._next_index = self._next_index, self._next_index + 1
-        return index
+        return self._numbers()
 
     @property
     def excluded(self) -> dict[str, int]:
@@ -97,6 +104,12 @@ class Pipeline:
 
 def ended_performances(step: Step) -> list[Performance]:
     return [e.performance for e in step.segment_events if e.kind == "end"]
+
+
+def finished_performances(step: Step) -> list[Performance]:
+    """Every performance the step finished: ended, or discarded (``Performance.discarded``
+    says why), in the order they finished: as many as began."""
+    return [e.performance for e in step.segment_events if e.kind in ("end", "discard")]
 
 
 def performances_from_driver(driver: Driver, options: SegmenterOptions | None = None) -> list[Performance]:

@@ -91,8 +91,12 @@ class RecordingWriter:
         self._write(header.to_json())
         os.fsync(self._file.fileno())
 
-    def write_frame(self, frame: Frame) -> None:
-        self._write({"t": frame.t, "contacts": [contact_to_json(c) for c in frame.contacts]})
+    def write_frame(self, frame: Frame, device: str | None = None) -> None:
+        """One frame; ``device`` names a further source the recorded driver carried."""
+        record: dict[str, Any] = {"t": frame.t, "contacts": [contact_to_json(c) for c in frame.contacts]}
+        if device:
+            record["device"] = device
+        self._write(record)
 
     def write_raw(self, t: float, kind: str, data: bytes) -> None:
         if kind not in RAW_KINDS:
@@ -154,7 +158,10 @@ def _parse_record(path: str, number: int, line: str) -> Frame | RawRecord:
         if not math.isfinite(t):
             raise ValueError("time is not finite")
         if "contacts" in data:
-            return Frame(t, "", tuple(contact_from_json(c, t) for c in data["contacts"]))
+            device = data.get("device") or ""
+            if not isinstance(device, str):
+                raise ValueError(f"'device' must be a name, got {device!r}")
+            return Frame(t, device, tuple(contact_from_json(c, t) for c in data["contacts"]))
         for kind in RAW_KINDS:
             if kind in data:
                 return RawRecord(t, kind, bytes.fromhex(data[kind]))

@@ -250,6 +250,7 @@ class Segmenter:
         if len(perf.footprints) < self.options.min_footprints:
             accepted = sum(1 for t in perf.touches if not t.excluded)
             self.excluded["stray"] += accepted
+            perf.discarded = "stray"
             out.append(SegmentEvent("discard", perf, reason="stray"))
             return out
         self.performances_ended += 1

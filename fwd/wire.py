@@ -53,6 +53,9 @@ CONTACT_KEYS: dict[str, tuple[type, ...]] = {
 }
 PERFORMANCE_STATES = ("begin", "update", "end")
 POSE_SCALES = ("finger",)  # pose positions and skeleton offsets: the performer's finger scale
+#: why a performance ended: its idle gap passed, its device closed (a finite source ended),
+#: was lost or failed, or the daemon reloaded or shut down
+END_CAUSES = ("idle", "closed", "lost", "failed", "reload", "shutdown")
 DEVICE_STATES = ("open", "lost", "retrying", "closed", "failed")
 
 
@@ -154,9 +157,10 @@ def contact_body(t: float, events: list[TouchEvent]) -> dict[str, Any]:
     return {"t": t, "contacts": [contact_json(e) for e in events]}
 
 
-def footprint_body(performance: Performance, footprint: Footprint, final: bool) -> dict[str, Any]:
+def footprint_body(performance: Performance, footprint: Footprint, final: bool, t: float | None = None) -> dict[str, Any]:
+    """``t`` is when this was decided (stream time); a footprint's own times are in the body."""
     body = json_value(footprint.to_json())
-    body.update({"t": footprint.t_down, "performance": performance.index, "final": final})
+    body.update({"t": footprint.t_down if t is None else t, "performance": performance.index, "final": final})
     return body
 
 
@@ -166,9 +170,14 @@ def public_analysis(analysis: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in analysis.items() if k != "animation_clip" and not k.startswith("_")}
 
 
-def performance_body(performance: Performance, state: str) -> dict[str, Any]:
+def performance_body(
+    performance: Performance, state: str, t: float | None = None, ended_by: str = ""
+) -> dict[str, Any]:
+    """``t`` is when this was decided (stream time), ``t_begin``/``t_end`` the performance's
+    own span. An ``end`` says why (``ended_by``) and, for a performance set aside instead of
+    analysed, ``discarded`` with the reason."""
     body: dict[str, Any] = {
-        "t": performance.t_end,
+        "t": performance.t_end if t is None else t,
         "state": state,
         "performance": performance.index,
         "t_begin": performance.t_begin,
@@ -176,6 +185,11 @@ def performance_body(performance: Performance, state: str) -> dict[str, Any]:
         "footprints": [json_value(f.to_json()) for f in performance.footprints],
         "excluded": dict(performance.excluded),
     }
+    if state == "end":
+        if ended_by:
+            body["ended_by"] = ended_by
+        if performance.discarded:
+            body["discarded"] = performance.discarded
     body.update(json_value(public_analysis(performance.analysis)))
     return body
 
@@ -195,6 +209,39 @@ def skeleton_body(t: float, performance: int, skeleton: dict[str, Any], scale: s
     """The live character's skeleton, sent before its first pose (``skeleton`` as
     :meth:`fwd.motion.live.LiveCharacter.skeleton_json` gives it)."""
     return {"t": t, "performance": performance, "scale": scale, **skeleton}
+
+
+def class_body(performance: Performance, t: float) -> dict[str, Any] | None:
+    analysis = performance.analysis
+    if "type" not in analysis:
+        return None
+    return {"t": t, "performance": performance.index, "type": analysis["type"],
+            "probabilities": json_value(analysis.get("probabilities", {}))}
+
+
+def path_body(performance: Performance, t: float) -> dict[str, Any] | None:
+    path = performance.analysis.get("path")
+    if path is None:
+        return None
+    return {"t": t, "performance": performance.index, **json_value(path)}
+
+
+def animation_body(performance: Performance, t: float) -> dict[str, Any] | None:
+    clip = performance.analysis.get("animation_clip")
+    if clip is None:
+        return None
+    return {"t": t, "performance": performance.index, "format": "fwd-clip-json", "clip": clip}
+
+
+def ended_bodies(performance: Performance, t: float, ended_by: str) -> list[tuple[str, dict[str, Any]]]:
+    """Every message a finished performance sends, in order: its ``end``, then what analysis
+    made of it (``class``, ``path``, ``animation``; none for a discarded one)."""
+    messages: list[tuple[str, dict[str, Any]]] = [("performance", performance_body(performance, "end", t, ended_by))]
+    for kind, build in (("class", class_body), ("path", path_body), ("animation", animation_body)):
+        body = build(performance, t)
+        if body is not None:
+            messages.append((kind, body))
+    return messages
 
 
 def device_body(t: float, info: DeviceInfo, state: str, stats: dict[str, Any], error: str = "") -> dict[str, Any]:

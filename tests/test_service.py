@@ -303,7 +303,7 @@ def free_port() -> int:
         return sock.getsockname()[1]
 
 
-def test_fwd_run_keeps_one_device_going_while_the_other_is_retried_and_stops_cleanly(tmp_path: Path) -> None:
+def test_fwd_run_keeps_one_device_going_after_a_recording_ends_and_stops_cleanly(tmp_path: Path) -> None:
     recording = short_recording(tmp_path / "rec.fwdrec")
     endpoint = f"tcp://127.0.0.1:{free_port()}"
     config = tmp_path / "fwd.toml"
@@ -324,13 +324,12 @@ def test_fwd_run_keeps_one_device_going_while_the_other_is_retried_and_stops_cle
             stdout=subprocess.DEVNULL, stderr=stderr, env=env,
         )
         try:
-            # the recording ends, is reported, retried and plays again...
-            subscriber.until(lambda k, d, b: k == "device" and d == "rec" and b["state"] == "retrying")
-            count_at_loss = sum(1 for k, d, _ in subscriber.messages if k == "contact" and d == "walker")
-            subscriber.until(lambda k, d, b: k == "device" and d == "rec" and b["state"] == "open")
+            # the recording ends and is reported closed (a finite source is not retried)...
+            subscriber.until(lambda k, d, b: k == "device" and d == "rec" and b["state"] == "closed")
+            count_at_end = sum(1 for k, d, _ in subscriber.messages if k == "contact" and d == "walker")
             # ... while the walker keeps publishing
             subscriber.until(lambda k, d, b: k == "contact" and d == "walker")
-            assert sum(1 for k, d, _ in subscriber.messages if k == "contact" and d == "walker") > count_at_loss
+            assert sum(1 for k, d, _ in subscriber.messages if k == "contact" and d == "walker") > count_at_end
             process.send_signal(signal.SIGTERM)
             returncode = process.wait(timeout=RECV_TIMEOUT)  # a bound, not a timing: bench/sigterm_exit.py times it
         finally:
@@ -339,11 +338,8 @@ def test_fwd_run_keeps_one_device_going_while_the_other_is_retried_and_stops_cle
                 process.wait()
     subscriber.drain()
     assert returncode == 0
-    rec_states = subscriber.states("rec")
-    assert rec_states[rec_states.index("closed"):][:3] == ["closed", "retrying", "open"]
+    assert subscriber.states("rec") == ["open", "closed"]  # it stays closed
     assert subscriber.states("walker")[-1] == "closed"  # subscribers are told
-    retrying = next(b for k, d, b in subscriber.messages if k == "device" and d == "rec" and b["state"] == "retrying")
-    assert retrying["attempt"] == 1 and retrying["retry_in_s"] > 0
     # the session recordings are complete: every line parses, none torn
     recordings = sorted((tmp_path / "recordings").glob("walker-*.fwdrec"))
     assert len(recordings) == 1
@@ -354,7 +350,7 @@ def test_fwd_run_keeps_one_device_going_while_the_other_is_retried_and_stops_cle
     assert recordings[0].read_text().endswith("\n")
     lines = stderr_path.read_text().splitlines()
     assert lines and all(line.startswith("<") for line in lines)
-    assert any(line.startswith("<4>fwd.service: rec: closed; retrying in") for line in lines)
+    assert not any("rec: closed; retrying" in line for line in lines)
     assert any(line.startswith("<6>fwd.service: stopping") for line in lines)
 
 

@@ -7,7 +7,7 @@ import argparse
 from fwd.analyzing import make_analyzer, performance_json
 from fwd.cli._common import StopFlag, add_seconds_argument, add_source_argument, fmt, open_source, print_json, quiet_ticks
 from fwd.model import Performance
-from fwd.pipeline import Pipeline, ended_performances
+from fwd.pipeline import Pipeline, finished_performances
 from fwd.segment import SegmenterOptions
 
 
@@ -16,8 +16,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "analyze", help="segment a source into performances and analyse each",
         description="Run the tracker and segmenter over a source and print one result per performance "
         "(footprints at first contact, merged double stances, excluded contacts, and the path, features, "
-        "locomotion type and animation summary where those stages are available). "
-        "On a live source it prints each performance when it ends.",
+        "locomotion type and animation summary). Every performance that began is printed: one set aside "
+        "instead of analysed (e.g. a stray tap with fewer than two footprints) says so, with the reason "
+        "(\"discarded\" in --json). On a live source it prints each performance when it ends.",
         epilog="examples:\n  fwd analyze 'sim:?type=run&path=turn90&count=3' --json\n  fwd analyze session.fwdrec --finger-mm 78",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -51,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
         print(HEADER)
     for item in quiet_ticks(driver, stop, args.seconds):
         if isinstance(item, float):  # a quiet moment on a live source: let performances end
-            for perf in ended_performances(pipeline.tick(item)):
+            for perf in finished_performances(pipeline.tick(item)):
                 report(perf, labels, analyze, args.json)
             continue
         frame = item
@@ -59,27 +60,28 @@ def run(args: argparse.Namespace) -> int:
             started = True
             labels = driver.labels
             pipeline.set_area(driver.info.width_mm, driver.info.height_mm)
-        for perf in ended_performances(pipeline.feed(frame)):
+        for perf in finished_performances(pipeline.feed(frame)):
             report(perf, labels, analyze, args.json)
-    for perf in ended_performances(pipeline.flush()):
+    for perf in finished_performances(pipeline.flush()):
         report(perf, labels or driver.labels, analyze, args.json)
     return 0
 
 
-HEADER = f"{'perf':>4}  {'t_begin':>8}  {'dur s':>6}  {'footprints':>10}  {'merged':>6}  {'excluded':<14}  {'type':<10}  {'path mm':>7}"
+HEADER = f"{'perf':>4}  {'t_begin':>8}  {'dur s':>6}  {'footprints':>10}  {'merged':>6}  {'excluded':<14}  {'type':<16}  {'path mm':>7}"
 
 
 def report(perf: Performance, labels: dict, analyze, as_json: bool) -> None:
     if labels.get("finger_mm"):
         perf.finger_mm = float(labels["finger_mm"])
-    analyze(perf)
+    if not perf.discarded:
+        analyze(perf)
     body = performance_json(perf)
     if as_json:
         print_json(body)
         return
     excluded = ",".join(f"{k}={v}" for k, v in sorted(perf.excluded.items())) or "-"
     merged = sum(f.merged for f in perf.footprints)
-    kind = body.get("type", "-")
+    kind = f"discarded:{perf.discarded}" if perf.discarded else body.get("type", "-")
     length = body.get("path", {}).get("length_mm")
     print(f"{perf.index:>4}  {perf.t_begin:>8.2f}  {perf.duration:>6.2f}  {len(perf.footprints):>10}  {merged:>6}  "
-          f"{excluded:<14}  {kind:<10}  {fmt(length, 0):>7}", flush=True)
+          f"{excluded:<14}  {kind:<16}  {fmt(length, 0):>7}", flush=True)

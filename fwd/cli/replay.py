@@ -42,5 +42,13 @@ def run(args: argparse.Namespace) -> int:
         if publisher is not None:
             publisher.close()
     failed = [s for s in daemon.slots.values() if s.state == "failed"]
-    print(f"replayed {daemon.frames} frames, {daemon.performances} performances", file=sys.stderr)
+    print(f"replayed {daemon.frames} frames, {performance_summary(daemon)}", file=sys.stderr)
     return 1 if failed else 0
+
+
+def performance_summary(daemon: Daemon) -> str:
+    """``5 performances (3 analysed, 2 discarded: stray=2)``: every one that began."""
+    discarded = sum(daemon.discarded.values())
+    reasons = ", ".join(f"{reason}={n}" for reason, n in sorted(daemon.discarded.items()))
+    detail = f"{daemon.performances} analysed, {discarded} discarded" + (f": {reasons}" if reasons else "")
+    return f"{daemon.begun} performance{'s' if daemon.begun != 1 else ''} ({detail})"

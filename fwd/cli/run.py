@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import time
 from typing import Any
 
 import os
@@ -90,14 +91,35 @@ def _apply_options(settings: Settings, args: argparse.Namespace) -> Settings:
 
 
 def print_event(kind: str, device: str, body: dict[str, Any], quiet: bool) -> None:
-    line = ""
+    """One line per device change, decided footprint and performance begin / end.
+
+    Touch lines carry the device's stream time (when it was decided, so they never go back
+    within a device's session); device lines carry the time of day, a clock of their own.
+    """
     if kind == "device":
         line = f"device {device}: {body['state']}" + (f" ({body['error']})" if body.get("error") else "")
-    elif kind == "performance" and body["state"] in ("begin", "end") and not body.get("discarded"):
-        extra = f" type={body['type']}" if "type" in body else ""
-        line = f"{device}: performance {body['performance']} {body['state']} ({len(body['footprints'])} footprints){extra}"
+        now = time.time()
+        print(f"{time.strftime('%H:%M:%S', time.localtime(now))}.{int(now % 1 * 1000):03d}  {line}", flush=True)
+        return
+    line = ""
+    if kind == "performance" and body["state"] == "end":
+        line = f"{device}: performance {body['performance']} " + performance_outcome(body)
+    elif kind == "performance" and body["state"] == "begin" and not quiet:
+        line = f"{device}: performance {body['performance']} begin"
     elif kind == "footprint" and body["final"] and not quiet:
         merged = " merged" if body["merged"] else ""
         line = f"{device}: footprint at ({body['x']:.0f}, {body['y']:.0f}) mm{merged}"
     if line:
-        print(f"{body.get('t', 0):10.3f}  {line}", flush=True)
+        print(f"{body.get('t', 0):12.3f}  {line}", flush=True)
+
+
+def performance_outcome(body: dict[str, Any]) -> str:
+    """``end (7 footprints) type=walk`` or ``discarded (stray, 1 footprint)``, and why it ended."""
+    footprints = len(body["footprints"])
+    count = f"{footprints} footprint{'s' if footprints != 1 else ''}"
+    cause = body.get("ended_by", "")
+    why = f" [{cause}]" if cause and cause != "idle" else ""
+    if body.get("discarded"):
+        return f"discarded ({body['discarded']}, {count}){why}"
+    extra = f" type={body['type']}" if "type" in body else ""
+    return f"end ({count}){extra}{why}"

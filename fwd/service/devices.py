@@ -2,7 +2,8 @@
 
 :class:`ConfiguredDriver` wraps the real driver behind the same contract, so the daemon
 loop needs no knowledge of configuration: the device id comes from ``name``, frames are
-rescaled, rotated and flipped into table coordinates, quirks reach HID drivers as their
+rescaled, rotated and flipped into table coordinates (every source a driver carries keeps
+its own device), quirks reach HID drivers as their
 ``quirks`` URI parameter, and with recording enabled every session is written to a
 ``.fwdrec`` file (raw records when the source has them, frames otherwise). A recording that
 cannot be written (a full disk, a removed folder) stops alone: the device goes on unrecorded
@@ -19,7 +20,7 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import urlencode
 
-from fwd.drivers.base import Driver
+from fwd.drivers.base import Driver, WrappingDriver
 from fwd.drivers.registry import open_driver
 from fwd.drivers.uri import DeviceURI
 from fwd.model import DeviceInfo, Frame
@@ -42,7 +43,7 @@ def effective_uri(device: DeviceSettings) -> str:
     return device.uri + separator + urlencode({"quirks": ",".join(device.quirks)}, safe=",+-")
 
 
-class ConfiguredDriver(Driver):
+class ConfiguredDriver(WrappingDriver):
     """Delegates to ``inner``; shares its statistics so counters stay the driver's own."""
 
     scheme = "configured"
@@ -56,16 +57,15 @@ class ConfiguredDriver(Driver):
         labels: Mapping[str, Any] | None = None,
         writer: WriterFactory = RecordingWriter,
     ) -> None:
-        super().__init__(inner.uri, clock=inner.clock)
-        self.inner = inner
+        super().__init__(inner)
         self.settings = settings
-        self.stats = inner.stats
         self.recording_dir = recording_dir
         self.wall_clock = wall_clock
         self.extra_labels = dict(labels or {})
         self.recording: RecordingWriter | None = None
         self._writer = writer
         self._orienter: Orienter | None = None
+        self._first_source: str | None = None
         self.orientation = Orientation(
             settings.width_mm, settings.height_mm, settings.rotation, settings.flip_x, settings.flip_y
         )
@@ -80,22 +80,6 @@ class ConfiguredDriver(Driver):
     @property
     def device_id(self) -> str:
         return self.settings.name or self.inner.device_id
-
-    @property
-    def exhausted(self) -> bool:
-        return self.inner.exhausted
-
-    @property
-    def can_wait(self) -> bool:
-        return self.inner.can_wait
-
-    @property
-    def hid_descriptor(self) -> bytes | None:
-        return self.inner.hid_descriptor
-
-    @property
-    def labels(self) -> dict[str, Any]:
-        return self.inner.labels
 
     @property
     def decoder_facts(self) -> Any:
@@ -124,23 +108,29 @@ class ConfiguredDriver(Driver):
                 else:
                     log.info("%s: recording %s closed (%d records)", self.device_id, recording.path, recording.records)
 
-    def read(self, timeout: float | None = None) -> Frame | None:
-        # the inner driver owns the deadline and counts frames in the shared statistics
-        if not self._opened:
-            self.open()
-        return self._read_internal(timeout)
-
     def _read_internal(self, timeout: float | None) -> Frame | None:
         frame = self.inner.read(timeout)
         if frame is None:
             return None
+        device = self._device_of(frame.device)
         if self.recording is not None and self.inner.stats.reports == 0:
             try:
-                self.recording.write_frame(frame)  # sources without raw records are recorded as frames
+                # sources without raw records are recorded as frames, a further source's with its device
+                self.recording.write_frame(frame, None if device == self.device_id else device)
             except OSError as exc:
                 self._recording_failed(exc, self.recording.path)
         assert self._orienter is not None
-        return self._orienter.frame(frame, self.device_id)
+        return self._orienter.frame(frame, device)
+
+    def _device_of(self, source: str) -> str:
+        """The device a frame belongs to: the driver's own device, or the first source it
+        delivers, takes this device's id; further sources it carries (more TUIO senders on
+        one port) keep their own, so they stay apart in the daemon, recordings and the wire."""
+        if self._first_source is None:
+            self._first_source = source
+        if source in (self._first_source, self.inner.device_id):
+            return self.device_id
+        return source
 
     def _start_recording(self, directory: Path) -> None:
         directory.mkdir(parents=True, exist_ok=True)

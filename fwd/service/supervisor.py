@@ -2,14 +2,18 @@
 
 :class:`Service` builds a :class:`fwd.daemon.Daemon` from :class:`Settings`, drives its
 work loop, and around each pass: pings the watchdog (only a loop that still works pings),
-retries devices that failed to open, ended or disappeared with backoff while the others
-keep running (their state goes out on the ``device`` topic), refreshes ``STATUS=``,
+retries devices that failed to open or disappeared with backoff while the others keep
+running (their state goes out on the ``device`` topic); a finite source that ended (a
+recording, ``sim:?count=N``) stays ``closed`` unless its URI says ``loop=1``, and a
+driver whose optional extra is not installed fails once with the install hint. It
+refreshes ``STATUS=``,
 reloads the configuration on SIGHUP and stops cleanly on SIGTERM (performances ended,
 recordings closed, subscribers told, ``STOPPING=1``).
 """
 
 from __future__ import annotations
 
+import itertools
 import logging
 import os
 import random
@@ -164,8 +168,11 @@ class Service:
         self._reopened: set[str] = set()  # reopened devices that have not delivered frames yet
         self._activity: dict[str, tuple[int, float]] = {}  # name -> (reports + frames, when it last changed)
         self.performances = 0
+        self.discarded = 0
         self.frames = 0
         self.reloads = 0
+        #: performance numbers for the life of this process, across reloads and reconnects
+        self.numbers = itertools.count().__next__
         self._status_due = 0.0
 
     # -- signals -------------------------------------------------------------------
@@ -208,7 +215,8 @@ class Service:
                 self._stop_daemon()
             self.publisher.close()
             self.notifier.close()
-        log.info("stopped after %d frames, %d performances", self.frames, self.performances)
+        log.info("stopped after %d frames, %d performances (%d analysed, %d discarded)",
+                 self.frames, self.performances + self.discarded, self.performances, self.discarded)
         return 0
 
     def _work(self, deadline: float | None) -> None:
@@ -236,19 +244,20 @@ class Service:
         daemon = Daemon(
             [d.uri for d in settings.enabled_devices], self.publisher,
             options=segmenter_options(settings), on_performance=hook, on_event=self.on_event,
-            clock=self.clock, driver_factory=factory, live=live_stage(settings),
+            clock=self.clock, driver_factory=factory, live=live_stage(settings), numbers=self.numbers,
         )
         daemon.start()
         self.backoffs = {}
         self._reopened = set()
         return daemon
 
-    def _stop_daemon(self) -> None:
+    def _stop_daemon(self, cause: str = "shutdown") -> None:
         daemon = self.daemon
         assert daemon is not None
-        daemon.shutdown()
+        daemon.shutdown(cause)
         self.frames += daemon.frames
         self.performances += daemon.performances
+        self.discarded += sum(daemon.discarded.values())
 
     # -- reconnecting --------------------------------------------------------------
     def _supervise(self) -> bool:
@@ -263,7 +272,7 @@ class Service:
                 log.info("%s: back after %d attempt(s)", name, backoff.failures)
                 backoff.succeeded()  # it delivered frames: the next loss starts the backoff anew
                 self._reopened.discard(name)
-            if slot.state not in ENDED_STATES or not self.reconnect:
+            if slot.state not in ENDED_STATES or not self.reconnect or not self._retryable(slot):
                 continue
             if backoff.retry_at is None:
                 retry_at = backoff.failed(now)
@@ -274,6 +283,12 @@ class Service:
         if self.reconnect:
             return False
         return all(s.state in ENDED_STATES for s in daemon.slots.values())
+
+    @staticmethod
+    def _retryable(slot: DeviceSlot) -> bool:
+        """A lost or failed device is retried; a source that ended (``closed``) is done, and
+        so is a failure retrying cannot fix (a missing optional extra)."""
+        return slot.state != "closed" and not slot.final
 
     def _check_silence(self, name: str, slot: DeviceSlot, now: float) -> None:
         """Drop an open device that has sent nothing for its ``silence_timeout_s``."""
@@ -339,7 +354,7 @@ class Service:
             log.error("reload failed, keeping the running configuration: %s", exc)
             self.notifier.ready(self.status_text())
             return
-        self._stop_daemon()
+        self._stop_daemon("reload")
         if settings.publish != self.settings.publish:
             assert self.publisher is not None
             self.publisher.close()
@@ -368,7 +383,8 @@ class Service:
 
     def _state_word(self, name: str, slot: DeviceSlot) -> str:
         backoff = self.backoffs.get(name)
-        if slot.state in ENDED_STATES and backoff is not None and backoff.failures and self.reconnect:
+        if slot.state in ENDED_STATES and backoff is not None and backoff.failures and self.reconnect \
+                and self._retryable(slot):
             return f"retrying ({backoff.failures})"
         return slot.state
 
