@@ -100,18 +100,18 @@ def test_a_subscriber_that_reads_nothing_does_not_slow_the_pipeline() -> None:
     await_subscription(publisher)
     daemon = Daemon(["sim:?type=run&count=40&seed=1"], publisher)
     daemon.start()
-    deadline = time.monotonic() + 30
-    while daemon.frames < 1000 and time.monotonic() < deadline:
-        daemon.step(0.05)
-    received = drain(stuck, 200)  # the reader wakes once, mid-stream, then sleeps again
-    daemon.run(seconds=60)
+    daemon.run(seconds=60)  # the whole source, while the reader reads nothing
     driver = next(iter(daemon.slots.values())).driver
     assert daemon.frames == driver.stats.frames > 2000  # every frame was processed
     assert daemon.performances == 40
     published = sum(publisher.sent.values()) + sum(publisher.dropped.values())
     assert published > 3000
-    received += drain(stuck, 200)
+    received = drain(stuck, 200)  # the reader wakes once: what its queue held, then sleeps again
     assert len(received) < published  # the stuck reader lost messages; the pipeline did not wait for it
+    more = Daemon(["sim:?type=run&count=2&seed=2"], publisher)  # the same topics, later
+    more.start()
+    more.run(seconds=60)
+    received += drain(stuck, 200)
     contact_seqs = [b["seq"] for k, b in received if k == "contact"]
     assert contact_seqs and max(contact_seqs) > len(contact_seqs)  # it sees the gaps in seq
     stuck.close(linger=0); publisher.close(); context.term()
