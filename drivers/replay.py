@@ -20,9 +20,9 @@ from fwd.drivers.base import Clock, Driver
 from fwd.drivers.decoding import RawDecoder
 from fwd.drivers.pacing import Pacer
 from fwd.drivers.uri import DeviceURI, boolean, positive, take_params
-from fwd.errors import DriverError, ParseError, RecordingError
+from fwd.errors import DriverError, FwdError, ParseError, RecordingError
 from fwd.model import DeviceInfo, Frame
-from fwd.record import RawRecord, RecordingHeader, RecordingReader
+from fwd.record import RECORDING_KINDS, RawRecord, RecordingHeader, RecordingReader, is_number, json_kind
 
 PARAMS: dict[str, Callable[[str], Any]] = {
     "realtime": boolean, "speed": positive(float), "strict": boolean, "device": int,
@@ -36,6 +36,48 @@ EVEMU_SUFFIXES = (".events", ".ev")
 def _device_id(info: DeviceInfo) -> str:
     cleaned = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in info.name)
     return cleaned.strip("_") or "replay"
+
+
+#: the TUIO decoder settings a header may hold, and what each must be
+TUIO_SETTINGS: dict[str, str] = {
+    "width_mm": "a positive number", "height_mm": "a positive number", "flip_x": "true or false",
+    "flip_y": "true or false", "source_filter": "a string or null", "release_timeout": "a positive number",
+}
+
+
+def _setting_ok(key: str, value: Any) -> bool:
+    rule = TUIO_SETTINGS[key]
+    if rule == "true or false":
+        return isinstance(value, bool)
+    if rule == "a string or null":
+        return value is None or isinstance(value, str)
+    return is_number(value) and math.isfinite(value) and value > 0
+
+
+def _optional_size(settings: dict[str, Any], key: str) -> float | None:
+    value = settings.get(key)
+    if value is not None and not (is_number(value) and math.isfinite(value) and value > 0):
+        raise ValueError(f"decoder.{key} must be a positive number or null, got {json_kind(value)}")
+    return value
+
+
+def tuio_settings(settings: dict[str, Any], device: DeviceInfo) -> dict[str, Any]:
+    """``TuioDecoder`` keyword arguments from a header's ``decoder`` settings, the table
+    size falling back to the device's; raises ValueError naming a wrong setting."""
+    options = dict(settings)
+    for key, fallback in (("width_mm", device.width_mm), ("height_mm", device.height_mm)):
+        if options.get(key) is None and math.isfinite(fallback):
+            options[key] = fallback
+    for key, value in options.items():
+        if key not in TUIO_SETTINGS:
+            raise ValueError(f"unknown TUIO decoder setting 'decoder.{key}'; known: {', '.join(TUIO_SETTINGS)}")
+        if not _setting_ok(key, value):
+            raise ValueError(f"decoder.{key} must be {TUIO_SETTINGS[key]}, got {json_kind(value)}")
+    missing = [key for key in ("width_mm", "height_mm") if key not in options]
+    if missing:
+        raise ValueError("TUIO records need the table size: give 'device.width_mm' and 'device.height_mm' "
+                         "(or 'decoder.width_mm' / 'decoder.height_mm') in mm")
+    return options
 
 
 class ReplayDriver(Driver):
@@ -102,11 +144,17 @@ class ReplayDriver(Driver):
             RecordingReader(self.path).close()
 
     def _open(self) -> None:
-        if not self.path.is_file():
+        suffix = self.path.suffix.lower()
+        if self.path.is_dir():
+            raise RecordingError(str(self.path), None, "is a directory, not a recording file")
+        if not self.path.exists():
             raise RecordingError(str(self.path), None, "no such file")
-        if self.path.suffix.lower() == ".hid":
+        if suffix not in RECORDING_KINDS:
+            known = ", ".join(f"{s} ({kind})" for s, kind in RECORDING_KINDS.items())
+            raise RecordingError(str(self.path), None, f"unknown recording suffix {suffix or '(none)'!r}; replay reads {known}")
+        if suffix == ".hid":
             self._open_hid_recorder()
-        elif self.path.suffix.lower() in EVEMU_SUFFIXES:
+        elif suffix in EVEMU_SUFFIXES:
             self._open_evemu()
         else:
             self._reader = RecordingReader(self.path, strict=self.strict)
@@ -162,28 +210,35 @@ class ReplayDriver(Driver):
         return self._decoders[kind]
 
     def _make_decoder(self, kind: str) -> RawDecoder:
+        """The decoder for ``kind`` records, from the header; a wrong setting is the
+        header's error (line 1), naming the setting."""
         header = self._header
         assert header is not None
+        try:
+            return self._decoder_from_header(kind, header)
+        except ValueError as exc:
+            raise RecordingError(str(self.path), 1, f"bad header: {exc}") from None
+        except FwdError as exc:  # the HID decoder's own checks (overrides, descriptor)
+            raise RecordingError(str(self.path), 1, f"bad header: {exc}") from None
+
+    def _decoder_from_header(self, kind: str, header: RecordingHeader) -> RawDecoder:
+        settings = header.decoder
         if kind == "evdev":
             from fwd.drivers.evdev.decoder import EvdevDecoder, absinfo_from_settings
 
-            settings = header.decoder
             if "absinfo" not in settings:
-                raise RecordingError(str(self.path), 1, "evdev records but no 'decoder.absinfo' in the header")
-            return EvdevDecoder(absinfo_from_settings(settings["absinfo"]), self.device_id,
-                                settings.get("width_mm"), settings.get("height_mm"))
+                raise ValueError("evdev records but no 'decoder.absinfo' in the header")
+            width, height = (_optional_size(settings, key) for key in ("width_mm", "height_mm"))
+            return EvdevDecoder(absinfo_from_settings(settings["absinfo"]), self.device_id, width, height)
         if kind == "hid":
             from fwd.drivers.hid.decoder import make_hid_decoder
 
             if header.hid_descriptor is None:
-                raise RecordingError(str(self.path), 1, "HID records but no 'hid_descriptor' in the header")
-            return make_hid_decoder(header.hid_descriptor, header.device, self.device_id, header.decoder or None)
+                raise ValueError("HID records but no 'hid_descriptor' in the header")
+            return make_hid_decoder(header.hid_descriptor, header.device, self.device_id, settings or None)
         from fwd.drivers.tuio.decoder import TuioDecoder
 
-        options = dict(header.decoder)
-        options.setdefault("width_mm", header.device.width_mm)
-        options.setdefault("height_mm", header.device.height_mm)
-        return TuioDecoder(**options)
+        return TuioDecoder(**tuio_settings(settings, header.device))
 
     def _open_evemu(self) -> None:
         from fwd.drivers.evdev.decoder import EVENT, EvdevDecoder

@@ -49,6 +49,8 @@ DEVICE_BACKLOG = 512
 #: messages one step handles at most, and its time budget: the rest waits for the next step
 STEP_MESSAGES = 256
 STEP_BUDGET_S = 0.1
+#: the attribute on log records that repeat a device state change already sent to ``on_event``
+DEVICE_STATE_RECORD = "device_state"
 PerformanceHook = Callable[[Performance], None]
 EventHook = Callable[[str, str, dict[str, Any]], None]  # (kind, device, body)
 ENDED_STATES = ("closed", "failed", "lost")
@@ -422,8 +424,8 @@ class Daemon:
                 error = f"{slot.uri}: unusable device description: {type(exc).__name__}: {exc}"
         info = slot.info or DeviceInfo(name=name, uri=slot.uri)
         stats = driver.stats.to_json() if driver is not None else {}
-        if error:
-            log.error("%s: %s", name, error)
+        if error:  # marked, so a command that prints device states can skip the repeat
+            log.error("%s: %s", name, error, extra={DEVICE_STATE_RECORD: state})
         self._emit("device", name, wire.device_body(self.clock(), info, state, stats, error))
 
     def _emit(self, kind: str, device: str, body: dict[str, Any]) -> None:

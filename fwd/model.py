@@ -84,11 +84,18 @@ class DeviceInfo:
         return {f.name: json_value(getattr(self, f.name)) for f in fields(self)}
 
     @classmethod
-    def from_json(cls, data: dict[str, Any]) -> DeviceInfo:
+    def from_json(cls, data: dict[str, Any], default_uri: str | None = None) -> DeviceInfo:
         """Raises ValueError naming the field when a value has the wrong type (e.g. from a
-        recording's header), so a bad description fails where it is read, not downstream."""
+        recording's header), so a bad description fails where it is read, not downstream.
+        ``name`` is required; ``uri`` too unless ``default_uri`` is given; unknown keys are
+        ignored (descriptions written by a newer fwd still read)."""
         if not isinstance(data, dict):
             raise ValueError(f"device must be an object, got {data!r}")
+        if default_uri is not None and data.get("uri") is None:
+            data = {**data, "uri": default_uri}
+        for key in ("name", "uri"):
+            if key not in data:
+                raise ValueError(f"device.{key} is required")
         known = {f.name for f in fields(cls)}
         values = {k: v for k, v in data.items() if k in known}
         for key in ("width_mm", "height_mm", "report_rate_hz"):
@@ -107,6 +114,11 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
+def _is_size(value: Any) -> bool:
+    """A size or rate: positive and finite (null, for unknown, never reaches the check)."""
+    return _is_number(value) and math.isfinite(value) and value > 0
+
+
 def _is_int(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
@@ -114,13 +126,13 @@ def _is_int(value: Any) -> bool:
 _INFO_CHECKS: dict[str, Any] = {
     "name": lambda v: isinstance(v, str), "uri": lambda v: isinstance(v, str), "bus": lambda v: isinstance(v, str),
     "vendor_id": _is_int, "product_id": _is_int, "max_contacts": _is_int,
-    "width_mm": _is_number, "height_mm": _is_number, "report_rate_hz": _is_number,
+    "width_mm": _is_size, "height_mm": _is_size, "report_rate_hz": _is_size,
     "node": lambda v: v is None or isinstance(v, str),
     "backends": lambda v: isinstance(v, tuple) and all(isinstance(b, str) for b in v),
 }
 _INFO_WANTED = {key: "text" for key in ("name", "uri", "bus")} | {
     key: "a whole number" for key in ("vendor_id", "product_id", "max_contacts")
-} | {key: "a number" for key in ("width_mm", "height_mm", "report_rate_hz")} | {
+} | {key: "a positive number (or null)" for key in ("width_mm", "height_mm", "report_rate_hz")} | {
     "node": "text or null", "backends": "a list of text",
 }
 

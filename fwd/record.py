@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from fwd.errors import RecordingError
-from fwd.model import Contact, DeviceInfo, Frame, json_value, nan_if_none
+from fwd.model import Contact, DeviceInfo, Frame, json_value
 
 FORMAT_VERSION = 1
 RAW_KINDS = ("hid", "osc", "evdev")
@@ -70,15 +70,96 @@ def contact_to_json(c: Contact) -> dict[str, Any]:
     return data
 
 
-def contact_from_json(data: dict[str, Any], t: float) -> Contact:
-    if not (math.isfinite(float(data["x"])) and math.isfinite(float(data["y"]))):
-        raise ValueError("contact position is not finite")
+def contact_from_json(data: Any, t: float, where: str = "contact") -> Contact:
+    """A contact of a ``contacts`` record; a wrong field raises ValueError naming it."""
+    if not isinstance(data, dict):
+        raise ValueError(f"{where} must be an object, got {json_kind(data)}")
+    x = _finite(data, "x", where)
+    y = _finite(data, "y", where)
+    kind = data.get("kind", "finger")
+    if kind not in CONTACT_KINDS:
+        raise ValueError(f"{where}.kind must be one of {', '.join(CONTACT_KINDS)}, got {kind!r}")
     return Contact(
-        id=int(data["id"]), t=t, x=float(data["x"]), y=float(data["y"]),
-        major=nan_if_none(data.get("major")), minor=nan_if_none(data.get("minor")),
-        angle=nan_if_none(data.get("angle")), pressure=nan_if_none(data.get("pressure")),
-        confidence=bool(data.get("confidence", True)), kind=data.get("kind", "finger"),
+        id=_integer(data, "id", where, minimum=None), t=t, x=x, y=y,
+        major=_optional_number(data, "major", where), minor=_optional_number(data, "minor", where),
+        angle=_optional_number(data, "angle", where), pressure=_optional_number(data, "pressure", where),
+        confidence=_boolean(data, "confidence", where, True), kind=kind,
     )
+
+
+# -- typed JSON fields: a wrong value is named by its key, never by a Python message ---------
+CONTACT_KINDS = ("finger", "pen", "mouse")
+
+
+def json_kind(value: Any) -> str:
+    """How JSON would call ``value``: a string, a number, true/false, null, an array, an object."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true/false"
+    if isinstance(value, (int, float)):
+        return f"the number {value!r}"
+    if isinstance(value, str):
+        return f"the string {value[:40]!r}"
+    return "an array" if isinstance(value, list) else "an object" if isinstance(value, dict) else type(value).__name__
+
+
+def is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _finite(data: dict[str, Any], key: str, where: str) -> float:
+    if key not in data:
+        raise KeyError(f"{where}.{key}")
+    value = data[key]
+    if not (is_number(value) and math.isfinite(value)):
+        raise ValueError(f"{where}.{key} must be a finite number, got {json_kind(value)}")
+    return float(value)
+
+
+def _optional_number(data: dict[str, Any], key: str, where: str) -> float:
+    value = data.get(key)
+    if value is None:
+        return math.nan
+    if not is_number(value):
+        raise ValueError(f"{where}.{key} must be a number or null, got {json_kind(value)}")
+    return float(value)
+
+
+def _integer(data: dict[str, Any], key: str, where: str, default: int | None = None, minimum: int | None = 0) -> int:
+    if key not in data and default is not None:
+        return default
+    if key not in data:
+        raise KeyError(f"{where}.{key}")
+    value = data[key]
+    if not (isinstance(value, int) and not isinstance(value, bool) and (minimum is None or value >= minimum)):
+        floor = "" if minimum is None else f" >= {minimum}"
+        raise ValueError(f"{where}.{key} must be a whole number{floor}, got {json_kind(value)}")
+    return value
+
+
+def _boolean(data: dict[str, Any], key: str, where: str, default: bool) -> bool:
+    value = data.get(key, default)
+    if not isinstance(value, bool):
+        raise ValueError(f"{where}.{key} must be true or false, got {json_kind(value)}")
+    return value
+
+
+def _text(data: dict[str, Any], key: str, where: str, default: str | None = None) -> str | None:
+    value = data.get(key, default)
+    if value is not None and not isinstance(value, str):
+        raise ValueError(f"{where}.{key} must be a string, got {json_kind(value)}")
+    return value
+
+
+def _size(data: dict[str, Any], key: str, where: str) -> float:
+    """A size or rate: a positive number, or null / absent for unknown."""
+    value = data.get(key)
+    if value is None:
+        return math.nan
+    if not (is_number(value) and math.isfinite(value) and value > 0):
+        raise ValueError(f"{where}.{key} must be a positive number (or null when unknown), got {json_kind(value)}")
+    return float(value)
 
 
 class RecordingWriter:
@@ -137,40 +218,106 @@ def _parse_header(path: str, line: str) -> RecordingHeader:
         raise RecordingError(path, 1, f"header is not JSON ({exc.msg})") from None
     if not isinstance(data, dict) or "fwdrec" not in data:
         raise RecordingError(path, 1, "not a .fwdrec file (the header has no 'fwdrec' key)")
-    if data["fwdrec"] != FORMAT_VERSION:
+    if data["fwdrec"] != FORMAT_VERSION or isinstance(data["fwdrec"], bool):
         raise RecordingError(path, 1, f"unsupported .fwdrec version {data['fwdrec']!r} (this fwd reads {FORMAT_VERSION})")
     try:
-        device = DeviceInfo.from_json(data.get("device") or {"name": "recording", "uri": path})
-        descriptor = data.get("hid_descriptor")
-        return RecordingHeader(
-            driver=str(data.get("driver", "")), device=device, labels=dict(data.get("labels") or {}),
-            hid_descriptor=bytes.fromhex(descriptor) if descriptor else None,
-            decoder=dict(data.get("decoder") or {}),
-        )
-    except (TypeError, ValueError) as exc:
+        return _header_fields(data, path)
+    except KeyError as exc:
+        raise RecordingError(path, 1, f"bad header: '{exc.args[0]}' is required") from None
+    except ValueError as exc:
         raise RecordingError(path, 1, f"bad header: {exc}") from None
+
+
+def _header_fields(data: dict[str, Any], path: str) -> RecordingHeader:
+    device = DeviceInfo.from_json(data["device"], default_uri=f"replay:{path}") if "device" in data else \
+        DeviceInfo(name=Path(path).stem or "recording", uri=f"replay:{path}")
+    labels = data.get("labels") or {}
+    decoder = data.get("decoder") or {}
+    for key, value in (("labels", labels), ("decoder", decoder)):
+        if not isinstance(value, dict):
+            raise ValueError(f"'{key}' must be an object, got {json_kind(value)}")
+    if "finger_mm" in labels:
+        _size(labels, "finger_mm", "labels")
+    descriptor = data.get("hid_descriptor")
+    if descriptor is not None and not isinstance(descriptor, str):
+        raise ValueError(f"'hid_descriptor' must be a hex string, got {json_kind(descriptor)}")
+    try:
+        raw_descriptor = bytes.fromhex(descriptor) if descriptor else None
+    except ValueError:
+        raise ValueError("'hid_descriptor' is not hex (pairs of 0-9a-f)") from None
+    return RecordingHeader(driver=_text(data, "driver", "header", "") or "", device=device, labels=dict(labels),
+                           hid_descriptor=raw_descriptor, decoder=dict(decoder))
 
 
 def _parse_record(path: str, number: int, line: str) -> Frame | RawRecord:
     try:
         data = json.loads(line)
-        t = float(data["t"])
-        if not math.isfinite(t):
-            raise ValueError("time is not finite")
+        if not isinstance(data, dict):
+            raise ValueError(f"a record must be an object, got {json_kind(data)}")
+        t = _finite(data, "t", "record")
         if "contacts" in data:
             device = data.get("device") or ""
             if not isinstance(device, str):
-                raise ValueError(f"'device' must be a name, got {device!r}")
-            return Frame(t, device, tuple(contact_from_json(c, t) for c in data["contacts"]))
+                raise ValueError(f"'device' must be a name, got {json_kind(device)}")
+            contacts = data["contacts"]
+            if not isinstance(contacts, list):
+                raise ValueError(f"'contacts' must be an array, got {json_kind(contacts)}")
+            return Frame(t, device, tuple(contact_from_json(c, t, f"contacts[{i}]") for i, c in enumerate(contacts)))
         for kind in RAW_KINDS:
             if kind in data:
-                return RawRecord(t, kind, bytes.fromhex(data[kind]))
+                return RawRecord(t, kind, _hex_field(data, kind))
         raise ValueError("record has none of 'contacts', 'hid', 'osc', 'evdev'")
     except json.JSONDecodeError as exc:
         raise RecordingError(path, number, f"not JSON ({exc.msg} at column {exc.colno})") from None
-    except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as exc:
-        what = f"missing key {exc}" if isinstance(exc, KeyError) else str(exc)
-        raise RecordingError(path, number, f"bad record: {what}") from None
+    except KeyError as exc:
+        raise RecordingError(path, number, f"bad record: missing key '{exc.args[0].split('.')[-1]}'") from None
+    except ValueError as exc:
+        raise RecordingError(path, number, f"bad record: {exc}") from None
+
+
+def _hex_field(data: dict[str, Any], kind: str) -> bytes:
+    value = data[kind]
+    if not isinstance(value, str):
+        raise ValueError(f"'{kind}' must be a hex string, got {json_kind(value)}")
+    try:
+        return bytes.fromhex(value)
+    except ValueError:
+        raise ValueError(f"'{kind}' is not hex (pairs of 0-9a-f)") from None
+
+
+#: what each suffix of a recording is read as (anything else is refused, naming these)
+RECORDING_KINDS = {".fwdrec": "fwd recording", ".jsonl": "fwd recording", ".hid": "hid-recorder",
+                   ".events": "evemu", ".ev": "evemu"}
+
+
+def open_recording(path: str | Path) -> IO[bytes]:
+    """Open a recording for reading; a missing file, a directory or a permission problem
+    is one line naming the file (never a raw ``[Errno N]`` text)."""
+    name = str(path)
+    target = Path(path)
+    if target.is_dir():
+        raise RecordingError(name, None, "is a directory, not a recording file")
+    try:
+        return open(target, "rb")
+    except FileNotFoundError:
+        raise RecordingError(name, None, "no such file") from None
+    except OSError as exc:
+        raise RecordingError(name, None, f"cannot open: {(exc.strerror or str(exc)).lower()}") from None
+
+
+def read_text_lines(path: str | Path) -> list[str]:
+    """Every line of a text recording (hid-recorder, evemu), decoded strictly."""
+    with open_recording(path) as file:
+        return [decode_line(str(path), number, raw) for number, raw in enumerate(file.read().splitlines(), 1)]
+
+
+def decode_line(path: str, number: int, raw: bytes) -> str:
+    """One line of a text recording; bytes that are not UTF-8 are an error naming the line."""
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise RecordingError(path, number, f"not a text file: byte 0x{raw[exc.start]:02x} at column {exc.start + 1} "
+                             "is not UTF-8 (is this a binary file?)") from None
 
 
 class RecordingReader:
@@ -182,14 +329,15 @@ class RecordingReader:
         self.strict = strict
         self.errors: list[RecordingError] = []
         self.torn_last_line = False
+        self._file: IO[bytes] = open_recording(self.path)
         try:
-            self._file: IO[str] = open(self.path, encoding="utf-8")
-        except OSError as exc:
-            raise RecordingError(self.path, None, f"cannot open: {exc.strerror}") from None
-        first = self._file.readline()
-        if not first.strip():
-            raise RecordingError(self.path, 1, "empty file: no header")
-        self.header = _parse_header(self.path, first)
+            first = decode_line(self.path, 1, self._file.readline())
+            if not first.strip():
+                raise RecordingError(self.path, 1, "empty file: no header")
+            self.header = _parse_header(self.path, first)
+        except RecordingError:
+            self._file.close()
+            raise
 
     def records(self) -> Iterator[Frame | RawRecord]:
         number = 1
@@ -199,9 +347,9 @@ class RecordingReader:
             following = self._file.readline()
             if line.strip():
                 try:
-                    yield _parse_record(self.path, number, line)
+                    yield _parse_record(self.path, number, decode_line(self.path, number, line))
                 except RecordingError as exc:
-                    if not following and not line.endswith("\n"):
+                    if not following and not line.endswith(b"\n"):
                         self.torn_last_line = True
                         log.warning("%s:%d: ignoring a torn last line (the recorder was interrupted)", self.path, number)
                     elif self.strict:

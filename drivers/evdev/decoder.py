@@ -210,5 +210,18 @@ class EvdevDecoder:
         return {"absinfo": {str(k): [v.minimum, v.maximum, v.resolution] for k, v in self.absinfo.items()}}
 
 
-def absinfo_from_settings(data: dict[str, list[int]]) -> dict[int, AbsInfo]:
-    return {int(k): AbsInfo(int(v[0]), int(v[1]), int(v[2]) if len(v) > 2 else 0) for k, v in data.items()}
+def absinfo_from_settings(data: Any) -> dict[int, AbsInfo]:
+    """``{"code": [min, max(, resolution)]}`` as ``settings()`` writes it; raises ValueError
+    naming the entry that is not."""
+    if not isinstance(data, dict):
+        raise ValueError("decoder.absinfo must be an object of axis code -> [min, max, resolution]")
+    absinfo: dict[int, AbsInfo] = {}
+    for key, value in data.items():
+        where = f"decoder.absinfo[{key!r}]"
+        if not (isinstance(key, str) and key.isdigit() and int(key) <= 0xFFFF):
+            raise ValueError(f"{where}: the key must be an axis code (a decimal number)")
+        if not (isinstance(value, list) and 2 <= len(value) <= 3
+                and all(isinstance(v, int) and not isinstance(v, bool) for v in value)):
+            raise ValueError(f"{where} must be [min, max] or [min, max, resolution] (whole numbers)")
+        absinfo[int(key)] = AbsInfo(value[0], value[1], value[2] if len(value) > 2 else 0)
+    return absinfo

@@ -7,10 +7,16 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from fwd.errors import RecordingError
+from fwd.record import read_text_lines
+
+#: what fits an input event (type and code u16, value s32) and an absinfo (s32 values)
+U16_MAX = 0xFFFF
+S32_MIN, S32_MAX = -(2**31), 2**31 - 1
 
 
 @dataclass(frozen=True, slots=True)
@@ -34,9 +40,36 @@ class EvemuDevice:
     events: list[tuple[float, int, int, int]] = field(default_factory=list)
 
 
-def parse_evemu(text: str, path: str = "<evemu>") -> EvemuDevice:
+class _OutOfRange(ValueError):
+    """A number that parses but cannot be what the field holds."""
+
+
+def _in_range(value: int, low: int, high: int, what: str) -> int:
+    if not low <= value <= high:
+        raise _OutOfRange(f"{what} {value} is out of range {low}..{high}")
+    return value
+
+
+def _event(fields: list[str]) -> tuple[float, int, int, int]:
+    t = float(fields[0])
+    if not math.isfinite(t):
+        raise _OutOfRange(f"time {fields[0]!r} is not a finite number")
+    return (t, _in_range(int(fields[1], 16), 0, U16_MAX, "type"), _in_range(int(fields[2], 16), 0, U16_MAX, "code"),
+            _in_range(int(fields[3]), S32_MIN, S32_MAX, "value"))
+
+
+def _absinfo(fields: list[str]) -> tuple[int, AbsInfo]:
+    code = _in_range(int(fields[0], 16), 0, U16_MAX, "code")
+    values = [_in_range(int(v), S32_MIN, S32_MAX, "value") for v in fields[1:6]]
+    resolution = values[4] if len(values) > 4 else 0
+    return code, AbsInfo(values[0], values[1], resolution)
+
+
+def parse_evemu(text: str | list[str], path: str = "<evemu>") -> EvemuDevice:
+    """``text``: the file's text or its lines."""
     device = EvemuDevice()
-    for number, raw in enumerate(text.splitlines(), 1):
+    lines = text.splitlines() if isinstance(text, str) else text
+    for number, raw in enumerate(lines, 1):
         line = raw.strip()
         if not line or line.startswith("#"):
             continue
@@ -48,11 +81,12 @@ def parse_evemu(text: str, path: str = "<evemu>") -> EvemuDevice:
             elif tag == "I":
                 device.bus, device.vendor, device.product = (int(v, 16) for v in fields[:3])
             elif tag == "A":
-                code = int(fields[0], 16)
-                resolution = int(fields[5]) if len(fields) > 5 else 0
-                device.absinfo[code] = AbsInfo(int(fields[1]), int(fields[2]), resolution)
+                code, info = _absinfo(fields)
+                device.absinfo[code] = info
             elif tag == "E":
-                device.events.append((float(fields[0]), int(fields[1], 16), int(fields[2], 16), int(fields[3])))
+                device.events.append(_event(fields))
+        except _OutOfRange as exc:
+            raise RecordingError(path, number, f"malformed evemu {tag!r} line ({exc}): {raw.strip()[:60]!r}") from None
         except (ValueError, IndexError):
             raise RecordingError(path, number, f"malformed evemu {tag!r} line: {raw.strip()[:60]!r}") from None
     return device
@@ -61,15 +95,11 @@ def parse_evemu(text: str, path: str = "<evemu>") -> EvemuDevice:
 def read_evemu(path: str | Path) -> EvemuDevice:
     """An evemu recording; its description may sit in a sibling ``.desc`` file."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8", errors="replace")
-    except OSError as exc:
-        raise RecordingError(str(path), None, f"cannot read: {exc.strerror}") from None
-    device = parse_evemu(text, str(path))
+    device = parse_evemu(read_text_lines(path), str(path))
     if not device.absinfo:
         desc = path.with_name(path.name.split(".")[0] + ".desc")
         if desc.is_file():
-            described = parse_evemu(desc.read_text(encoding="utf-8", errors="replace"), str(desc))
+            described = parse_evemu(read_text_lines(desc), str(desc))
             described.events = device.events
             device = described
     if not device.absinfo:

@@ -7,13 +7,17 @@ Format (hid-tools, man/hid-recorder.md): ``R: <len> <hex>`` report descriptor, `
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import logging
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from fwd.drivers.hid.decoder import BUS_NAMES, bus_number, hid_device_info
 from fwd.errors import FwdError, RecordingError
 from fwd.model import DeviceInfo
+from fwd.record import decode_line, open_recording
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(slots=True)
@@ -49,7 +53,22 @@ def _hex_payload(path: str, line_no: int, fields: list[str], what: str) -> bytes
     return data
 
 
-def _parse_lines(path: str, lines: Iterable[str]) -> list[_Pending]:
+def _report(path: str, line_no: int, fields: list[str]) -> tuple[float, bytes]:
+    """An ``E:`` line's time and report."""
+    if len(fields) < 2:
+        raise RecordingError(path, line_no, "E: line needs '<sec.usec> <len> <hex>'")
+    try:
+        t = float(fields[0])
+    except ValueError:
+        t = math.nan
+    if not math.isfinite(t):
+        raise RecordingError(path, line_no, f"bad timestamp {fields[0]!r}")
+    return t, _hex_payload(path, line_no, fields[1:], "E:")
+
+
+def _parse_lines(path: str, lines: list[str], torn_tail_ok: bool = False) -> list[_Pending]:
+    """``torn_tail_ok``: a last line that does not end the file cleanly (the recorder was
+    stopped mid-write) is dropped with a warning, as ``.fwdrec`` readers do."""
     devices: dict[int, _Pending] = {}
     current: _Pending | None = None
     for line_no, raw_line in enumerate(lines, start=1):
@@ -79,15 +98,14 @@ def _parse_lines(path: str, lines: Iterable[str]) -> list[_Pending]:
             except ValueError:
                 raise RecordingError(path, line_no, f"I: line has non-hex ids {rest.strip()!r}") from None
         elif tag == "E":
-            if len(fields) < 2:
-                raise RecordingError(path, line_no, "E: line needs '<sec.usec> <len> <hex>'")
-            try:
-                t = float(fields[0])
-            except ValueError:
-                raise RecordingError(path, line_no, f"bad timestamp {fields[0]!r}") from None
             if current.descriptor is None:
                 raise RecordingError(path, line_no, "report before the device's R: descriptor line")
-            current.reports.append((t, _hex_payload(path, line_no, fields[1:], "E:")))
+            try:
+                current.reports.append(_report(path, line_no, fields))
+            except RecordingError:
+                if not (torn_tail_ok and line_no == len(lines)):
+                    raise
+                log.warning("%s:%d: ignoring a torn last line (the recorder was interrupted)", path, line_no)
         elif tag in ("P", "S", "A", "U"):
             continue  # phys path, strings and other metadata fwd does not use
         elif len(tag) == 1 and tag.isupper():
@@ -99,11 +117,10 @@ def _parse_lines(path: str, lines: Iterable[str]) -> list[_Pending]:
 def read_hid_recording(path: str | Path) -> list[RecordedHidDevice]:
     """Every device of a hid-recorder file, with its reports in file order."""
     name = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8", errors="replace")
-    except OSError as exc:
-        raise RecordingError(name, None, f"cannot read: {exc.strerror or exc}") from None
-    pending = _parse_lines(name, text.splitlines())
+    with open_recording(path) as file:
+        data = file.read()
+    lines = [decode_line(name, number, raw) for number, raw in enumerate(data.splitlines(), 1)]
+    pending = _parse_lines(name, lines, torn_tail_ok=not data.endswith(b"\n"))
     if not pending:
         raise RecordingError(name, None, "no device in the file (no R: line)")
     devices: list[RecordedHidDevice] = []

@@ -18,13 +18,15 @@ from fwd.drivers.base import Driver
 from fwd.drivers.registry import open_driver
 from fwd.errors import ConfigError, FwdError
 from fwd.model import Frame
-
-RECORDING_SUFFIXES = (".fwdrec", ".hid", ".jsonl", ".events", ".ev")
-
+from fwd.record import RECORDING_KINDS
 
 def source_uri(text: str) -> str:
-    """A device URI; a bare path to a recording means ``replay:PATH``."""
-    if Path(text).suffix.lower() in RECORDING_SUFFIXES and not text.startswith("replay:"):
+    """A device URI; a bare path to a recording (or to anything that exists, so that
+    replay can say what is wrong with it) means ``replay:PATH``."""
+    if text.startswith("replay:"):
+        return text
+    path = Path(text)
+    if path.suffix.lower() in RECORDING_KINDS or (":" not in text and path.exists() and not path.is_char_device()):
         return f"replay:{text}"
     return text
 

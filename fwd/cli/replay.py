@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 
 from fwd.analyzing import make_analyzer
 from fwd.cli._common import StopFlag
 from fwd.cli.run import print_event
-from fwd.daemon import Daemon
+from fwd.daemon import DEVICE_STATE_RECORD, Daemon
 from fwd.publish import Publisher
 
 
@@ -28,6 +29,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
+def _not_a_device_state(record: logging.LogRecord) -> bool:
+    """The device lines replay prints already say why a device failed: log it only once."""
+    return not hasattr(record, DEVICE_STATE_RECORD)
+
+
 def run(args: argparse.Namespace) -> int:
     stop = StopFlag().install()
     query = f"?realtime=1&speed={args.speed}" if args.realtime else ""
@@ -35,10 +41,13 @@ def run(args: argparse.Namespace) -> int:
     daemon = Daemon([f"replay:{args.file}{query}"], publisher, on_performance=make_analyzer(),
                     on_event=lambda kind, device, body: print_event(kind, device, body, args.quiet))
     daemon.stop_event = stop.event
+    daemon_log = logging.getLogger("fwd.daemon")
+    daemon_log.addFilter(_not_a_device_state)
     try:
         daemon.start()
         daemon.run()
     finally:
+        daemon_log.removeFilter(_not_a_device_state)
         if publisher is not None:
             publisher.close()
     failed = [s for s in daemon.slots.values() if s.state == "failed"]

@@ -28,21 +28,29 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    from fwd.viewer import Relay, serve
-
-    host, _, port = args.http.rpartition(":")
+def http_address(text: str) -> tuple[str, int]:
+    """``HOST:PORT`` (host defaults to 127.0.0.1; port 0 picks a free one)."""
+    host, _, port = text.rpartition(":")
     try:
         port_number = int(port)
     except ValueError:
-        raise PublishError(f"--http {args.http!r}: expected HOST:PORT, e.g. 127.0.0.1:8765") from None
+        raise PublishError(f"--http {text!r}: expected HOST:PORT, e.g. 127.0.0.1:8765") from None
+    if not 0 <= port_number <= 65535:
+        raise PublishError(f"--http {text!r}: the port must be 0..65535 (0 picks a free one)")
+    return host.strip("[]") or "127.0.0.1", port_number
+
+
+def run(args: argparse.Namespace) -> int:
+    from fwd.viewer import Relay, serve
+
+    host, port_number = http_address(args.http)
     stop = StopFlag().install()
     relay = Relay(args.endpoint).start()
     try:
-        server = serve(relay, host or "127.0.0.1", port_number)
+        server = serve(relay, host, port_number)
     except OSError as exc:
         relay.stop()
-        raise PublishError(f"cannot serve on {args.http}: {exc.strerror}") from None
+        raise PublishError(f"cannot serve on {args.http}: {(exc.strerror or str(exc)).lower()}") from None
     thread = threading.Thread(target=server.serve_forever, daemon=True)
     thread.start()
     bound_host, bound_port = server.server_address[:2]

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import replace
 from typing import Any
 
 from fwd.errors import ParseError
@@ -18,12 +19,13 @@ from fwd.model import DeviceInfo
 
 class TuioObserver:
     def __init__(self, settings: Mapping[str, Any], info: DeviceInfo) -> None:
+        from fwd.drivers.replay import tuio_settings
         from fwd.drivers.tuio.decoder import TuioDecoder
 
-        options = dict(settings)
-        options.setdefault("width_mm", info.width_mm if math.isfinite(info.width_mm) else 1000.0)
-        options.setdefault("height_mm", info.height_mm if math.isfinite(info.height_mm) else 1000.0)
-        self.decoder = TuioDecoder(**options)
+        # counting late frames and restarts needs no real size: 1 m where it is unknown
+        sized = replace(info, width_mm=info.width_mm if math.isfinite(info.width_mm) else 1000.0,
+                        height_mm=info.height_mm if math.isfinite(info.height_mm) else 1000.0)
+        self.decoder = TuioDecoder(**tuio_settings(dict(settings), sized))
 
     def feed(self, t: float, kind: str, data: bytes) -> None:
         if kind != "osc":
