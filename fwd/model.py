@@ -132,7 +132,7 @@ _INFO_CHECKS: dict[str, Any] = {
 }
 _INFO_WANTED = {key: "text" for key in ("name", "uri", "bus")} | {
     key: "a whole number" for key in ("vendor_id", "product_id", "max_contacts")
-} | {key: "a positive number (or null)" for key in ("width_mm", "height_mm", "report_rate_hz")} | {
+} | {key: "a number above 0, or null" for key in ("width_mm", "height_mm", "report_rate_hz")} | {
     "node": "text or null", "backends": "a list of text",
 }
 
