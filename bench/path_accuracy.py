@@ -15,9 +15,10 @@ from __future__ import annotations
 
 import argparse
 import itertools
+from collections import Counter
 import sys
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +26,7 @@ import numpy as np
 from fwd.analysis.mocap import (
     CLASSES, GROUPS, NO_LEAN, MocapClip, evaluate_clip, leave_one_clip_out, load_clips, path_error,
 )
-from fwd.analysis.path import LEAN_TIME_S2, METHODS as ESTIMATORS, PathEstimate, estimate_path
+from fwd.analysis.path import DEFAULT_BODY, LEAN_TIME_S2, METHODS as ESTIMATORS, PathEstimate, estimate_path
 from fwd.model import Footprint
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -53,9 +54,21 @@ class Tuning:
 TUNINGS = (
     Tuning(
         "default",
+        {
+            "lean_gain": (0.7, 1.0, 1.15, 1.3, 1.5),
+            "run_width_cap": (0.04, 0.08, 0.15),
+            "smoothing": (0.0, 0.1, 0.3),
+            "sway": (0.1, 0.2, 0.3),
+            "end_steps": (0.0, 0.2, 0.4),
+        },
+        {name: getattr(DEFAULT_BODY, name) for name in ("lean_gain", "run_width_cap", "smoothing", "sway", "end_steps")},
+        lambda footprints, values: estimate_path(footprints, "default", body=replace(DEFAULT_BODY, **values)),
+    ),
+    Tuning(
+        "cpa_lean",
         {"lean_time_s2": tuple(round(LEAN_TIME_S2 * g, 4) for g in (0.0, 0.5, 0.7, 0.85, 1.0, 1.15, 1.3, 1.5, 2.0))},
         {"lean_time_s2": LEAN_TIME_S2},
-        lambda footprints, values: estimate_path(footprints, "default", **values),
+        lambda footprints, values: estimate_path(footprints, "cpa_lean", **values),
     ),
 )
 
@@ -108,8 +121,11 @@ def print_method_table(clips: list[MocapClip]) -> None:
 def error_matrix(clips: list[MocapClip], tuning: Tuning) -> tuple[list[dict[str, float]], np.ndarray]:
     """Error of every clip (rows) at every grid point (columns)."""
     points = tuning.points()
-    errors = np.array([[path_error(clip, tuning.estimate(clip.footprints, values)) for values in points]
-                       for clip in clips])
+    errors = np.empty((len(clips), len(points)))
+    for row, clip in enumerate(clips):
+        print(f"\r{tuning.name}: {len(points)} settings on clip {row + 1}/{len(clips)}", end="", file=sys.stderr)
+        errors[row] = [path_error(clip, tuning.estimate(clip.footprints, values)) for values in points]
+    print(file=sys.stderr)
     return points, errors
 
 
@@ -122,8 +138,12 @@ def print_cross_validation(clips: list[MocapClip], tuning: Tuning) -> None:
     print(f"\n{tuning.name}: settings fitted on the corpus: " + ", ".join(
         f"{k} in {{{', '.join(f'{v:g}' for v in values)}}}" for k, values in tuning.grid.items()))
     print(f"  shipped: {_describe(tuning.shipped)}; best on all {len(clips)} clips: {_describe(points[best_column])}")
-    picked = sorted({_describe(points[c]) for c in chosen})
-    print(f"  leave-one-clip-out picks (fit on {len(clips) - 1}, test on the one left out): " + "; ".join(picked))
+    picks = Counter(int(c) for c in chosen)
+    print(f"  leave-one-clip-out (fit on {len(clips) - 1}, test on the one left out) picks:")
+    for column, folds in picks.most_common():
+        left_out = "" if folds > 3 else " (leaving out " + ", ".join(
+            clips[i].name for i in np.flatnonzero(chosen == column)) + ")"
+        print(f"    {folds:2d} of {len(clips)} folds: {_describe(points[column])}{left_out}")
     print(f"  {'clips (mean error, finger lengths)':36} {'clips':>5} {'in-sample':>10} {'left out':>9}")
     selections = [(c, [i for i, clip in enumerate(clips) if clip.path_class == c]) for c in CLASSES]
     selections.append(("turning clips", [i for i, clip in enumerate(clips) if clip.turning]))
@@ -141,7 +161,7 @@ def _describe(values: dict[str, float]) -> str:
 
 def print_timing() -> None:
     """CPU time per call (median) on the speed bench's curving walk; noisy on a shared machine."""
-    timed = ("default", "cpa_paper")
+    timed = ("default", "body_centre", "cpa_lean", "cpa_paper")
     print(f"\n{'time per call, CPU ms (median)':36} " + " ".join(f"{n:>8} fp" for n in TIMED_SIZES))
     for method in timed:
         cells = []

@@ -1,4 +1,5 @@
-"""Time of the default path estimator for 5 to 200 footprints (a curving alternating walk).
+"""Time of the default path estimator for 5 to 200 footprints (a curving alternating walk),
+with the previous default (cpa_lean) and the paper's literal method timed in the same run.
 
 Run: python bench/path_speed.py   (CPU and best wall time per call, and per footprint)
 """
@@ -52,15 +53,16 @@ def per_call_seconds(footprints: list[Footprint], method: str, calls: int) -> tu
 
 def main() -> int:
     print(f"{'footprints':>10} {'default cpu ms':>15} {'best wall ms':>13} {'iters':>6} "
-          f"{'cpa_paper cpu ms':>17} {'us/footprint':>13}")
+          f"{'cpa_lean cpu ms':>16} {'cpa_paper cpu ms':>17} {'us/footprint':>13}")
     for count in SIZES:
         footprints = curving_walk(count)
         calls = 300 if count <= 50 else 60
         per_call_seconds(footprints, "default", 5)  # warm-up
         cpu, wall, iterations = per_call_seconds(footprints, "default", calls)
+        previous, _, _ = per_call_seconds(footprints, "cpa_lean", calls)
         paper, _, _ = per_call_seconds(footprints, "cpa_paper", max(calls // 10, 5))
-        print(f"{count:10d} {cpu * 1e3:15.3f} {wall * 1e3:13.3f} {iterations:6d} {paper * 1e3:17.3f} "
-              f"{cpu * 1e6 / count:13.1f}")
+        print(f"{count:10d} {cpu * 1e3:15.3f} {wall * 1e3:13.3f} {iterations:6d} {previous * 1e3:16.3f} "
+              f"{paper * 1e3:17.3f} {cpu * 1e6 / count:13.1f}")
     return 0
 
 

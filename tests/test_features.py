@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from fwd.analysis.features import FEATURE_NAMES, VARIANTS, compute_features, contact_proportions
+from fwd.analysis.features import FEATURE_NAMES, FEATURE_PATH_METHOD, VARIANTS, compute_features, contact_proportions
 from fwd.analysis.path import estimate_path
 from fwd.errors import AnalysisError
 from fwd.model import Contact, Footprint, Performance, Touch
@@ -36,7 +36,7 @@ def test_feature_names_and_variants() -> None:
 
 def test_features_of_hand_built_performance() -> None:
     perf = hand_built()
-    path = estimate_path(perf.footprints)
+    path = estimate_path(perf.footprints, FEATURE_PATH_METHOD)
     features = compute_features(perf, path, finger_mm=80.0)
     assert set(features) == set(VARIANTS)
     # active: 1 on [0,0.8), 2 on [0.8,1), 1 on [1,2), 0 on [2,2.5), 1 on [2.5,3]
@@ -63,14 +63,14 @@ def test_proportions_sum_to_one_and_count_three_fingers_as_two() -> None:
 def test_single_footprint_performance_has_zero_motion() -> None:
     one = touch(1, 10.0, 10.0, 0.0, 0.5)
     perf = Performance(0, "t", 0.0, 0.5, [one], [Footprint(10.0, 10.0, 0.0, 0.5, (1,))])
-    features = compute_features(perf, estimate_path(perf.footprints), 75.0)
+    features = compute_features(perf, estimate_path(perf.footprints, FEATURE_PATH_METHOD), 75.0)
     assert features["relative_path"].tolist() == [0.0, 1.0, 0.0, 0.0, 0.0, 0.0]
 
 
 def test_bad_finger_length_raises() -> None:
     perf = hand_built()
     with pytest.raises(AnalysisError, match="finger length"):
-        compute_features(perf, estimate_path(perf.footprints), float("nan"))
+        compute_features(perf, estimate_path(perf.footprints, FEATURE_PATH_METHOD), float("nan"))
 
 
 def test_path_for_other_footprints_raises() -> None:
@@ -83,5 +83,5 @@ def test_path_for_other_footprints_raises() -> None:
 def test_footprints_only_performance_uses_footprint_intervals() -> None:
     perf = hand_built()
     bare = Performance(0, "json", 0.0, 3.0, [], list(perf.footprints))
-    features = compute_features(bare, estimate_path(bare.footprints), 80.0)
+    features = compute_features(bare, estimate_path(bare.footprints, FEATURE_PATH_METHOD), 80.0)
     assert features["absolute_path"][:3] == pytest.approx([0.5 / 3.0, 2.3 / 3.0, 0.2 / 3.0])

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fwd.analysis.features import compute_features
+from fwd.analysis.features import FEATURE_PATH_METHOD, compute_features
 from fwd.analysis.mocap import load_clips
 from fwd.analysis.path import estimate_path
 
@@ -33,7 +33,7 @@ def by_type(corpus: Path) -> dict[str, np.ndarray]:
     rows: dict[str, list[np.ndarray]] = {}
     for clip in load_clips(corpus / "mocap"):
         perf = clip.performance()
-        features = compute_features(perf, estimate_path(perf.footprints), 75.0)["relative_path"]
+        features = compute_features(perf, estimate_path(perf.footprints, FEATURE_PATH_METHOD), 75.0)["relative_path"]
         rows.setdefault(clip.type, []).append(features)
     return {kind: np.array(values) for kind, values in rows.items()}
 

@@ -1,7 +1,8 @@
 """Path accuracy on real motion-capture footfalls (corpus mocap/derived), scaled to a finger.
 
-The default estimator must beat every baseline, overall and on the turning clips alone, and
-converge within 5 iterations on every clip (bench/path_accuracy.py prints the full table).
+The default estimator must beat every baseline (the previous default cpa_lean among them),
+overall and on the turning clips alone, and converge within 5 iterations on every clip
+(bench/path_accuracy.py prints the full table, with leave-one-clip-out figures).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import pytest
 from fwd.analysis.mocap import evaluate_clip, load_clips
 from fwd.analysis.path import METHODS
 
-BASELINES = ("cpa_paper", "midpoint_spline", "footprint_spline")
+BASELINES = ("cpa_lean", "cpa_paper", "midpoint_spline", "footprint_spline")
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +43,7 @@ def test_default_beats_every_baseline_overall(results: list) -> None:
     default = mean_error(results, "default")
     for baseline in BASELINES:
         assert default < mean_error(results, baseline), baseline
-    assert default < 0.06  # finger lengths
+    assert default < 0.032  # finger lengths
 
 
 def test_default_beats_every_baseline_on_turning_clips(results: list) -> None:
@@ -51,17 +52,19 @@ def test_default_beats_every_baseline_on_turning_clips(results: list) -> None:
     default = mean_error(turning, "default")
     for baseline in BASELINES:
         assert default < mean_error(turning, baseline), baseline
+    assert default < 0.04
 
 
 def test_default_converges_within_5_iterations_on_every_clip(results: list) -> None:
     worst = {r[0].name: r[1]["default"][1] for r in results}
     assert max(worst.values()) <= 5, worst
+    assert all(r[1]["default"][2] for r in results)  # converged, not stopped by the limit
 
 
 def test_literal_paper_method_fails_to_converge_in_turns(results: list) -> None:
     """The printed sign rule picks the wrong case in turns: cpa_paper hits the iteration limit."""
     turning = [r for r in results if r[0].turning]
-    stuck = [r for r in turning if r[1]["cpa_paper"][1] == 10]
+    stuck = [r for r in turning if r[1]["cpa_paper"][1] == 10 and not r[1]["cpa_paper"][2]]
     assert len(stuck) >= len(turning) // 2
     straight = [r for r in results if r[0].group == "straight_walk"]
     assert all(r[1]["cpa_paper"][1] == 1 for r in straight)

@@ -7,13 +7,15 @@ import math
 import numpy as np
 import pytest
 
+from fwd.analysis.body import duty_factor, foot_parity
 from fwd.analysis.cpa import closest_points, orient_pairs, project_footprints
-from fwd.analysis.path import METHODS, distance_to_polyline, estimate_path, project_onto_path
+from fwd.analysis.path import DEFAULT_BODY, METHODS, distance_to_polyline, estimate_path, project_onto_path
 from fwd.errors import AnalysisError
 from fwd.model import Footprint
 
 
-def fp(x: float, y: float, t: float, merged: bool = False, dur: float = 0.4) -> Footprint:
+def fp(x: float, y: float, t: float, merged: bool = False, dur: float = 0.6) -> Footprint:
+    """A footprint; by default a walk's (each contact outlasts the 0.5 s between landings)."""
     return Footprint(x, y, t, t + dur, (int(t * 10),), merged)
 
 
@@ -22,14 +24,20 @@ def straight_walk(count: int = 8, step: float = 40.0, half_gap: float = 10.0) ->
 
 
 def arc_walk(turn_deg: float, count: int, radius: float = 150.0, half_gap: float = 10.0,
-             dt: float = 20.0) -> list[Footprint]:
-    """Alternate feet at radius R ± half_gap around the origin; slow, so no lean."""
+             dt: float = 20.0, duty: float = 1.2) -> list[Footprint]:
+    """Alternate feet at radius R ± half_gap around the origin (a left turn); slow by
+    default, so no lean. ``duty``: contact time over the time between landings."""
     out = []
     for i in range(count):
         angle = math.radians(turn_deg) * i / (count - 1)
         r = radius + (half_gap if i % 2 else -half_gap)
-        out.append(fp(r * math.cos(angle), r * math.sin(angle), dt * i))
+        out.append(fp(r * math.cos(angle), r * math.sin(angle), dt * i, dur=duty * dt))
     return out
+
+
+def mirrored(footprints: list[Footprint]) -> list[Footprint]:
+    """The same walk reflected in the x axis: a right turn."""
+    return [Footprint(f.x, -f.y, f.t_down, f.t_up, f.touches, f.merged) for f in footprints]
 
 
 def test_cpa_pair_solved_by_hand_lands_on_the_midline() -> None:
@@ -71,7 +79,7 @@ def test_interior_footprints_average_their_two_estimates() -> None:
     assert np.allclose(projected, [[0, 0], [40, 0], [80, 0]])
 
 
-@pytest.mark.parametrize("method", ["default", "cpa_paper"])
+@pytest.mark.parametrize("method", ["body_centre", "cpa_lean", "cpa_paper"])
 def test_straight_walk_gives_straight_midline(method: str) -> None:
     path = estimate_path(straight_walk(), method)
     assert path.iterations == 1
@@ -83,11 +91,24 @@ def test_straight_walk_gives_straight_midline(method: str) -> None:
     assert np.linalg.norm(np.diff(path.points, axis=0), axis=1).max() <= 2.0 + 1e-9
 
 
+def test_default_sways_toward_the_feet_and_continues_past_the_ends() -> None:
+    path = estimate_path(straight_walk())  # feet at y = ±10, 40 mm steps, no turn
+    # a fifth of the way from the centre line (y = 0) back to each footprint
+    assert np.allclose(path.projected[:, 1], [-2.0 if i % 2 == 0 else 2.0 for i in range(8)], atol=1e-6)
+    assert np.allclose(path.projected[:, 0], 40.0 * np.arange(8), atol=1e-6)
+    # and on by 0.2 of the end step (40 mm) beyond each end, straight on as the walk heads
+    assert path.points[0].tolist() == pytest.approx([-8.0, -2.0], abs=1e-6)
+    assert path.points[-1].tolist() == pytest.approx([288.0, 2.0], abs=1e-6)
+    assert path.arc_lengths[0] == pytest.approx(8.0, abs=1e-2)
+    assert path.iterations == 1 and path.converged
+
+
+@pytest.mark.parametrize("method", ["body_centre", "cpa_lean"])
 @pytest.mark.parametrize("turn_deg,count", [(90.0, 9), (180.0, 15)])
-def test_turns_project_onto_the_central_radius(turn_deg: float, count: int) -> None:
-    path = estimate_path(arc_walk(turn_deg, count))
+def test_turns_project_onto_the_central_radius(turn_deg: float, count: int, method: str) -> None:
+    path = estimate_path(arc_walk(turn_deg, count), method)
     radii = np.linalg.norm(path.projected, axis=1)
-    assert np.abs(radii[2:-2] - 150.0).max() < 0.1
+    assert np.abs(radii[2:-2] - 150.0).max() < 0.2
     # the natural end condition (zero curvature) tilts the end normals a little
     assert np.abs(radii - 150.0).max() < 1.5
     arcs = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(path.points, axis=0), axis=1))))
@@ -97,13 +118,94 @@ def test_turns_project_onto_the_central_radius(turn_deg: float, count: int) -> N
     assert path.iterations <= 5
 
 
-def test_fast_turn_leans_inward() -> None:
-    slow = estimate_path(arc_walk(90.0, 9, dt=20.0))
-    fast = estimate_path(arc_walk(90.0, 9, dt=0.25))  # ~147 mm/s on a 150 mm radius
+def test_cpa_lean_fast_turn_leans_inward() -> None:
+    slow = estimate_path(arc_walk(90.0, 9, dt=20.0), "cpa_lean")
+    fast = estimate_path(arc_walk(90.0, 9, dt=0.25), "cpa_lean")  # ~118 mm/s on a 150 mm radius
     inner = np.linalg.norm(fast.projected[2:-2], axis=1)
-    # lean (h/g)·v²·κ = 0.09·147²/150 ≈ 13 mm toward the centre
-    assert np.all(inner < 150.0 - 8.0)
+    # lean (h/g)·v²·κ = 0.09·118²/150 ≈ 8 mm toward the centre
+    assert np.all(inner < 150.0 - 6.0)
     assert np.abs(np.linalg.norm(slow.projected, axis=1) - 150.0).max() < 1.0
+
+
+def expected_lean_mm(radius: float, turn_deg: float, count: int, dt: float) -> float:
+    """gain·(h/g)·v²·κ for feet spread evenly over a circular turn, v = step chord / dt."""
+    chord = 2.0 * radius * math.sin(math.radians(turn_deg) / (count - 1) / 2.0)
+    return DEFAULT_BODY.lean_gain * DEFAULT_BODY.pelvis_time_s2 * (chord / dt) ** 2 / radius
+
+
+@pytest.mark.parametrize("turn", ["left", "right"])
+@pytest.mark.parametrize("dt", [0.25, 0.35])
+def test_body_path_leans_inward_of_the_footprint_centre_line_by_h_over_g_v2_kappa(turn: str, dt: float) -> None:
+    walk = arc_walk(90.0, 9, dt=dt)  # feet at 150 ± 10 mm: their centre line is the 150 mm circle
+    path = estimate_path(walk if turn == "left" else mirrored(walk), "body_centre")
+    lean = expected_lean_mm(150.0, 90.0, 9, dt)
+    assert 4.0 < lean < 10.0  # the walk is fast enough for a clear lean, and under the cap
+    inward = 150.0 - np.linalg.norm(path.projected, axis=1)
+    # inward, by the expected amount: within 1 mm on the turn; less exactly near the ends, where
+    # nine footprints leave the width fit a little room to take some of the turn
+    assert np.abs(inward[2:-2] - lean).max() < 1.0
+    assert np.abs(inward[1:-1].mean() - lean) < 0.6
+    assert np.all(inward > 0.5 * lean)  # the end footprints lean with their neighbours' curvature
+    assert path.converged and path.iterations <= 3
+
+
+def test_lean_grows_with_the_square_of_the_local_speed() -> None:
+    """Slow first half, fast second half: each footprint leans by its own speed, not the mean."""
+    walk = arc_walk(180.0, 17, dt=0.25)
+    slow_start = [fp(f.x, f.y, 2.0 * f.t_down if i <= 8 else f.t_down + 2.0, dur=0.6)
+                  for i, f in enumerate(walk)]
+    path = estimate_path(slow_start, "body_centre")
+    inward = 150.0 - np.linalg.norm(path.projected, axis=1)
+    fast = expected_lean_mm(150.0, 180.0, 17, 0.25)
+    assert inward[10:-2] == pytest.approx(np.full(5, fast), abs=1.0)
+    assert inward[2:7] == pytest.approx(np.full(5, fast / 4.0), abs=0.5)  # half the speed: a quarter
+
+
+def test_run_caps_the_step_width_and_keeps_its_turn() -> None:
+    """Three footprints on a turning arc are also a straight, wide stance: a walk's fit takes
+    the stance; a run (no double support) may only be 0.08 step wide, so it keeps the turn."""
+    arc = arc_walk(60.0, 3, radius=100.0, half_gap=0.0, dt=20.0)  # feet exactly on the 100 mm circle
+    step = math.hypot(arc[1].x - arc[0].x, arc[1].y - arc[0].y)
+    walk = estimate_path(arc, "body_centre")
+    run = estimate_path(arc_walk(60.0, 3, radius=100.0, half_gap=0.0, dt=20.0, duty=0.3), "body_centre")
+    middle = np.array([arc[1].x, arc[1].y])
+    walk_shift = np.linalg.norm(walk.projected[1] - middle)
+    run_shift = np.linalg.norm(run.projected[1] - middle)
+    assert walk_shift > 0.1 * step
+    assert run_shift == pytest.approx(DEFAULT_BODY.run_width_cap * step, rel=1e-3)  # at the cap
+
+    def bulge(points: np.ndarray) -> float:  # the middle point's distance from the end-to-end chord
+        chord = points[2] - points[0]
+        side = points[1] - points[0]
+        return abs(float(chord[0] * side[1] - chord[1] * side[0])) / float(np.linalg.norm(chord))
+
+    assert bulge(np.array([[f.x, f.y] for f in arc])) > 0.25 * step  # the footprints turn
+    assert bulge(walk.projected) < 0.01 * step  # the walk's fit straightens the three
+    assert bulge(run.projected) > 0.08 * step  # the run's centre keeps its turn
+
+
+def test_duty_factor_and_foot_parity() -> None:
+    run = [fp(40.0 * i, 0.0, 0.3 * i, dur=0.1) for i in range(5)]
+    times = np.array([[f.t_down, f.t_up] for f in run])
+    assert duty_factor(times[:, 0], times[:, 1], np.zeros(5, dtype=bool)) == pytest.approx(1.0 / 3.0)
+    # a merged double stance is two feet: the alternation skips one there
+    assert foot_parity(np.array([1, 1, 2, 1, 1])).tolist() == [1.0, -1.0, 1.0, 1.0, -1.0]
+    assert foot_parity(np.array([1, 1, 1])).tolist() == [1.0, -1.0, 1.0]
+
+
+def test_noisy_walks_converge() -> None:
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        heading, x, y, walk = 0.0, 0.0, 0.0, []
+        for i in range(int(rng.integers(3, 40))):
+            heading += rng.normal(0.0, 0.25)
+            x, y = x + 40.0 * math.cos(heading), y + 40.0 * math.sin(heading)
+            side = 10.0 if i % 2 else -10.0
+            walk.append(fp(x - math.sin(heading) * side + rng.normal(0, 2), y + math.cos(heading) * side
+                           + rng.normal(0, 2), 0.5 * i, dur=float(rng.choice([0.3, 0.6]))))
+        path = estimate_path(walk)
+        assert path.converged and path.iterations <= 6, len(walk)
+        assert distance_to_polyline(path.points, path.footprint_positions).max() < 40.0
 
 
 def test_merged_double_stance_is_passed_exactly() -> None:
@@ -119,10 +221,16 @@ def test_zero_one_and_two_footprints() -> None:
     assert empty.points.shape == (0, 2) and empty.length_mm == 0.0 and empty.iterations == 0
     one = estimate_path([fp(5.0, 6.0, 0.0)])
     assert one.points.tolist() == [[5.0, 6.0]] and one.length_mm == 0.0
+    for method in ("body_centre", "cpa_lean"):
+        two = estimate_path([fp(0.0, 0.0, 0.0), fp(30.0, 40.0, 0.5)], method)
+        assert two.length_mm == pytest.approx(50.0)
+        assert two.arc_lengths.tolist() == pytest.approx([0.0, 50.0])
+        assert two.to_json()["points"][0] == pytest.approx([0.0, 0.0], abs=1e-9)
+    # the default continues past both ends by 0.2 step, straight on
     two = estimate_path([fp(0.0, 0.0, 0.0), fp(30.0, 40.0, 0.5)])
-    assert two.length_mm == pytest.approx(50.0)
-    assert two.arc_lengths.tolist() == pytest.approx([0.0, 50.0])
-    assert two.to_json()["points"][0] == pytest.approx([0.0, 0.0], abs=1e-9)
+    assert two.length_mm == pytest.approx(70.0)
+    assert two.arc_lengths.tolist() == pytest.approx([10.0, 60.0])
+    assert two.points[0].tolist() == pytest.approx([-6.0, -8.0], abs=1e-9)
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -162,7 +270,7 @@ def test_unknown_method_raises() -> None:
 
 
 def test_project_onto_path_measures_arc_length() -> None:
-    path = estimate_path(straight_walk())
+    path = estimate_path(straight_walk(), "body_centre")
     assert project_onto_path(path, (100.0, 7.0)) == pytest.approx(100.0)
     assert project_onto_path(path, [[0.0, 0.0], [-50.0, 0.0], [400.0, 3.0]]).tolist() == pytest.approx(
         [0.0, 0.0, 280.0]

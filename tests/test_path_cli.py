@@ -17,12 +17,13 @@ def write(tmp_path: Path, body: object, name: str = "steps.json") -> str:
 
 
 def steps(count: int = 6) -> list[dict]:
-    return [{"x": 40.0 * i, "y": 10.0 if i % 2 else -10.0, "t_down": 0.5 * i, "t_up": 0.5 * i + 0.4}
+    """A walk: each contact (0.6 s) outlasts the 0.5 s between landings."""
+    return [{"x": 40.0 * i, "y": 10.0 if i % 2 else -10.0, "t_down": 0.5 * i, "t_up": 0.5 * i + 0.6}
             for i in range(count)]
 
 
 def test_path_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["path", write(tmp_path, {"footprints": steps()}), "--json"]) == 0
+    assert main(["path", write(tmp_path, {"footprints": steps()}), "--json", "--method", "body_centre"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["path"]["iterations"] == 1
     assert data["path"]["length_mm"] == pytest.approx(200.0)

@@ -4,16 +4,20 @@ from __future__ import annotations
 
 from typing import Any
 
-from fwd.analysis.features import compute_features
+from fwd.analysis.features import FEATURE_PATH_METHOD, compute_features
 from fwd.analysis.model import LocomotionModel, load_default_model
 from fwd.analysis.path import estimate_path
 from fwd.model import Performance
 
 
 def analyze_performance(performance: Performance, finger_mm: float, model: LocomotionModel | None = None) -> dict[str, Any]:
-    """``{"path": {...}, "features": {variant: [6 floats]}, "type": str, "probabilities": {type: p}}``."""
+    """``{"path": {...}, "features": {variant: [6 floats]}, "type": str, "probabilities": {type: p}}``.
+
+    ``path`` is the default (body-aware root) path; the features measure steps along
+    FEATURE_PATH_METHOD's.
+    """
     path = estimate_path(performance.footprints)
-    features = compute_features(performance, path, finger_mm)
+    features = compute_features(performance, estimate_path(performance.footprints, FEATURE_PATH_METHOD), finger_mm)
     chosen = model if model is not None else load_default_model()
     kind, probabilities = chosen.classify(features)
     return {

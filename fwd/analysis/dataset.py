@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fwd.analysis.features import VARIANTS, compute_features
+from fwd.analysis.features import FEATURE_PATH_METHOD, VARIANTS, compute_features
 from fwd.analysis.path import estimate_path
 from fwd.analysis.types import LOCOMOTION_TYPES
 from fwd.errors import AnalysisError
@@ -96,7 +96,7 @@ def add_performance(rows: dict[str, list[np.ndarray]], dataset: Dataset, perf: P
                     origin: str) -> bool:
     if not perf.footprints:
         return False
-    features = compute_features(perf, estimate_path(perf.footprints), labels.finger_mm)
+    features = compute_features(perf, estimate_path(perf.footprints, FEATURE_PATH_METHOD), labels.finger_mm)
     for variant in VARIANTS:
         rows[variant].append(features[variant])
     dataset.labels.append(labels.type)

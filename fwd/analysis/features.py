@@ -8,7 +8,8 @@ Features, in order (FEATURE_NAMES):
 - ``contact_distance``: mean distance between consecutive footprints' first points of contact.
 
 Variants: distances in absolute units (mm) or relative units (finger lengths), and measured
-directly between footprints or as path arc length between their projections on the path.
+directly between footprints or as path arc length between their projections on the path
+(estimated with FEATURE_PATH_METHOD).
 Frequencies and proportions are the same in every variant.
 """
 
@@ -23,6 +24,10 @@ from fwd.errors import AnalysisError
 from fwd.model import Footprint, Performance
 
 FEATURE_NAMES = ("p0", "p1", "p2", "velocity", "stride_frequency", "contact_distance")
+# The path whose arc length is the "forward" step distance: the CPA centre line with its lean.
+# The default path (the body's root, swaying toward the feet) measures more than the walk
+# progresses, and the shipped model was trained on this one.
+FEATURE_PATH_METHOD = "cpa_lean"
 VARIANTS = ("absolute_direct", "absolute_path", "relative_direct", "relative_path")
 
 

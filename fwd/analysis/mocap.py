@@ -10,13 +10,13 @@ root's ground track between the mid-times of the first and last contact.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from fwd.analysis.footprints import merge_double_stances
-from fwd.analysis.path import PathEstimate, distance_to_polyline, estimate_path
+from fwd.analysis.path import DEFAULT_BODY, PathEstimate, distance_to_polyline, estimate_path
 from fwd.model import Contact, Footprint, Performance, Touch
 
 FINGER_MM = 75.0
@@ -130,7 +130,7 @@ def evaluate_clip(clip: MocapClip, methods: tuple[str, ...]) -> dict[str, tuple[
     results = {}
     for method in methods:
         if method == NO_LEAN:
-            estimate = estimate_path(clip.footprints, "default", lean_time_s2=0.0)
+            estimate = estimate_path(clip.footprints, "default", body=replace(DEFAULT_BODY, lean_gain=0.0))
         else:
             estimate = estimate_path(clip.footprints, method)
         results[method] = (path_error(clip, estimate), estimate.iterations, estimate.converged)

@@ -1,14 +1,41 @@
-"""Path estimation from footprints: the paper's CPA method (Appendix A) and baselines.
+"""Path estimation from footprints: the paper's CPA method (Appendix A), fwd's body-aware
+path, and baselines.
 
 Methods:
-- ``default``: CPA with anti-parallel lateral directions, the nearest-point search restricted
-  to each footprint's own stretch of path, the path split at reversals and pivots (corners,
-  which it passes through), and a lean correction that moves the path into turns (a
-  walker's body, and the animation root, lean into a turn by (h/g)·v²·κ: the feet land
-  outside the body's path). docs/analysis.md measures each choice on motion capture.
+- ``default``: the body-aware path of the character's root (fwd.analysis.body). Where it
+  departs from Appendix A:
+  - it does not project footprints by closest points of approach. It fits a centre curve
+    and one half step width w per stretch: footprint i lies w·s_i off the curve along its
+    normal, with s_i = ±1 alternating by feet landed (a merged double stance counts as two
+    feet). c and w minimise the fit plus 0.1 times the centre's squared second differences
+    (a Whittaker smoother over the footprints); normals come from the chord between each
+    point's neighbours, not from the spline's nearest point; the iteration stops, as in the
+    paper, when no normal turns by 1 degree or more;
+  - runs (median contact over median time between landings below 0.9) cap |w| at 0.08 of
+    the median step and are not smoothed: a run's feet land nearly in line, and with few
+    footprints a free fit would read a turn as a wide stance;
+  - each free centre point moves toward the centre of its turn by 1.15·(h/g)·v²·κ, with
+    h/g = 0.085 s², v the local speed (the step chords on either side over their time)
+    and κ the curvature of the circle through it and its neighbours (the end points take
+    their neighbour's); at most half the turn radius;
+  - then a fifth of the way back toward its footprint (the pelvis sways over the stance
+    foot), and the path continues 0.2 of the end step past each free end along the end's
+    circle (at the last footprint's mid-stance the pelvis is already past it);
+  - like ``cpa_lean``, it splits the path at reversals and pivots (corners it passes
+    through), and merged double stances are fixed points it passes exactly.
+  The settings are ``BodyModel`` fields, fitted on the motion-capture corpus
+  (bench/path_accuracy.py gives leave-one-clip-out figures); docs/analysis.md measures them.
+- ``body_centre``: the same without sway and end continuation: the smooth centre of the
+  body, for analysis that wants no zigzag.
+- ``cpa_lean``: fwd's earlier default. CPA with anti-parallel lateral directions, the
+  nearest-point search restricted to each footprint's own stretch of path, the path split at
+  reversals and pivots, and the lean (h/g)·v²·κ (h/g = 0.09 s²) applied to the projections.
+  The features' forward step distance is measured along it.
 - ``cpa_paper``: Appendix A literally (its sign rule, global nearest point), with the t sign fix.
 - ``midpoint_spline``: the temporary spline through the midpoints of consecutive footprints.
 - ``footprint_spline``: a natural spline through the footprints themselves.
+
+Every method interpolates its points with the C2 natural cubic spline of Appendix A.
 """
 
 from __future__ import annotations
@@ -20,6 +47,21 @@ from typing import Any
 
 import numpy as np
 
+from fwd.analysis.body import (
+    BodyModel,
+    CentreFit,
+    along_circle,
+    discrete_curvature,
+    end_tangents,
+    duty_factor,
+    fit_centre,
+    foot_parity,
+    median,
+    knot_curvature,
+    knot_normals,
+    lean_offsets,
+    RUN_DUTY_FACTOR,
+)
 from fwd.analysis.cpa import SignRule, project_footprints
 from fwd.analysis.nearest import nearest_parameters, unit_normals
 from fwd.analysis.spline import (
@@ -32,13 +74,12 @@ from fwd.analysis.spline import (
 from fwd.errors import AnalysisError
 from fwd.model import Footprint
 
-METHODS = ("default", "cpa_paper", "midpoint_spline", "footprint_spline")
+METHODS = ("default", "body_centre", "cpa_lean", "cpa_paper", "midpoint_spline", "footprint_spline")
 MAX_SAMPLE_STEP_MM = 2.0
 CONVERGENCE_DEG = 1.0
-# Lean time constant h/g (s²): hip height ~0.9 m over g. Scale-free: distances scale, time not.
+# cpa_lean's lean time constant h/g (s²): hip height ~0.9 m over g. Scale-free: distances
+# scale, time does not.
 LEAN_TIME_S2 = 0.09
-# The lean never moves a point more than this fraction of the local turn radius.
-MAX_LEAN_OF_RADIUS = 0.5
 # A step that turns back by more than this from the one before marks a reversal.
 REVERSAL_DEG = 120.0
 # Two steps that together turn back by more than this make a hairpin reversal.
@@ -71,21 +112,24 @@ class PathEstimate:
         }
 
 
+DEFAULT_BODY = BodyModel()
+
+
 def estimate_path(
     footprints: Sequence[Footprint], method: str = "default", max_iterations: int = 10,
-    lean_time_s2: float = LEAN_TIME_S2,
+    lean_time_s2: float = LEAN_TIME_S2, body: BodyModel = DEFAULT_BODY,
 ) -> PathEstimate:
-    """Estimate the central path of a sequence of footprints (in order of landing).
+    """Estimate the path of a sequence of footprints (in order of landing).
 
-    ``lean_time_s2`` (h/g, s²) scales the default method's lean into turns; 0 turns it off.
+    ``default`` is the body-aware root path and ``body_centre`` its clean centre path (both
+    set by ``body``); ``lean_time_s2`` (h/g, s²) scales ``cpa_lean``'s lean into turns (0
+    turns it off). Cheap enough to call again on every new footprint of a live performance.
     """
     if method not in METHODS:
         raise AnalysisError(f"unknown path method {method!r}; known: {', '.join(METHODS)}")
     if max_iterations < 1:
         raise AnalysisError(f"max_iterations must be at least 1, not {max_iterations}")
     positions = footprint_array(footprints)
-    fixed = np.array([fp.merged for fp in footprints], dtype=bool)
-    times = np.array([fp.t_down for fp in footprints], dtype=float)
     if len(positions) == 0:
         empty = np.zeros((0, 2))
         return PathEstimate(empty, 0, 0.0, empty, np.zeros(0), method, footprint_positions=empty)
@@ -95,7 +139,46 @@ def estimate_path(
         return _spline_through(positions, positions, method)
     if method == "midpoint_spline":
         return _midpoint_path(positions, method)
-    return _cpa_on_distinct(positions, fixed, times, method, max_iterations, lean_time_s2)
+    steps = _Steps.of(footprints, positions)
+    if method in ("default", "body_centre"):
+        model = body if method == "default" else body.centre()
+        return _on_distinct(steps, lambda s: _body_path(s, method, max_iterations, model))
+    return _on_distinct(steps, lambda s: _cpa_path(s.positions, s.fixed, s.t_down, method, max_iterations,
+                                                  lean_time_s2))
+
+
+@dataclass(frozen=True, eq=False)
+class _Steps:
+    """The footprints as arrays: positions, double stances, contact times, feet per plant."""
+
+    positions: np.ndarray
+    fixed: np.ndarray
+    t_down: np.ndarray
+    t_up: np.ndarray
+    feet: np.ndarray
+
+    @classmethod
+    def of(cls, footprints: Sequence[Footprint], positions: np.ndarray) -> _Steps:
+        return cls(
+            positions,
+            np.array([fp.merged for fp in footprints], dtype=bool),
+            np.array([fp.t_down for fp in footprints], dtype=float),
+            np.array([fp.t_up for fp in footprints], dtype=float),
+            np.array([max(len(fp.touches), 2 if fp.merged else 1) for fp in footprints], dtype=int),
+        )
+
+    def distinct(self) -> tuple[_Steps, np.ndarray]:
+        """Consecutive footprints on one spot as one plant; and each footprint's plant."""
+        distinct, owner = collapse_coincident(self.positions)
+        if len(distinct) == len(self.positions):
+            return self, owner
+        first = np.flatnonzero(np.concatenate(([True], np.diff(owner) > 0)))
+        fixed = np.zeros(len(distinct), dtype=bool)
+        np.logical_or.at(fixed, owner, self.fixed)
+        feet = np.zeros(len(distinct), dtype=int)
+        np.maximum.at(feet, owner, self.feet)  # a foot set down again on its own spot is one foot
+        last = np.concatenate((first[1:] - 1, [len(owner) - 1]))
+        return _Steps(distinct, fixed, self.t_down[first], self.t_up[last], feet), owner
 
 
 def footprint_array(footprints: Sequence[Footprint]) -> np.ndarray:
@@ -239,18 +322,87 @@ def _midpoint_windows(count: int, midpoints: np.ndarray) -> np.ndarray:
 # --- CPA ---------------------------------------------------------------------------------
 
 
-def _cpa_on_distinct(positions: np.ndarray, fixed: np.ndarray, times: np.ndarray, method: str,
-                     max_iterations: int, lean_time_s2: float) -> PathEstimate:
-    """Consecutive footprints on the same spot are one plant for CPA; all get its projection."""
-    distinct, owner = collapse_coincident(positions)
-    if len(distinct) == len(positions):
-        return _cpa_path(positions, fixed, times, method, max_iterations, lean_time_s2)
-    first = np.flatnonzero(np.concatenate(([True], np.diff(owner) > 0)))
-    group_fixed = np.zeros(len(distinct), dtype=bool)
-    np.logical_or.at(group_fixed, owner, fixed)
-    estimate = _cpa_path(distinct, group_fixed, times[first], method, max_iterations, lean_time_s2)
+def _on_distinct(steps: _Steps, solve: Any) -> PathEstimate:
+    """Consecutive footprints on the same spot are one plant; all get its projection."""
+    distinct, owner = steps.distinct()
+    estimate = solve(distinct)
+    if distinct is steps:
+        return estimate
     return replace(estimate, projected=estimate.projected[owner], arc_lengths=estimate.arc_lengths[owner],
-                   footprint_positions=positions)
+                   footprint_positions=steps.positions)
+
+
+# --- the body-aware path -----------------------------------------------------------------
+
+
+def _body_path(steps: _Steps, method: str, max_iterations: int, model: BodyModel) -> PathEstimate:
+    """Centre curve with alternating step width, lean into turns, sway and end continuation,
+    estimated per stretch between corners (which it passes through)."""
+    positions = steps.positions
+    pieces = _split_at_corners(positions, steps.fixed)
+    parity = foot_parity(steps.feet)
+    running = duty_factor(steps.t_down, steps.t_up, steps.fixed) < RUN_DUTY_FACTOR
+    cap = model.run_width_cap * _median_step(positions) if running else math.inf
+    # a run's feet land nearly in line: what the capped width leaves is real, and smoothing
+    # its few footprints would flatten the turn
+    smoothing = 0.0 if running else model.smoothing
+    projected = np.empty_like(positions)
+    clean: list[np.ndarray] = []
+    fits: list[CentreFit] = []
+    for piece in pieces:
+        pinned = steps.fixed[piece].copy()
+        if len(pieces) > 1:
+            pinned[[0, -1]] |= [piece[0] > 0, piece[-1] < len(positions) - 1]
+        fit = fit_centre(positions[piece], parity[piece], pinned, cap, smoothing, max_iterations)
+        leaned = _lean_knots(fit, pinned, steps.t_down[piece], model)
+        projected[piece] = leaned + model.sway * ~pinned[:, None] * (positions[piece] - leaned)
+        clean.append(leaned)
+        fits.append(fit)
+    knots, lead, trail = _continue_ends([projected[piece] for piece in pieces], clean, steps.fixed,
+                                        model.end_steps)
+    points, knot_arcs = _sample_pieces(knots)
+    knot_arcs[0] = knot_arcs[0][lead:]
+    knot_arcs[-1] = knot_arcs[-1][:len(knot_arcs[-1]) - trail]
+    return _joined_estimate(points, knot_arcs, pieces, projected, positions, method, fits)
+
+
+def _median_step(positions: np.ndarray) -> float:
+    chords = np.diff(positions, axis=0)
+    return median(np.hypot(chords[:, 0], chords[:, 1]))
+
+
+def _lean_knots(fit: CentreFit, pinned: np.ndarray, times: np.ndarray, model: BodyModel) -> np.ndarray:
+    """The centre moved toward each turn's centre by gain·(h/g)·v²·κ (fixed points stay)."""
+    offset = lean_offsets(fit.centre, times, discrete_curvature(fit.centre), model.lean_gain * model.pelvis_time_s2)
+    offset[pinned] = 0.0
+    return fit.centre + offset[:, None] * fit.normals
+
+
+def _continue_ends(pieces: list[np.ndarray], clean: list[np.ndarray], fixed: np.ndarray,
+                   end_steps: float) -> tuple[list[np.ndarray], int, int]:
+    """Add a knot ``end_steps`` of the end step beyond each free end of the path.
+
+    It follows the circle of the end's curvature, heading as the end heads; both are read
+    from the path before sway (``clean``), whose zigzag is no turn. Returns the pieces and
+    how many knots were added before the first and after the last.
+    """
+    result = list(pieces)
+    added = [0, 0]
+    if end_steps <= 0.0:
+        return result, 0, 0
+    for at_start, index in ((True, 0), (False, len(pieces) - 1)):
+        distinct, _ = collapse_coincident(clean[index][:3] if at_start else clean[index][-3:])
+        if len(distinct) < 2 or fixed[0 if at_start else -1]:
+            continue
+        curvature = discrete_curvature(distinct)  # the circle through the end's three points
+        tangent = end_tangents(distinct, curvature)[0 if at_start else 1]
+        end = 0 if at_start else -1
+        step = float(np.hypot(*(distinct[1] - distinct[0] if at_start else distinct[-1] - distinct[-2])))
+        arc = end_steps * step * (-1.0 if at_start else 1.0)
+        extra = along_circle(result[index][end], tangent, float(curvature[end]), arc)[None, :]
+        result[index] = np.concatenate((extra, result[index]) if at_start else (result[index], extra))
+        added[0 if at_start else 1] = 1
+    return result, added[0], added[1]
 
 
 @dataclass
@@ -279,6 +431,13 @@ def _cpa_path(positions: np.ndarray, fixed: np.ndarray, times: np.ndarray, metho
         results.append(result)
         knots_per_piece.append(result.projected)
     points, knot_arcs = _sample_pieces(knots_per_piece)
+    return _joined_estimate(points, knot_arcs, pieces, projected, positions, method, results)
+
+
+def _joined_estimate(points: np.ndarray, knot_arcs: list[np.ndarray], pieces: list[np.ndarray],
+                     projected: np.ndarray, positions: np.ndarray, method: str,
+                     results: Sequence[CentreFit | _PieceResult]) -> PathEstimate:
+    """The estimate of a path sampled piece by piece, with its pieces' iteration records."""
     return PathEstimate(
         points,
         max(r.iterations for r in results),
@@ -431,34 +590,6 @@ def _lean_into_turns(projected: np.ndarray, fixed: np.ndarray, times: np.ndarray
     spline = fit_natural_spline(distinct)
     if spline.segments == 0 or lean_time_s2 == 0.0:
         return projected
-    last = spline.segments - 1
-    seg = np.clip(owner, 0, last)
-    u = np.where(owner > last, 1.0, 0.0)
-    first = spline.evaluate(seg, u, order=1)
-    second = spline.evaluate(seg, u, order=2)
-    speed = np.linalg.norm(first, axis=1)
-    cross = first[:, 0] * second[:, 1] - first[:, 1] * second[:, 0]
-    curvature = cross / np.maximum(speed**3, 1e-12)  # signed, + turns left (toward +normal)
-    if len(curvature) >= 3:
-        # the natural end condition makes the ends straight: take the turn of the neighbour
-        curvature[0], curvature[-1] = curvature[1], curvature[-2]
-    normal = np.stack((-first[:, 1], first[:, 0]), axis=1) / np.maximum(speed, 1e-12)[:, None]
-    velocity = _speed_along(projected, times)
-    offset = lean_time_s2 * velocity**2 * curvature
-    limit = MAX_LEAN_OF_RADIUS / np.maximum(np.abs(curvature), 1e-12)
-    offset = np.clip(offset, -limit, limit)
+    offset = lean_offsets(projected, times, knot_curvature(spline)[owner], lean_time_s2)
     offset[fixed] = 0.0
-    return projected + offset[:, None] * normal
-
-
-def _speed_along(projected: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """Speed at each footprint: distance over time to its neighbours (central where possible)."""
-    steps = np.linalg.norm(np.diff(projected, axis=0), axis=1)
-    gaps = np.diff(times)
-    count = len(projected)
-    before = np.concatenate(([0.0], steps))
-    after = np.concatenate((steps, [0.0]))
-    dt = np.concatenate(([0.0], gaps)) + np.concatenate((gaps, [0.0]))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        speed = (before + after) / dt
-    return np.where((dt > 0.0) & np.isfinite(speed), speed, 0.0) if count > 1 else np.zeros(count)
+    return projected + offset[:, None] * knot_normals(spline)[owner]
