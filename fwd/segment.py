@@ -20,6 +20,7 @@ from typing import Literal
 
 from fwd.model import Footprint, Performance, Touch, TouchEvent
 
+MERGE_OVERLAP = 0.5  # the paper's 50% rule
 SegmentEventKind = Literal[
     "begin", "footprint", "merge", "footprint_final", "update", "end", "discard", "excluded"
 ]
@@ -40,7 +41,7 @@ class SegmentEvent:
 @dataclass(frozen=True, slots=True)
 class SegmenterOptions:
     idle_gap: float = 0.8  # seconds without contact that end a performance
-    merge_overlap: float = 0.5  # the paper's 50% rule
+    merge_overlap: float = MERGE_OVERLAP
     hand_radius_mm: float = 200.0  # farther than this from a performer: another performer
     min_touch_s: float = 0.02  # shorter touches are bounces ("stray")
     max_fingers: int = 2  # index and middle finger
@@ -49,24 +50,37 @@ class SegmenterOptions:
     area_margin_mm: float = 10.0
 
 
-def should_merge(a: Touch, b: Touch, ratio: float = 0.5) -> bool:
-    """The paper's rule: overlap >= ratio x the duration of either touch."""
-    overlap = min(a.t_up, b.t_up) - max(a.t_down, b.t_down)
-    if overlap <= 0:
+def overlaps_enough(a_down: float, a_up: float, b_down: float, b_up: float, fraction: float = MERGE_OVERLAP) -> bool:
+    """The paper's double-stance rule, the one definition every stage uses: two contacts
+    are one footprint when they overlap in time by at least ``fraction`` of the duration
+    of either (so of the shorter one). The overlap must be positive: a contact of zero
+    duration, or two that only meet end to start, never merge. ``b_up`` may be infinite
+    for a contact still down: the answer then holds however long it stays."""
+    overlap = min(a_up, b_up) - max(a_down, b_down)
+    if not overlap > 0.0:
         return False
-    return overlap >= ratio * min(a.duration, b.duration)
+    return overlap >= fraction * min(a_up - a_down, b_up - b_down)
+
+
+def should_merge(a: Touch, b: Touch, ratio: float = MERGE_OVERLAP) -> bool:
+    """:func:`overlaps_enough` for two lifted touches."""
+    return overlaps_enough(a.t_down, a.t_up, b.t_down, b.t_up, ratio)
+
+
+def merge_pair(a: Footprint, b: Footprint) -> Footprint:
+    """Two footprints as one, at the midpoint of their first points of contact."""
+    return Footprint(
+        x=(a.x + b.x) / 2,
+        y=(a.y + b.y) / 2,
+        t_down=min(a.t_down, b.t_down),
+        t_up=max(a.t_up, b.t_up),
+        touches=tuple(a.touches) + tuple(b.touches),
+        merged=True,
+    )
 
 
 def merged_footprint(a: Touch, b: Touch) -> Footprint:
-    pa, pb = a.footprint, b.footprint
-    return Footprint(
-        x=(pa.x + pb.x) / 2,
-        y=(pa.y + pb.y) / 2,
-        t_down=min(a.t_down, b.t_down),
-        t_up=max(a.t_up, b.t_up),
-        touches=(a.id, b.id),
-        merged=True,
-    )
+    return merge_pair(single_footprint(a), single_footprint(b))
 
 
 def single_footprint(a: Touch) -> Footprint:
@@ -204,8 +218,9 @@ class Segmenter:
                 continue
             if b.id not in performer.live:
                 continue
-            # provisional: the merge would hold if the earlier touch lifted now
-            if now - b.t_down >= self.options.merge_overlap * (now - a.t_down):
+            # provisional: the merge holds if the earlier touch lifts now, however long the
+            # later one stays down
+            if overlaps_enough(a.t_down, now, b.t_down, math.inf, self.options.merge_overlap):
                 performer.provisional_merges.add(key)
                 fp = merged_footprint(a, b)
                 out.append(SegmentEvent("merge", performer.performance, fp, final=False))

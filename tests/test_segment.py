@@ -154,3 +154,39 @@ def test_provisional_merge_precedes_final_merge() -> None:
     out = segmenter.feed(TouchEvent("up", b.samples[-1], "dev", b))
     finals = [e for e in out if e.kind == "merge" and e.final]
     assert finals and finals[0].footprint.x == 20.0 and finals[0].footprint.t_up == 0.6
+
+
+def test_two_touches_landing_together_are_no_provisional_merge_until_time_passes() -> None:
+    # zero-length so far: no overlap yet, so no double stance (the one rule: overlap > 0)
+    segmenter = Segmenter()
+    a = Touch(1, "dev", [Contact(1, 0.0, 10, 10)])
+    b = Touch(2, "dev", [Contact(2, 0.0, 30, 10)])
+    segmenter.feed(TouchEvent("down", a.samples[0], "dev", a))
+    segmenter.feed(TouchEvent("down", b.samples[0], "dev", b))
+    a.samples.append(Contact(1, 0.0, 10, 10))
+    assert not [e for e in segmenter.feed(TouchEvent("move", a.samples[-1], "dev", a)) if e.kind == "merge"]
+    a.samples.append(Contact(1, 0.25, 10, 10))
+    merges = [e for e in segmenter.feed(TouchEvent("move", a.samples[-1], "dev", a)) if e.kind == "merge"]
+    assert [(m.final, m.footprint.touches) for m in merges] == [(False, (1, 2))]
+
+
+def test_segmenter_and_footprint_analysis_apply_the_same_rule() -> None:
+    from itertools import product
+
+    from fwd.analysis.footprints import merge_double_stances
+    from fwd.model import Footprint
+
+    times = (0.0, 0.25, 0.5, 1.0)
+    decided = set()
+    for a_down, a_up, b_down, b_up in product(times, repeat=4):
+        if a_up < a_down or b_up < b_down or b_down < a_down:
+            continue
+        a, b = touch(1, a_down, a_up, 100), touch(2, b_down, b_up, 120)
+        fa = Footprint(100, 100, a_down, a_up, (1,))
+        fb = Footprint(120, 100, b_down, b_up, (2,))
+        analysed = len(merge_double_stances([fa, fb])) == 1
+        assert should_merge(a, b) == analysed, (a_down, a_up, b_down, b_up)
+        decided.add(analysed)
+        if a_down == a_up or b_down == b_up:
+            assert not analysed  # a zero-length contact never merges
+    assert decided == {True, False}

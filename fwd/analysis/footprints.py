@@ -1,9 +1,10 @@
 """Footprint helpers for analysis inputs that did not come through the segmenter.
 
 The segmenter merges double stances online; `fwd path` files and motion-capture footfalls
-arrive as plain contacts, so they are merged here by the same rule (Appendix A): two
-contacts that overlap in time by at least 50% of the duration of either become one
-footprint at their midpoint, which the path must pass through.
+arrive as plain contacts, so they are merged here by the segmenter's rule
+(:func:`fwd.segment.overlaps_enough`, Appendix A): two contacts that overlap in time by at
+least 50% of the duration of either become one footprint at their midpoint, which the path
+must pass through.
 """
 
 from __future__ import annotations
@@ -13,28 +14,7 @@ from typing import Any
 
 from fwd.errors import AnalysisError
 from fwd.model import Footprint
-
-MERGE_OVERLAP = 0.5
-
-
-def overlaps_enough(a: Footprint, b: Footprint, fraction: float = MERGE_OVERLAP) -> bool:
-    """True when a and b overlap by at least ``fraction`` of either one's duration."""
-    overlap = min(a.t_up, b.t_up) - max(a.t_down, b.t_down)
-    if overlap <= 0.0:
-        return False
-    shorter = min(a.duration, b.duration)
-    return shorter <= 0.0 or overlap >= fraction * shorter
-
-
-def merge_pair(a: Footprint, b: Footprint) -> Footprint:
-    return Footprint(
-        x=0.5 * (a.x + b.x),
-        y=0.5 * (a.y + b.y),
-        t_down=min(a.t_down, b.t_down),
-        t_up=max(a.t_up, b.t_up),
-        touches=tuple(a.touches) + tuple(b.touches),
-        merged=True,
-    )
+from fwd.segment import MERGE_OVERLAP, merge_pair, overlaps_enough
 
 
 def merge_double_stances(footprints: Sequence[Footprint], fraction: float = MERGE_OVERLAP) -> list[Footprint]:
@@ -43,11 +23,15 @@ def merge_double_stances(footprints: Sequence[Footprint], fraction: float = MERG
     merged: list[Footprint] = []
     for footprint in ordered:
         last = merged[-1] if merged else None
-        if last is not None and not last.merged and overlaps_enough(last, footprint, fraction):
+        if last is not None and not last.merged and _double_stance(last, footprint, fraction):
             merged[-1] = merge_pair(last, footprint)
         else:
             merged.append(footprint)
     return merged
+
+
+def _double_stance(a: Footprint, b: Footprint, fraction: float) -> bool:
+    return overlaps_enough(a.t_down, a.t_up, b.t_down, b.t_up, fraction)
 
 
 def footprints_from_json(data: Any, source: str = "input") -> list[Footprint]:
