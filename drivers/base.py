@@ -48,6 +48,11 @@ class Driver(ABC):
     scheme: ClassVar[str] = ""
     #: the pip extra that provides this driver's optional dependency, if any
     extra: ClassVar[str | None] = None
+    #: True when the driver ends its own contacts: a contact that lifted is left out of the
+    #: next frame (or an empty frame), and a finger resting on a silent device stays in its
+    #: frames. The tracker then never times its contacts out; its timeout is only for
+    #: drivers that cannot tell a resting finger from a lost one (this default).
+    releases_contacts: bool = False
 
     def __init__(self, uri: DeviceURI, *, clock: Clock = time.monotonic) -> None:
         self.uri = uri
@@ -208,6 +213,10 @@ class WrappingDriver(Driver):
     @property
     def can_wait(self) -> bool:
         return self.inner.can_wait
+
+    @property
+    def releases_contacts(self) -> bool:  # type: ignore[override]
+        return self.inner.releases_contacts
 
     @property
     def hid_descriptor(self) -> bytes | None:

@@ -82,6 +82,9 @@ def tuio_settings(settings: dict[str, Any], device: DeviceInfo) -> dict[str, Any
 
 class ReplayDriver(Driver):
     scheme = "replay"
+    # raw records go through the live decoders, which end their contacts; recorded frames
+    # hold the releases their driver made
+    releases_contacts = True
 
     def __init__(
         self, uri: DeviceURI, *, clock: Clock = time.monotonic, sleep: Callable[[float], None] = time.sleep

@@ -60,6 +60,7 @@ DEFAULTS: dict[str, Any] = {"count": 1, "gap": 1.5, "realtime": False, "name": "
 
 class SimDriver(Driver):
     scheme = "sim"
+    releases_contacts = True  # an empty frame follows every lift
 
     def __init__(
         self,

@@ -417,7 +417,7 @@ class Daemon:
         if driver is not None and state == "open" and changed:
             try:
                 slot.info = driver.info
-                slot.pipeline.set_area(slot.info.width_mm, slot.info.height_mm)
+                slot.pipeline.adopt(driver)
             except Exception as exc:  # a bad device (e.g. a malformed recording header) is its own failure
                 slot.stop.set()
                 slot.info, slot.state, state = None, "failed", "failed"

@@ -15,7 +15,7 @@ from fwd.drivers.base import Driver
 from fwd.drivers.registry import open_driver
 from fwd.model import Frame, Performance, TouchEvent
 from fwd.segment import SegmentEvent, Segmenter, SegmenterOptions
-from fwd.tracker import Tracker
+from fwd.tracker import RELEASE_TIMEOUT_S, Tracker
 
 
 @dataclass(slots=True)
@@ -30,16 +30,15 @@ class Pipeline:
     """Tracker plus one segmenter per ``Frame.device`` (one driver may carry several
     devices, e.g. several TUIO sources on one socket: their performances stay apart).
 
-    ``release_timeout`` is the tracker's last resort for a device that went silent; drivers
-    that know better release contacts themselves (HID ~100 ms, TUIO per sender), and
-    TUIO senders may legitimately say nothing while a finger holds still, hence 1 s.
+    ``release_timeout`` is the tracker's last resort for a device that went silent; a
+    pipeline that adopts a driver which releases its own contacts never uses it.
 
     ``numbers`` gives performance numbers; the daemon passes one source for its whole life,
     so a reopened device or a reload never reuses a number.
     """
 
     def __init__(
-        self, options: SegmenterOptions | None = None, release_timeout: float = 1.0,
+        self, options: SegmenterOptions | None = None, release_timeout: float | None = RELEASE_TIMEOUT_S,
         numbers: Callable[[], int] | None = None,
     ) -> None:
         self.options = options
@@ -69,6 +68,12 @@ class Pipeline:
         for segmenter in self.segmenters.values():
             step.segment_events += segmenter.flush()
         return step
+
+    def adopt(self, driver: Driver) -> None:
+        """Take what an open driver knows: its active area, and whether it ends its own
+        contacts (then the tracker never times them out: one owner per release)."""
+        self.set_area(driver.info.width_mm, driver.info.height_mm)
+        self.tracker.release_timeout = release_timeout_for(driver)
 
     def set_area(self, width_mm: float, height_mm: float) -> None:
         """The device's active area, so contacts far outside it are excluded (if unset)."""
@@ -102,6 +107,11 @@ class Pipeline:
         return total
 
 
+def release_timeout_for(driver: Driver) -> float | None:
+    """The tracker's release timeout for frames of ``driver``: none if it ends its own contacts."""
+    return None if driver.releases_contacts else RELEASE_TIMEOUT_S
+
+
 def ended_performances(step: Step) -> list[Performance]:
     return [e.performance for e in step.segment_events if e.kind == "end"]
 
@@ -117,7 +127,7 @@ def performances_from_driver(driver: Driver, options: SegmenterOptions | None = 
     pipeline = Pipeline(options)
     ended: list[Performance] = []
     with driver:
-        pipeline.set_area(driver.info.width_mm, driver.info.height_mm)
+        pipeline.adopt(driver)
         while (frame := driver.read(None)) is not None:
             ended += ended_performances(pipeline.feed(frame))
     ended += ended_performances(pipeline.flush())

@@ -1,8 +1,15 @@
-"""Frames -> touch events (down / move / up) with stable touch ids (DESIGN §5).
+"""Frames -> touch events (down / move / up) with stable touch ids.
 
 Drivers emit frames that hold every live contact; the tracker diffs consecutive frames of
-each device. Device contact ids are often reused (HID slots, TUIO cursor ids), so the
-tracker gives every touch its own id, unique within the stream.
+each device. ``Contact.id`` in a driver's frame is the device's name for a contact while
+it is down, and may be reused later (HID slots, TUIO session ids, evdev tracking ids); the
+tracker alone gives touch ids (``Touch.id``, and ``Contact.id`` of every sample it emits),
+unique within the stream. Nothing downstream sees a driver's contact ids.
+
+Who ends a contact: the driver, when it says so (``Driver.releases_contacts``): a frame
+that leaves a contact out ends it, and a silent device keeps its resting fingers down. Only
+for drivers that cannot tell a resting finger from a lost one does the tracker release
+the touches of a device that sent nothing for ``release_timeout``.
 """
 
 from __future__ import annotations
@@ -19,14 +26,20 @@ class _DeviceState:
     last_t: float = float("-inf")
 
 
+#: the last resort for a driver that cannot release its own contacts: TUIO-like senders may
+#: say nothing while a finger holds still, so a shorter silence is no proof of a lift
+RELEASE_TIMEOUT_S = 1.0
+
+
 class Tracker:
     """A state machine: ``feed(frame) -> events``, ``tick(t)`` and ``flush()``.
 
     ``release_timeout`` releases a touch whose device went silent (no frame at all for that
-    long) so that a lost final report never leaves a ghost finger.
+    long) so that a lost final report never leaves a ghost finger; ``None`` never does, for
+    a driver that releases its own contacts.
     """
 
-    def __init__(self, release_timeout: float = 0.25) -> None:
+    def __init__(self, release_timeout: float | None = RELEASE_TIMEOUT_S) -> None:
         self.release_timeout = release_timeout
         self._devices: dict[str, _DeviceState] = {}
         self._next_id = 1
@@ -64,6 +77,8 @@ class Tracker:
     def tick(self, t: float) -> list[TouchEvent]:
         """Release touches of devices that have sent nothing for ``release_timeout``."""
         events: list[TouchEvent] = []
+        if self.release_timeout is None:
+            return events  # the driver ends its own contacts
         for device, state in self._devices.items():
             if state.live and t - state.last_t >= self.release_timeout:
                 for device_id in list(state.live):

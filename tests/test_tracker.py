@@ -48,3 +48,73 @@ def test_restamped_copies_every_field_but_id_and_time() -> None:
     assert copy is not original and original.id == 7 and original.t == 0.5
     for f in fields(Contact):  # a field added to the model and not copied would be unset here
         getattr(copy, f.name)
+
+
+def test_no_timeout_when_the_tracker_is_told_the_driver_releases() -> None:
+    tracker = Tracker(release_timeout=None)
+    tracker.feed(frame(0.0, (0, 1.0)))
+    assert tracker.tick(100.0) == [] and tracker.live_count == 1
+    assert [e.kind for e in tracker.feed(frame(101.0, (0, 1.0)))] == ["move"]
+
+
+def _resting_finger_panel(corpus, reports):
+    """A Win7-class HID panel (no STICKY_FINGERS: it is silent while a finger rests) behind
+    the hidapi driver, playing ``reports`` at the times given."""
+    from dataclasses import replace
+
+    from test_hid_backends import Clock, FakeHidapiDevice
+
+    from fwd.drivers.hid.hidapi import HidapiDriver
+    from fwd.drivers.hid.hidrecorder import read_hid_recording
+    from fwd.drivers.uri import DeviceURI
+
+    recorded = read_hid_recording(corpus / "hid/recordings/multitouch/win7/rafi_05bd_0107.hid")[0]
+    played = replace(recorded, reports=reports(recorded.reports))
+    clock = Clock()
+    return HidapiDriver(DeviceURI.parse("hidapi:05bd:0107"), clock=clock,
+                        device_factory=lambda: FakeHidapiDevice(played, clock))
+
+
+def test_a_finger_resting_on_a_silent_panel_stays_one_touch(corpus) -> None:
+    # fed at 0, ticked at 1.2, fed again at 3: the decoder still holds the contact (its own
+    # silence rule), so the tracker must not have timed it out in between
+    from fwd.pipeline import Pipeline
+
+    driver = _resting_finger_panel(corpus, lambda reports: [(0.0, reports[0][1]), (3.0, reports[1][1])])
+    pipeline = Pipeline()
+    with driver:
+        pipeline.adopt(driver)
+        events = pipeline.feed(driver.read(0.1)).touch_events
+        events += pipeline.tick(1.2).touch_events
+        events += pipeline.feed(driver.read(0.1)).touch_events
+    assert driver.releases_contacts
+    assert [e.kind for e in events] == ["down", "move"]
+    assert pipeline.tracker.timeout_releases == 0
+
+
+def test_every_builtin_driver_releases_its_own_contacts() -> None:
+    from fwd.drivers.registry import BUILTIN_DRIVERS, resolve_driver
+    from fwd.pipeline import release_timeout_for
+
+    for scheme in BUILTIN_DRIVERS:
+        assert resolve_driver(scheme).releases_contacts, scheme
+
+
+def test_a_driver_that_cannot_release_gets_the_trackers_timeout() -> None:
+    from fwd.drivers.base import Driver
+    from fwd.drivers.uri import DeviceURI
+    from fwd.model import DeviceInfo
+    from fwd.pipeline import Pipeline
+    from fwd.tracker import RELEASE_TIMEOUT_S
+
+    class Plugin(Driver):  # the default: a third-party driver that says nothing
+        scheme = "plugin"
+        info = DeviceInfo("plugin", "plugin:")
+
+        def _read_internal(self, timeout):
+            return None
+
+    pipeline = Pipeline(release_timeout=None)
+    pipeline.adopt(Plugin(DeviceURI.parse("plugin:")))
+    pipeline.feed(frame(0.0, (0, 1.0)))
+    assert [e.kind for e in pipeline.tick(RELEASE_TIMEOUT_S).touch_events] == ["up"]

@@ -38,6 +38,7 @@ def _open_input_device(path: str) -> Any:
 
 class EvdevDriver(Driver):
     scheme = "evdev"
+    releases_contacts = True  # the kernel reports every lift (tracking id -1)
     extra = "evdev"
 
     def __init__(

@@ -62,6 +62,9 @@ def input_mode_report(digitizer: Digitizer, uses_ids: bool) -> bytes | None:
 class HidDriverBase(Driver):
     """A HID digitizer source; see the module docstring for what subclasses provide."""
 
+    # the decoder releases: on a lift report, on a lost one, after the device's silence timeout
+    releases_contacts = True
+
     def __init__(self, uri: DeviceURI, *, clock: Clock = time.monotonic) -> None:
         super().__init__(uri, clock=clock)
         params = take_params(uri, {**HID_PARAMS, **self.extra_params()}, {})

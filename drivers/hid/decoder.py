@@ -4,8 +4,10 @@ One :class:`HidDecoder` per device. It routes each report by its report id to a 
 pen layout, reads every slot with one compiled reader call (``extract.py``: one
 ``struct.unpack_from`` of byte-aligned containers on the common layouts), applies the
 device's hid-multitouch quirks, assembles frames spread over several reports (hybrid
-mode: the first report carries the total Contact Count, the others 0), maps device contact
-ids to stable touch ids, and releases contacts not reported for ``release_timeout``.
+mode: the first report carries the total Contact Count, the others 0), numbers each contact
+from its down (slot keys recur; the tracker turns these contact ids into touch ids), and
+releases its contacts itself: on a lift, when a complete frame leaves them out or misses
+them too long, and after the device's silence timeout (the tracker never times them out).
 
 This slot-by-slot decoding is the reference. ``fastpath.py`` installs faster readers that
 must decode identically (tests/test_hid_fastpath.py), compiled where the extension is built.
@@ -75,7 +77,7 @@ class _DeviceState:
     frame reader reads and writes these fields in place)."""
 
     max_contacts: int
-    next_id: int = 1  # the next stable touch id
+    next_id: int = 1  # the next contact id (a new one at every down)
     last_report_host: float | None = None
     last_frame_nonempty: bool = False
 

@@ -75,6 +75,7 @@ def decoder_params(uri: DeviceURI) -> dict[str, Any]:
 class TuioDriver(Driver):
     scheme: ClassVar[str] = "tuio"
     extra: ClassVar[str | None] = "tuio"
+    releases_contacts = True  # per sender: on alive messages, and after its release_timeout
 
     def __init__(
         self, uri: DeviceURI, *, clock: Clock = time.monotonic, sock: socket.socket | None = None

@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
         if not started:  # the driver knows its labels and size once it is open
             started = True
             labels = driver.labels
-            pipeline.set_area(driver.info.width_mm, driver.info.height_mm)
+            pipeline.adopt(driver)
         for perf in finished_performances(pipeline.feed(frame)):
             report(perf, labels, analyze, args.json)
     for perf in finished_performances(pipeline.flush()):

@@ -6,6 +6,7 @@ import argparse
 
 from fwd.cli._common import StopFlag, add_seconds_argument, add_source_argument, fmt, open_source, print_json, quiet_ticks
 from fwd.model import TouchEvent, json_value
+from fwd.pipeline import release_timeout_for
 from fwd.tracker import Tracker
 
 
@@ -36,8 +37,8 @@ def event_json(event: TouchEvent) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     stop = StopFlag().install()
-    tracker = Tracker(release_timeout=1.0)
     driver = open_source(args.source)
+    tracker = Tracker(release_timeout_for(driver))
     for item in quiet_ticks(driver, stop, args.seconds):
         # a quiet moment: the tracker releases touches of a device that went silent
         events = tracker.tick(item) if isinstance(item, float) else tracker.feed(item)
