@@ -33,9 +33,11 @@ class Publisher:
         curve_secret_key: bytes | None = None,
         curve_public_key: bytes | None = None,
         clock: Callable[[], float] = time.monotonic,
+        heartbeat_s: float = 1.0,
     ) -> None:
         self.endpoint = endpoint
         self.clock = clock
+        self.heartbeat_s = heartbeat_s  # [publish] heartbeat_s: at most this long without a message
         self._context = context or zmq.Context.instance()
         self._socket = self._context.socket(zmq.XPUB)
         self._socket.setsockopt(zmq.XPUB_VERBOSE, 1)  # see every subscription, even repeated ones
@@ -79,8 +81,8 @@ class Publisher:
         body = {"t": now, "uptime": now - self._started, "devices": devices}
         return self.publish("hb", "fwd", body)
 
-    def heartbeat_due(self, interval: float = 1.0) -> bool:
-        return self.clock() - self._last_sent >= interval
+    def heartbeat_due(self) -> bool:
+        return self.clock() - self._last_sent >= self.heartbeat_s
 
     def pump(self, timeout: float = 0.0) -> None:
         """Handle pending subscriptions: replay cached last values to the new subscriber.

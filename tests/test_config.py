@@ -244,3 +244,76 @@ def test_motion_world_scale_settings() -> None:
     assert error_of("[motion]\nhuman_leg_m = 82\n") == (
         "/etc/fwd/fwd.toml:2: motion.human_leg_m: must be between 0.1 and 5, got 82.0"
     )
+
+
+@pytest.mark.parametrize(
+    "argv, toml",
+    [
+        (["run", "--device", "sim:", "--finger-mm", "-5"], "[profile]\nfinger_mm = -5.0\n"),
+        (["run", "--device", "sim:", "--idle-gap", "-1"], "[segmentation]\nidle_gap_s = -1.0\n"),
+        (["analyze", "sim:", "--idle-gap", "0"], "[segmentation]\nidle_gap_s = 0.0\n"),
+        (["run", "--device", "sim:", "--publish", "5556"], '[publish]\nendpoint = "5556"\n'),
+        (["demo", "--finger-mm", "300"], "[profile]\nfinger_mm = 300.0\n"),
+    ],
+)
+def test_an_option_rejects_what_the_configuration_file_rejects(
+    argv: list[str], toml: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from fwd.cli import main
+
+    with pytest.raises(ConfigFileError) as in_file:
+        parse_settings(toml, "fwd.toml")
+    file_problem = str(in_file.value).split(": ", 2)[-1]  # after "fwd.toml:2: section.key: "
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 2
+    option = next(a for a in argv if a.startswith("--") and a != "--device")
+    assert capsys.readouterr().err.strip().splitlines()[-1].endswith(f"argument {option}: {file_problem}")
+
+
+@pytest.mark.parametrize("value", ["-1", "0", "nan", "soon"])
+def test_seconds_must_be_a_positive_number(value: str, capsys: pytest.CaptureFixture[str]) -> None:
+    from fwd.cli import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["run", "--device", "sim:", "--seconds", value])
+    assert exit_info.value.code == 2
+    assert "argument --seconds: " in capsys.readouterr().err
+
+
+def test_check_config_rejects_a_file_with_nothing_to_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from fwd.cli import main
+
+    empty = tmp_path / "fwd.toml"
+    empty.write_text("")
+    assert main(["check-config", "--config", str(empty)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err == f"fwd check-config: error: {empty}: no devices configured: add a [[devices]] table with a uri (or give fwd run --device URI)"
+    empty.write_text('[[devices]]\nuri = "sim:"\n')
+    assert main(["check-config", "--config", str(empty)]) == 0
+
+
+def test_the_heartbeat_interval_is_read_from_the_configuration() -> None:
+    from fwd.service.supervisor import make_publisher
+
+    settings = parse_settings('[publish]\nendpoint = "inproc://heartbeat-setting"\nheartbeat_s = 5.0\n')
+    publisher = make_publisher(settings.publish)
+    try:
+        now = [publisher.clock()]
+        publisher.clock = lambda: now[0]
+        publisher.heartbeat(0)
+        now[0] += 4.9
+        assert not publisher.heartbeat_due()
+        now[0] += 0.2
+        assert publisher.heartbeat_due()
+    finally:
+        publisher.close()
+
+
+def test_run_once_fails_when_its_device_never_opened(capsys: pytest.CaptureFixture[str]) -> None:
+    from fwd.cli import main
+
+    status = main(["run", "--once", "--quiet", "--device", "replay:/nonexistent/table.fwdrec",
+                   "--publish", "tcp://127.0.0.1:*", "--seconds", "20"])
+    assert status == 1
+    assert "device table: failed (/nonexistent/table.fwdrec: no such file)" in capsys.readouterr().out

@@ -428,4 +428,6 @@ def test_no_enabled_devices_is_a_configuration_error() -> None:
     settings = parse_settings('[[devices]]\nuri = "sim:"\nenabled = false\n', "/etc/fwd/fwd.toml")
     with pytest.raises(ConfigError) as caught:
         Service(settings, env={}).run()
-    assert str(caught.value) == "/etc/fwd/fwd.toml: no enabled devices (add a [[devices]] table with a uri)"
+    assert str(caught.value) == (
+        "/etc/fwd/fwd.toml: every device is disabled: add a [[devices]] table with a uri (or give fwd run --device URI)"
+    )

@@ -19,6 +19,8 @@ from fwd.drivers.registry import open_driver
 from fwd.errors import ConfigError, FwdError
 from fwd.model import Frame
 from fwd.record import RECORDING_KINDS
+from fwd.service.config import checked, positive
+
 
 def source_uri(text: str) -> str:
     """A device URI; a bare path to a recording (or to anything that exists, so that
@@ -39,7 +41,7 @@ def add_source_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def add_seconds_argument(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--seconds", type=float, metavar="N", help="stop after N seconds (live sources run until Ctrl-C or SIGTERM)")
+    parser.add_argument("--seconds", type=checked(float, positive), metavar="N", help="stop after N seconds (live sources run until Ctrl-C or SIGTERM)")
 
 
 class StopFlag:

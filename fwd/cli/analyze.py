@@ -9,6 +9,7 @@ from fwd.cli._common import StopFlag, add_seconds_argument, add_source_argument,
 from fwd.model import Performance
 from fwd.pipeline import Pipeline, finished_performances
 from fwd.segment import SegmenterOptions
+from fwd.service.config import ProfileSettings, SegmentationSettings, option_type
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -24,12 +25,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_source_argument(parser)
     parser.add_argument("--json", action="store_true", help="one JSON object per performance")
-    parser.add_argument("--finger-mm", type=float, metavar="F",
+    parser.add_argument("--finger-mm", type=option_type(ProfileSettings, "finger_mm"), metavar="F",
                         help="the performer's finger length in mm (default: the recording's label, else 75)")
     parser.add_argument("--user", metavar="NAME",
                         help="take the finger length from this user's profile (made by `fwd calibrate --user NAME`)")
     parser.add_argument("--profile-dir", metavar="DIR", help="where profiles live (default ~/.config/fwd/profiles)")
-    parser.add_argument("--idle-gap", type=float, default=0.8, metavar="S",
+    parser.add_argument("--idle-gap", type=option_type(SegmentationSettings, "idle_gap_s"), default=0.8, metavar="S",
                         help="seconds without contact that end a performance (default 0.8)")
     parser.add_argument("--animate", action="store_true", help="also edit a full-body animation per performance")
     add_seconds_argument(parser)

@@ -17,6 +17,7 @@ from fwd.errors import ConfigError, FwdError, MotionError
 from fwd.model import Performance, json_value
 from fwd.motion.types import LOCOMOTION_TYPES
 from fwd.motion.world import BVH_UNITS, SCALES, WorldScale
+from fwd.service.config import MotionSettings, ProfileSettings, option_type
 
 if TYPE_CHECKING:
     from fwd.motion.skeleton import Clip
@@ -43,10 +44,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("source", metavar="SOURCE", help="recording, device URI or footprints JSON file")
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.bvh|OUT.json")
     parser.add_argument("--type", choices=LOCOMOTION_TYPES, help="locomotion type (default: classified)")
-    parser.add_argument("--finger-mm", type=float, metavar="F", help="finger length in mm (default: recording label, else 75)")
+    parser.add_argument("--finger-mm", type=option_type(ProfileSettings, "finger_mm"), metavar="F", help="finger length in mm (default: recording label, else 75)")
     parser.add_argument("--scale", choices=SCALES, default="human",
                         help="human: a person's leg (default); finger: leg = finger length, table millimetres")
-    parser.add_argument("--human-leg-m", type=float, metavar="M",
+    parser.add_argument("--human-leg-m", type=option_type(MotionSettings, "human_leg_m"), metavar="M",
                         help="the character's leg at human scale (default: the clip's own, 0.82 m)")
     parser.add_argument("--bvh-unit", choices=tuple(BVH_UNITS), default="m", help="unit of BVH numbers (default m)")
     parser.add_argument("--clip", type=Path, metavar="FILE.bvh", help="edit this BVH clip instead of the canonical one")

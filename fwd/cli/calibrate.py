@@ -13,6 +13,7 @@ from fwd.analysis.profiles import Profile, profile_path, save_profile
 from fwd.cli._common import StopFlag, add_seconds_argument, frames, open_source
 from fwd.errors import ConfigError
 from fwd.model import Touch
+from fwd.service.config import ProfileSettings, option_type
 from fwd.tracker import Tracker
 
 
@@ -32,7 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--image", type=Path, metavar="FILE.png", help="hand intensity image (bright hand on dark)")
     parser.add_argument("--mm-per-pixel", type=float, metavar="F", help="scale of --image")
     parser.add_argument("--threshold", type=float, metavar="T", help="intensity threshold 0-1 for --image (default Otsu)")
-    parser.add_argument("--finger-mm", type=float, metavar="F", help="set the length directly")
+    parser.add_argument("--finger-mm", type=option_type(ProfileSettings, "finger_mm"), metavar="F", help="set the length directly")
     parser.add_argument("--profile-dir", type=Path, metavar="DIR", help="profiles folder (default $XDG_CONFIG_HOME/fwd/profiles)")
     parser.add_argument("--json", action="store_true", help="print the stored profile as JSON")
     add_seconds_argument(parser)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from fwd.service.config import Settings, config_path, load_settings
+from fwd.service.config import Settings, config_path, load_settings, require_devices
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -36,5 +36,6 @@ def summary(settings: Settings) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     settings = load_settings(config_path(args.config, os.environ))
+    require_devices(settings)
     print("\n".join(summary(settings)))
     return 0

@@ -15,6 +15,7 @@ from fwd.model import Performance
 from fwd.pipeline import performances_from_source
 from fwd.cli._common import StopFlag
 from fwd.cli.record import record_fwdrec
+from fwd.service.config import ProfileSettings, option_type
 
 # one performance of each type; the cyclic ones on different path shapes
 PROGRAMME: tuple[tuple[str, str], ...] = (
@@ -35,7 +36,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--out", type=Path, default=Path("fwd-demo"), help="output folder (default ./fwd-demo)")
-    parser.add_argument("--finger-mm", type=float, default=75.0, help="the simulated performer's finger length (mm)")
+    parser.add_argument("--finger-mm", type=option_type(ProfileSettings, "finger_mm"), default=75.0, help="the simulated performer's finger length (mm)")
     parser.add_argument("--seed", type=int, default=1, help="simulation seed (default 1)")
     parser.add_argument("--no-animation", action="store_true", help="skip motion editing and previews")
     parser.set_defaults(func=run)

@@ -12,6 +12,7 @@ import zmq
 from fwd import wire
 from fwd.cli._common import StopFlag, add_seconds_argument
 from fwd.errors import PublishError
+from fwd.service.config import checked, positive
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -29,7 +30,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--kind", action="append", choices=wire.KINDS, help="only these kinds (repeatable)")
     parser.add_argument("--json", action="store_true", help="print {topic, body} objects, one per line")
     parser.add_argument("--check", action="store_true", help="validate bodies and report seq gaps")
-    parser.add_argument("--connect-timeout", type=float, default=5.0, metavar="S",
+    parser.add_argument("--connect-timeout", type=checked(float, positive), default=5.0, metavar="S",
                         help="fail if no publisher is reachable within S seconds (default 5)")
     add_seconds_argument(parser)
     parser.set_defaults(func=run)

@@ -11,6 +11,7 @@ from fwd.cli._common import StopFlag
 from fwd.cli.run import print_event
 from fwd.daemon import DEVICE_STATE_RECORD, Daemon
 from fwd.publish import Publisher
+from fwd.service.config import checked, positive
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -23,7 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("file", metavar="FILE", help="the recording")
     parser.add_argument("--realtime", action="store_true", help="pace records as they were recorded")
-    parser.add_argument("--speed", type=float, default=1.0, help="with --realtime: playback speed factor")
+    parser.add_argument("--speed", type=checked(float, positive), default=1.0, help="with --realtime: playback speed factor")
     parser.add_argument("--publish", metavar="ENDPOINT", help="also publish on this ZeroMQ endpoint")
     parser.add_argument("--quiet", action="store_true", help="print only performance ends")
     parser.set_defaults(func=run)

@@ -14,7 +14,9 @@ from pathlib import Path
 from fwd.cli._common import add_seconds_argument, source_uri
 from fwd.errors import ConfigError
 from fwd.publish import DEFAULT_ENDPOINT
-from fwd.service.config import Settings, config_path, load_settings
+from fwd.service.config import (
+    ProfileSettings, PublishSettings, SegmentationSettings, Settings, config_path, load_settings, option_type,
+)
 from fwd.service.journal import setup_logging
 from fwd.service.stages import performance_hook
 from fwd.service.supervisor import Service
@@ -36,10 +38,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="the configuration (default: $CONFIGURATION_DIRECTORY/fwd.toml, else /etc/fwd/fwd.toml; "
                         "read only when no --device is given, unless named)")
     parser.add_argument("--device", action="append", metavar="URI", help="a device URI (repeatable), added to the configured ones")
-    parser.add_argument("--publish", metavar="ENDPOINT",
+    parser.add_argument("--publish", metavar="ENDPOINT", type=option_type(PublishSettings, "endpoint"),
                         help=f"ZeroMQ endpoint to bind (default from the configuration, else {DEFAULT_ENDPOINT})")
-    parser.add_argument("--finger-mm", type=float, metavar="F", help="the performer's finger length in mm")
-    parser.add_argument("--idle-gap", type=float, metavar="S", help="seconds of no contact that end a performance (default 0.8)")
+    parser.add_argument("--finger-mm", type=option_type(ProfileSettings, "finger_mm"), metavar="F", help="the performer's finger length in mm")
+    parser.add_argument("--idle-gap", type=option_type(SegmentationSettings, "idle_gap_s"), metavar="S", help="seconds of no contact that end a performance (default 0.8)")
     parser.add_argument("--once", action="store_true",
                         help="stop when every device has ended instead of reconnecting with backoff")
     parser.add_argument("--quiet", action="store_true", help="print only device changes and performance ends")

@@ -129,6 +129,48 @@ def table_point(value: tuple[float, ...]) -> str | None:
     return f"must be a table point [x, y] in mm, got {len(value)} numbers"
 
 
+def option_type(schema: type, key: str) -> Callable[[str], Any]:
+    """An argparse ``type`` for a command-line option that sets the configuration key
+    ``key`` of ``schema``: the text is read as that key's type and checked by that key's
+    check, so an option never accepts what the configuration file rejects."""
+    spec = next(f for f in dataclasses.fields(schema) if f.name == key)
+    kind = get_type_hints(schema)[key]
+    if get_origin(kind) in (Union, types.UnionType):
+        kind = next(a for a in get_args(kind) if a is not type(None))
+    return checked(kind, spec.metadata.get("check"))
+
+
+def checked(kind: type, check: Check | None = None) -> Callable[[str], Any]:
+    """An argparse ``type``: text read as ``kind`` (a finite number for float), then ``check``."""
+
+    def convert(text: str) -> Any:
+        import argparse
+
+        value = _from_text(kind, text)
+        problem = check(value) if check is not None else None
+        if problem:
+            raise argparse.ArgumentTypeError(problem)
+        return value
+
+    convert.__name__ = kind.__name__  # argparse names the type in its "invalid ... value" message
+    return convert
+
+
+def _from_text(kind: type, text: str) -> Any:
+    import argparse
+
+    if kind is str:
+        return text
+    try:
+        value = kind(text)
+    except ValueError:
+        expected = {float: "a number", int: "an integer"}.get(kind, kind.__name__)
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}") from None
+    if kind is float and not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return value
+
+
 def setting(default: Any = dataclasses.MISSING, check: Check | None = None, **kw: Any) -> Any:
     """A dataclass field with a value check."""
     metadata = {"check": check} if check else {}
@@ -253,6 +295,16 @@ class Settings:
     @property
     def enabled_devices(self) -> tuple[DeviceSettings, ...]:
         return tuple(d for d in self.devices if d.enabled)
+
+
+def require_devices(settings: Settings) -> None:
+    """A service needs something to read: an empty file, or one whose every device is
+    disabled, is a mistake (``fwd check-config`` says so, and ``fwd run`` refuses it)."""
+    if settings.enabled_devices:
+        return
+    where = settings.source or "the command line"
+    problem = "no devices configured" if not settings.devices else "every device is disabled"
+    raise ConfigFileError(where, None, None, f"{problem}: add a [[devices]] table with a uri (or give fwd run --device URI)")
 
 
 # -- reading ---------------------------------------------------------------------------

@@ -35,7 +35,7 @@ from fwd.model import DeviceInfo
 from fwd.publish import Publisher
 from fwd.segment import SegmenterOptions
 from fwd.service.backoff import Backoff
-from fwd.service.config import DeviceSettings, PublishSettings, Settings, load_settings
+from fwd.service.config import DeviceSettings, PublishSettings, Settings, load_settings, require_devices
 from fwd.service.devices import DriverFactory, configured_driver_factory
 from fwd.service.notify import Notifier, WatchdogPinger, watchdog_interval
 from fwd.service.stages import live_stage
@@ -89,7 +89,8 @@ def make_publisher(publish: PublishSettings) -> Publisher:
             raise ConfigError(f"publish.curve_secret_key: cannot load {publish.curve_secret_key}: {exc}") from None
         if secret is None:
             raise ConfigError(f"publish.curve_secret_key: {publish.curve_secret_key} holds no secret key")
-    publisher = Publisher(publish.endpoint, curve_secret_key=secret, curve_public_key=public)
+    publisher = Publisher(publish.endpoint, curve_secret_key=secret, curve_public_key=public,
+                          heartbeat_s=publish.heartbeat_s)
     if publish.curve_authorized_keys is not None:
         _authenticate_clients(publish.curve_authorized_keys)
     return publisher
@@ -195,9 +196,7 @@ class Service:
 
     # -- the loop ------------------------------------------------------------------
     def run(self, seconds: float | None = None) -> int:
-        if not self.settings.enabled_devices:
-            where = self.settings.source or "the command line"
-            raise ConfigError(f"{where}: no enabled devices (add a [[devices]] table with a uri)")
+        require_devices(self.settings)
         self.publisher = self.make_publisher(self.settings.publish)
         try:
             hook = self._make_hook(self.settings)
@@ -217,6 +216,17 @@ class Service:
             self.notifier.close()
         log.info("stopped after %d frames, %d performances (%d analysed, %d discarded)",
                  self.frames, self.performances + self.discarded, self.performances, self.discarded)
+        return self._exit_status()
+
+    def _exit_status(self) -> int:
+        """0; 1 when a run that does not reconnect (``fwd run --once``) had a device that
+        never opened: nothing was read from it, and a script must be able to tell."""
+        if self.reconnect or self.daemon is None:
+            return 0
+        unopened = [name for name, slot in self.daemon.slots.items() if slot.info is None]
+        if unopened:
+            log.error("%s never opened", ", ".join(unopened))
+            return 1
         return 0
 
     def _work(self, deadline: float | None) -> None:
