@@ -69,8 +69,6 @@ class _Job:
 def run(args: argparse.Namespace) -> int:
     if args.output.suffix.lower() not in (".bvh", ".json"):
         raise ConfigError(f"output {args.output} must end in .bvh or .json")
-    if args.finger_mm is not None and not (math.isfinite(args.finger_mm) and args.finger_mm > 0):
-        raise ConfigError(f"--finger-mm must be a positive number, got {args.finger_mm}")
     world = _world(args)
     from fwd.motion.edit import animate_along_path
 
@@ -103,9 +101,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _world(args: argparse.Namespace) -> WorldScale:
-    leg = args.human_leg_m
-    if leg is not None and not (math.isfinite(leg) and 0.1 <= leg <= 5.0):
-        raise ConfigError(f"--human-leg-m must be a leg length in metres (0.1 to 5), got {leg}")
+    leg = args.human_leg_m  # checked as [motion] human_leg_m is, by its argparse type
     if leg is not None and args.scale == "finger":
         raise ConfigError("--human-leg-m applies to --scale human")
     return WorldScale(args.scale, leg)
