@@ -61,22 +61,24 @@ def open_driver(uri: str | DeviceURI, *, clock: Clock | None = None) -> Driver:
     """
     parsed = uri if isinstance(uri, DeviceURI) else DeviceURI.parse(uri)
     cls = resolve_driver(parsed.scheme)
-    if "loop" in parsed.params:
-        return _looping(parsed, cls, clock)
-    return cls(parsed) if clock is None else cls(parsed, clock=clock)
-
-
-def _looping(uri: DeviceURI, cls: type[Driver], clock: Clock | None) -> Driver:
-    from fwd.drivers.looping import LoopingDriver
-
-    try:
-        loop = boolean(uri.params["loop"])
-    except ValueError as exc:
-        raise InvalidParameter(f"{uri.text!r}: bad value for 'loop': {exc}") from None
-    params = {k: v for k, v in uri.params.items() if k != "loop"}
-    inner = replace(uri, params=params)
+    inner, loop = split_loop(parsed)
 
     def make() -> Driver:
         return cls(inner) if clock is None else cls(inner, clock=clock)
 
-    return LoopingDriver(make) if loop else make()
+    if loop:
+        from fwd.drivers.looping import LoopingDriver
+
+        return LoopingDriver(make)
+    return make()
+
+
+def split_loop(uri: DeviceURI) -> tuple[DeviceURI, bool]:
+    """The URI without its ``loop`` parameter (every scheme's, handled here), and its value."""
+    if "loop" not in uri.params:
+        return uri, False
+    try:
+        loop = boolean(uri.params["loop"])
+    except ValueError as exc:
+        raise InvalidParameter(f"{uri.text!r}: bad value for 'loop': {exc}") from None
+    return replace(uri, params={k: v for k, v in uri.params.items() if k != "loop"}), loop
