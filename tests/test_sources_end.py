@@ -7,7 +7,7 @@ import importlib.util
 import json
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -16,14 +16,14 @@ import zmq
 
 from fwd import wire
 from fwd.daemon import Daemon
-from fwd.drivers.base import Driver
 from fwd.drivers.uri import DeviceURI
-from fwd.model import Contact, DeviceInfo, Frame
 from fwd.publish import Publisher
 from fwd.record import RecordingReader
 from fwd.service.config import DeviceSettings, parse_settings
 from fwd.service.devices import ConfiguredDriver
 from fwd.service.supervisor import Service
+
+from test_daemon import TwoSources  # two senders on one port: 'left' and 'right'
 
 WAIT_S = 30.0  # an upper bound for a loaded machine, never a timing assertion
 Message = tuple[str, str, dict[str, Any]]
@@ -143,54 +143,18 @@ def test_performance_numbers_are_never_reused_across_reopen_and_reload(tmp_path:
     assert seen == [0, 1]
 
 
-class TwoSenders(Driver):
-    """Two TUIO senders on one port: frames of 'left' (x 120 mm) and 'right' (x 480 mm)."""
-
-    scheme = "two"
-
-    def __init__(self, uri: DeviceURI) -> None:
-        super().__init__(uri)
-        self._frames = iter(self._script())
-        self._done = False
-
-    @staticmethod
-    def _script() -> Iterator[Frame]:
-        for step in range(6):
-            for k in range(12):
-                t = step * 0.4 + k / 30
-                for device, x in (("left", 120.0), ("right", 480.0)):
-                    yield Frame(t, device, (Contact(step % 2, t, x + 10 * step, 100.0 + 15 * (step % 2)),))
-
-    @property
-    def info(self) -> DeviceInfo:
-        return DeviceInfo("two", "two:", width_mm=600.0, height_mm=400.0)
-
-    @property
-    def device_id(self) -> str:
-        return "two"
-
-    @property
-    def exhausted(self) -> bool:
-        return self._done
-
-    def _read_internal(self, timeout: float | None) -> Frame | None:
-        frame = next(self._frames, None)
-        self._done = frame is None
-        return frame
-
-
 def test_every_source_of_a_configured_driver_keeps_its_device_and_recording(tmp_path: Path) -> None:
     settings = DeviceSettings(uri="two:", name="table")
     seen: list[tuple[str, str, dict]] = []
     recordings = tmp_path / "rec"
     daemon = Daemon(["two:"], None,
-                    driver_factory=lambda uri: ConfiguredDriver(TwoSenders(DeviceURI.parse(uri)), settings, recordings),
+                    driver_factory=lambda uri: ConfiguredDriver(TwoSources(DeviceURI.parse(uri)), settings, recordings),
                     on_event=lambda kind, device, body: seen.append((kind, device, body)))
     daemon.run(seconds=WAIT_S)
     sides: dict[str, set[str]] = {}
     for kind, device, body in seen:
         if kind == "contact":
-            sides.setdefault(device, set()).update("left" if c["x"] < 300 else "right" for c in body["contacts"])
+            sides.setdefault(device, set()).update("left" if c["x"] < 400 else "right" for c in body["contacts"])
     assert sides == {"table": {"left"}, "right": {"right"}}  # the first sender takes the device's name; no jumping touch
     ends = sorted(d for k, d, b in seen if k == "performance" and b["state"] == "end")
     assert ends == ["right", "table"]
