@@ -271,8 +271,8 @@ def test_an_option_rejects_what_the_configuration_file_rejects(
     assert capsys.readouterr().err.strip().splitlines()[-1].endswith(f"argument {option}: {file_problem}")
 
 
-@pytest.mark.parametrize("value", ["-1", "0", "nan", "soon"])
-def test_seconds_must_be_a_positive_number(value: str, capsys: pytest.CaptureFixture[str]) -> None:
+@pytest.mark.parametrize("value", ["-1", "-0.5", "nan", "soon"])
+def test_seconds_must_be_a_number_not_below_zero(value: str, capsys: pytest.CaptureFixture[str]) -> None:
     from fwd.cli import main
 
     with pytest.raises(SystemExit) as exit_info:

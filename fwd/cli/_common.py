@@ -19,7 +19,7 @@ from fwd.drivers.registry import open_driver
 from fwd.errors import ConfigError, FwdError
 from fwd.model import Frame
 from fwd.record import RECORDING_KINDS
-from fwd.service.config import checked, positive
+from fwd.service.config import checked, not_negative
 
 
 def source_uri(text: str) -> str:
@@ -41,7 +41,7 @@ def add_source_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def add_seconds_argument(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--seconds", type=checked(float, positive), metavar="N", help="stop after N seconds (live sources run until Ctrl-C or SIGTERM)")
+    parser.add_argument("--seconds", type=checked(float, not_negative), metavar="N", help="stop after N seconds (live sources run until Ctrl-C or SIGTERM)")
 
 
 class StopFlag:

@@ -14,7 +14,7 @@ from fwd.drivers.base import Driver
 from fwd.drivers.registry import open_driver
 from fwd.service.diag import Diagnostics, DiagReport
 from fwd.record import RecordingHeader
-from fwd.service.config import checked, positive
+from fwd.service.config import checked, not_negative
 from fwd.service.diag_hid import HidObserver
 from fwd.service.diag_tuio import TuioObserver, tuio_facts
 
@@ -33,7 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "problem was found. Touch the table while it runs.",
     )
     parser.add_argument("source", metavar="SOURCE", help="device URI, or a recording file (.fwdrec, .hid)")
-    parser.add_argument("--seconds", type=checked(float, positive), default=None, metavar="N",
+    parser.add_argument("--seconds", type=checked(float, not_negative), default=None, metavar="N",
                         help="stop after N seconds (of wall time or of the recording); default: "
                         "until a recording ends, 10 s for a live device")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")

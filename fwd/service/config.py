@@ -47,6 +47,10 @@ def positive(value: float) -> str | None:
     return None if value > 0 else f"must be greater than 0, got {value!r}"
 
 
+def not_negative(value: float) -> str | None:
+    return None if value >= 0 else f"must not be negative, got {value!r}"
+
+
 def between(low: float, high: float) -> Check:
     def check(value: float) -> str | None:
         if low <= value <= high:
