@@ -152,7 +152,7 @@ def print_cross_validation(clips: list[MocapClip], tuning: Tuning) -> None:
         if not rows:
             print(f"  {name:36} {0:5d} {'-':>10} {'-':>9}")
             continue
-        print(f"  {name:36} {len(rows):5d} {in_sample[rows].mean():10.3f} {held_out[rows].mean():9.3f}")
+        print(f"  {name:36} {len(rows):5d} {in_sample[rows].mean():10.4f} {held_out[rows].mean():9.4f}")
 
 
 def _describe(values: dict[str, float]) -> str:

@@ -17,14 +17,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "path", help="estimate the path of footprints from a JSON file (Appendix A)",
         description="Read {\"footprints\": [{\"x\", \"y\", \"t_down\", \"t_up\"}, ...]} (mm, s; '-' for stdin), "
         "merge double stances (contacts overlapping by at least 50% of either's duration), and print the "
-        "estimated central path: points at most 2 mm apart, iterations, length.",
-        epilog="examples:\n  fwd path steps.json --json\n  fwd path steps.json --method cpa_paper --json",
+        "estimated path: points at most 2 mm apart, iterations, length.",
+        epilog="examples:\n  fwd path steps.json --json\n  fwd path steps.json --method body_centre --json\n"
+        "  fwd path steps.json --method cpa_paper --json",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("file", metavar="FILE", help="footprints JSON file, or - for standard input")
     parser.add_argument("--json", action="store_true", help="print JSON (path and merged footprints)")
     parser.add_argument("--method", choices=METHODS, default="default",
-                        help="estimator (default: fwd's CPA; cpa_paper: Appendix A as printed, sign of t fixed)")
+                        help="estimator (default: the body-aware root path; body_centre: its smooth centre, "
+                        "no sway; cpa_lean: fwd's earlier CPA; cpa_paper: Appendix A as printed, sign of t fixed)")
     parser.add_argument("--max-iterations", type=int, default=10, metavar="N", help="refinement limit (default 10)")
     parser.set_defaults(func=run)
 
