@@ -2,11 +2,13 @@
 
 Rows are datagram streams; columns are
   python-osc   ``pythonosc.osc_packet.OscPacket(datagram)`` only (no TUIO meaning),
-  decode       ``TuioDecoder.feed`` (framing check, python-osc message parse, TUIO frame
-               assembly, mm conversion),
+  fwd OSC      ``fwd.drivers.tuio.osc.parse_datagram`` (the same, with the hardening),
+  ×            fwd OSC's rate over python-osc's,
+  decode       ``TuioDecoder.feed`` (OSC, TUIO frame assembly, mm conversion),
   +track       decode plus ``fwd.tracker.Tracker.feed`` (down/move/up events),
   driver       ``TuioDriver.read`` on a datagram socket fed by a sender thread, plus tracking.
-Each figure is the best of three passes. Run: ``python bench/tuio_decode.py``.
+Each figure is the best of three passes; the two OSC columns are the best of 15 short
+alternating runs, so their ratio holds on a loaded machine. Run: ``python bench/tuio_decode.py``.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from pythonosc.osc_message_builder import OscMessageBuilder
 from pythonosc.osc_packet import OscPacket
 
 from fwd.drivers.tuio import TuioDecoder, TuioDriver
+from fwd.drivers.tuio.osc import parse_datagram
 from fwd.drivers.uri import DeviceURI
 
 CORPUS = Path(__file__).resolve().parents[2] / "shared" / "corpus" / "tuio" / "packets"
@@ -66,6 +69,19 @@ def tuio11_stream(count: int) -> list[bytes]:
     return out
 
 
+def tuio11_ten_cursors(count: int) -> list[bytes]:
+    """A busy table: ten cursors, every one set in every frame (13 messages, 724 bytes)."""
+    address = "/tuio/2Dcur"
+    out = []
+    for f in range(count):
+        parts = [message(address, "source", "bench@127.0.0.1"), message(address, "alive", *range(10))]
+        parts += [message(address, "set", s, 0.05 + 0.09 * s, 0.5 + 0.0001 * (f % 1000), 0.1, 0.0, 0.0)
+                  for s in range(10)]
+        parts.append(message(address, "fseq", f))
+        out.append(bundle(parts))
+    return out
+
+
 def tuio20_stream(count: int) -> list[bytes]:
     out = []
     for f in range(count):
@@ -99,10 +115,34 @@ def best_rate(run: Callable[[], int]) -> float:
     return count / best
 
 
+def paired_rates(
+    first: Callable[[list[list[bytes]]], int], second: Callable[[list[list[bytes]]], int],
+    sets: list[list[bytes]], chunk: int = 500, rounds: int = 15,
+) -> tuple[float, float]:
+    """Both rates from short alternating runs (best of each), so that a load change on a
+    shared machine hits both alike and their ratio holds."""
+    sample = [datagrams[:chunk] for datagrams in sets]
+    best = [math.inf, math.inf]
+    count = sum(map(len, sample))
+    for _ in range(rounds):
+        for slot, run in enumerate((first, second)):
+            start = time.perf_counter()
+            run(sample)
+            best[slot] = min(best[slot], time.perf_counter() - start)
+    return count / best[0], count / best[1]
+
+
 def osc_only(sets: list[list[bytes]]) -> int:
     for datagrams in sets:
         for data in datagrams:
             OscPacket(data)
+    return sum(map(len, sets))
+
+
+def fwd_osc(sets: list[list[bytes]]) -> int:
+    for datagrams in sets:
+        for data in datagrams:
+            parse_datagram(data)
     return sum(map(len, sets))
 
 
@@ -155,6 +195,7 @@ def _tracker() -> Callable[[], object] | None:
 def main() -> int:
     rows: list[tuple[str, int, list[list[bytes]]]] = [
         ("TUIO 1.1 walk, reference layout", FRAMES, [tuio11_stream(FRAMES)]),
+        ("TUIO 1.1 ten cursors", FRAMES, [tuio11_ten_cursors(FRAMES)]),
         ("TUIO 2.0 walk, frm/ptr/alv", FRAMES, [tuio20_stream(FRAMES)]),
     ]
     corpus = corpus_stream()
@@ -162,13 +203,15 @@ def main() -> int:
         rows.append(("corpus packets/ (4 sets) x50", sum(map(len, corpus)) * 50, corpus * 50))
     tracking = _tracker() is not None
     print(f"python {platform.python_version()} on {platform.machine()}, best of {PASSES} passes")
-    print(f"{'datagrams':34} {'count':>7} {'python-osc/s':>13} {'decode/s':>10} {'+track/s':>10} {'driver/s':>10}")
+    print(f"{'datagrams':34} {'count':>7} {'python-osc/s':>13} {'fwd OSC/s':>10} {'×':>5} {'decode/s':>10} "
+          f"{'+track/s':>10} {'driver/s':>10}")
     for name, count, sets in rows:
-        bare = best_rate(lambda: osc_only(sets))
+        bare, ours = paired_rates(osc_only, fwd_osc, sets)
         fwd = best_rate(lambda: decode(sets, track=False))
         tracked = best_rate(lambda: decode(sets, track=True)) if tracking else math.nan
         driven = best_rate(lambda: through_driver(sets[0])) if len(sets) == 1 else math.nan
-        print(f"{name:34} {count:7d} {bare:13,.0f} {fwd:10,.0f} {tracked:10,.0f} {driven:10,.0f}")
+        print(f"{name:34} {count:7d} {bare:13,.0f} {ours:10,.0f} {ours / bare:5.1f} {fwd:10,.0f} "
+              f"{tracked:10,.0f} {driven:10,.0f}")
     if not tracking:
         print("(fwd.tracker not importable: +track column is nan)")
     return 0

@@ -26,7 +26,7 @@ BUILTIN_DRIVERS: dict[str, tuple[str, str]] = {
 }
 
 #: the pip extra whose absence most likely explains an ImportError for a scheme
-EXTRAS: dict[str, str] = {"tuio": "tuio", "hidapi": "hid", "usb": "usb", "evdev": "evdev"}
+EXTRAS: dict[str, str] = {"hidapi": "hid", "usb": "usb", "evdev": "evdev"}
 GROUP = "fwd.drivers"
 
 

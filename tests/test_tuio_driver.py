@@ -62,16 +62,18 @@ def test_bad_parameter_is_rejected() -> None:
         open_driver("tuio:?width_mm=-3")
 
 
-def test_missing_python_osc_raises_driver_unavailable() -> None:
+def test_tuio_decodes_without_python_osc() -> None:
+    # python-osc is only the tests' reference: the driver and decoder must not need it
     code = (
         "import sys; sys.modules['pythonosc'] = None\n"
-        "from fwd.errors import DriverUnavailable\n"
         "from fwd.drivers.registry import resolve_driver\n"
-        "try:\n    resolve_driver('tuio')\n"
-        "except DriverUnavailable as e:\n    print('UNAVAILABLE', e.scheme, e.extra)\n"
+        "from fwd.drivers.tuio import TuioDecoder\n"
+        "resolve_driver('tuio')\n"
+        f"(frame,) = TuioDecoder(100.0, 100.0).feed(0.0, {tuio1_frame(1, {1: (0.25, 0.5)})!r})\n"
+        "print([(c.x, c.y) for c in frame.contacts])\n"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert result.stdout.strip() == "UNAVAILABLE tuio tuio", result.stderr
+    assert result.stdout.strip() == "[(25.0, 50.0)]", result.stderr
 
 
 # -- python-tuio as a live foreign sender --------------------------------------------------

@@ -1,7 +1,7 @@
 """TUIO 1.1 / 2.0 over UDP and TCP: pure OSC-to-frame assembly under a thin socket driver.
 
-Needs python-osc (extra ``tuio``); without it importing this package raises
-:class:`fwd.errors.DriverUnavailable`.
+Needs nothing beyond the standard library (OSC is read with ``struct``; python-osc is the
+tests' reference only).
 """
 
 from fwd.drivers.tuio.decoder import TuioDecoder, device_id

@@ -74,7 +74,6 @@ def decoder_params(uri: DeviceURI) -> dict[str, Any]:
 
 class TuioDriver(Driver):
     scheme: ClassVar[str] = "tuio"
-    extra: ClassVar[str | None] = "tuio"
     releases_contacts = True  # per sender: on alive messages, and after its release_timeout
 
     def __init__(
@@ -106,7 +105,7 @@ class TuioDriver(Driver):
             width_mm=self.decoder_params["width_mm"],
             height_mm=self.decoder_params["height_mm"],
             max_contacts=MAX_CONTACTS,
-            backends=("python-osc",),
+            backends=("struct",),
         )
 
     @property

@@ -25,6 +25,8 @@ TUIO2_PREFIX = "/tuio2/"
 #: TUIO 1.1 profiles fwd decodes; every other profile (2Dobj, 25Dcur, 3D*, custom) is ignored
 TUIO1_PROFILES: dict[str, Profile] = {"2Dcur": "cursor", "2Dblb": "blob"}
 TUIO2_COMPONENTS: dict[str, Profile] = {"ptr": "cursor", "bnd": "blob"}
+#: the same by full address (one look-up per message instead of a slice and a look-up)
+_TUIO1_ADDRESSES: dict[str, Profile] = {TUIO1_PREFIX + name: p for name, p in TUIO1_PROFILES.items()}
 
 
 @dataclass(slots=True)
@@ -67,22 +69,24 @@ def updates_from(datagram: OscDatagram) -> tuple[list[FrameUpdate], list[TuioDat
     """Interpret a parsed datagram; raise when it holds no TUIO message at all."""
     issues: list[TuioDatagramError] = []
     updates: list[FrameUpdate] = []
-    current: dict[Version, FrameUpdate] = {}
+    current: dict[Version, FrameUpdate] = {}  # the TUIO 2.0 frame under way
     seen_tuio = False
+    tuio1: FrameUpdate | None = None
     for item in datagram.messages:
-        if item.address.startswith(TUIO2_PREFIX):
+        address = item.address
+        if address.startswith(TUIO1_PREFIX):
             seen_tuio = True
-            if item.address == "/tuio2/frm" or "tuio2" not in current:
+            if tuio1 is None:
+                tuio1 = FrameUpdate("tuio")
+                updates.append(tuio1)
+            if _tuio1_message(tuio1, item, issues):
+                tuio1 = None  # fseq closed this frame
+        elif address.startswith(TUIO2_PREFIX):
+            seen_tuio = True
+            if address == "/tuio2/frm" or "tuio2" not in current:
                 current["tuio2"] = FrameUpdate("tuio2")
                 updates.append(current["tuio2"])
             _tuio2_message(current["tuio2"], item, issues)
-        elif item.address.startswith(TUIO1_PREFIX):
-            seen_tuio = True
-            if "tuio" not in current:
-                current["tuio"] = FrameUpdate("tuio")
-                updates.append(current["tuio"])
-            if _tuio1_message(current["tuio"], item, issues):
-                del current["tuio"]  # fseq closed this frame
         else:
             issues.append(TuioDatagramError("tuio_not_tuio", f"non-TUIO OSC address {item.address!r}"))
     if not seen_tuio:
@@ -97,12 +101,14 @@ def updates_from(datagram: OscDatagram) -> tuple[list[FrameUpdate], list[TuioDat
 def _tuio1_message(update: FrameUpdate, item: OscItem, issues: list[TuioDatagramError]) -> bool:
     """Apply one /tuio/ message; True when it was the frame's closing fseq."""
     args = item.args
-    if not args or not isinstance(args[0], str):
+    if not args or type(args[0]) is not str:
         issues.append(_args_error(item, "first argument must be a command string"))
         return False
     command = args[0]
-    profile = TUIO1_PROFILES.get(item.address[len(TUIO1_PREFIX) :])
-    if command == "source":
+    profile = _TUIO1_ADDRESSES.get(item.address)
+    if command == "set" and profile is not None:  # by far the most frequent: first
+        _take_tuio1_set(update, profile, item, args, issues)
+    elif command == "source":
         _take_source(update, item, args[1:], issues)
     elif command == "fseq":
         if len(args) >= 2 and _is_int(args[1]):
@@ -114,8 +120,6 @@ def _tuio1_message(update: FrameUpdate, item: OscItem, issues: list[TuioDatagram
         update.ignored += 1
     elif command == "alive":
         _take_alive(update, (profile,), item, args[1:], issues)
-    elif command == "set":
-        _take_tuio1_set(update, profile, item, args[1:], issues)
     else:
         issues.append(TuioDatagramError("tuio_command", f"{item.address}: unknown command {command!r}"))
     return False
@@ -125,20 +129,21 @@ def _take_tuio1_set(
     update: FrameUpdate, profile: Profile, item: OscItem, args: tuple[Any, ...],
     issues: list[TuioDatagramError],
 ) -> None:
+    """``args`` with the command: ``set s x y ...``."""
     if profile == "cursor":  # set s x y X Y m
-        if not (len(args) >= 3 and _is_int(args[0]) and _are_numbers(args[1:3])):
+        if not (len(args) >= 4 and type(args[1]) is int and _are_numbers(args[2:4])):
             issues.append(_args_error(item, "2Dcur set needs s_id(int) x y"))
             return
-        sample = _sample(update, item, args[1], args[2], issues)
+        sample = _sample(update, item, args[2], args[3], issues)
     else:  # set s x y a w h f X Y A m r
-        if not (len(args) >= 6 and _is_int(args[0]) and _are_numbers(args[1:6])):
+        if not (len(args) >= 7 and type(args[1]) is int and _are_numbers(args[2:7])):
             issues.append(_args_error(item, "2Dblb set needs s_id(int) x y angle width height"))
             return
-        sample = _sample(update, item, args[1], args[2], issues)
+        sample = _sample(update, item, args[2], args[3], issues)
         if sample is not None:
-            sample.box_angle, sample.box_width, sample.box_height = map(float, args[3:6])
+            sample.box_angle, sample.box_width, sample.box_height = map(float, args[4:7])
     if sample is not None:
-        _store(update, profile, args[0], sample)
+        _store(update, profile, args[1], sample)
 
 
 # -- TUIO 2.0 -----------------------------------------------------------------------------
@@ -225,7 +230,7 @@ def _take_alive(
     update: FrameUpdate, profiles: tuple[Profile, ...], item: OscItem, ids: tuple[Any, ...],
     issues: list[TuioDatagramError],
 ) -> None:
-    if not all(_is_int(i) for i in ids):
+    if not all(type(i) is int for i in ids):
         issues.append(_args_error(item, "alive session ids must be int32"))
         return
     unique = list(dict.fromkeys(ids))
@@ -238,6 +243,8 @@ def _sample(
     update: FrameUpdate, item: OscItem, x: Any, y: Any, issues: list[TuioDatagramError]
 ) -> Sample | None:
     x, y = float(x), float(y)
+    if 0.0 <= x <= 1.0 and 0.0 <= y <= 1.0:  # the usual case: one test
+        return Sample(x, y)
     if not (math.isfinite(x) and math.isfinite(y)):
         update.out_of_range += 1
         issues.append(_args_error(item, f"non-finite position ({x}, {y})"))
@@ -249,17 +256,22 @@ def _sample(
 
 
 def _store(update: FrameUpdate, profile: Profile, session: int, sample: Sample) -> None:
-    if session in update.samples[profile]:
+    samples = update.samples[profile]
+    if session in samples:
         update.duplicate_ids += 1  # two sets for one session in one frame: the last wins
-    update.samples[profile][session] = sample
+    samples[session] = sample
 
 
+# exact type tests: the OSC reader returns plain int / float / bool / str, and bool is an int
 def _is_int(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
+    return type(value) is int
 
 
 def _are_numbers(values: tuple[Any, ...]) -> bool:
-    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+    for value in values:
+        if type(value) is not float and type(value) is not int:
+            return False
+    return True
 
 
 def _args_error(item: OscItem, problem: str) -> TuioDatagramError:

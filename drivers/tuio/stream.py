@@ -77,7 +77,7 @@ class SourceStream:
         self._last_frame_empty = not contacts
         self._last_t = frame_t
         self.frames += 1
-        contacts.sort(key=lambda c: c.id)
+        # already in contact id order: sessions are kept in creation order, ids ascend with it
         return Frame(frame_t, self.device, tuple(contacts))
 
     def release(self, t: float) -> Frame:
