@@ -12,6 +12,8 @@ from __future__ import annotations
 import json
 from typing import Any
 
+import orjson
+
 from fwd.model import Contact, DeviceInfo, Footprint, Performance, TouchEvent, json_value
 
 MAJOR = 1
@@ -72,7 +74,15 @@ def parse_topic(raw: bytes) -> tuple[str, str]:
 
 
 def encode(body: dict[str, Any]) -> bytes:
-    return json.dumps(body, separators=(",", ":"), allow_nan=False).encode()
+    """Compact UTF-8 JSON. orjson, because it encodes the wire's bodies 15-30 times faster than
+    ``json`` (bench/encoding.py, one run: a 10-contact ``contact`` body 2.7 against 72.6 µs,
+    a ``pose`` 3.1 against 101.5 µs, an ``animation`` clip 0.9 against 13.9 ms; msgspec
+    4.5 / 4.5 / 2,100 µs). It writes NaN as null, where ``json`` would refuse the body; what
+    it does not take (numpy floats, integers past 64 bits) goes through ``json``."""
+    try:
+        return orjson.dumps(body, option=orjson.OPT_NON_STR_KEYS)
+    except TypeError:
+        return json.dumps(body, separators=(",", ":"), allow_nan=False).encode()
 
 
 def validate(kind: str, body: dict[str, Any]) -> list[str]:

@@ -1,0 +1,36 @@
+"""The wire's encoder: compact UTF-8 JSON that reads back as the standard library's would."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+from fwd import wire
+from fwd.model import Contact, TouchEvent
+
+
+def stdlib(body: dict) -> bytes:
+    return json.dumps(body, separators=(",", ":"), allow_nan=False).encode()
+
+
+def test_a_contact_body_reads_back_as_json_writes_it() -> None:
+    events = [TouchEvent("move", Contact(i, 1.5, 10.0 * i + 0.1, 2.0 / 3.0, 11.0, 9.0, 0.5, math.nan), "tuio-x")
+              for i in range(10)]
+    body = {"v": wire.MINOR, "seq": 7, "device": "tuio-x", **wire.contact_body(1.5, events)}
+    encoded = wire.encode(body)
+    assert json.loads(encoded) == json.loads(stdlib(body))
+    assert json.loads(encoded)["contacts"][3]["pressure"] is None and b" " not in encoded
+
+
+def test_text_is_utf8_and_keys_need_not_be_strings() -> None:
+    body = {"device": "tisch-é", "probabilities": {1: 0.5}, "nested": [(1, 2)]}
+    encoded = wire.encode(body)
+    assert encoded.decode("utf-8") == '{"device":"tisch-é","probabilities":{"1":0.5},"nested":[[1,2]]}'
+
+
+def test_nan_becomes_null_and_what_orjson_refuses_goes_through_json() -> None:
+    assert json.loads(wire.encode({"x": math.nan, "y": math.inf})) == {"x": None, "y": None}
+    body = {"mean": np.float64(1.5), "big": 2**70}  # a float subclass, an integer past 64 bits
+    assert json.loads(wire.encode(body)) == {"mean": 1.5, "big": 2**70}
