@@ -7,10 +7,15 @@ of three relays, each its own process:
   floor       receive the datagram, send it on ZeroMQ unchanged (the transport alone)
   python-osc  a hand-written relay: python-osc parse -> json contact list -> ZeroMQ
   fwd         ``fwd run --device tuio:udp://127.0.0.1:PORT`` (decode, tracking,
-              segmentation, publishing), with a long idle gap so a performance never
-              ends inside a round (analysis is not on the per-frame path)
+              segmentation, the live character's pose stream, publishing)
+  fwd -poses  the same with the pose stream off (``[live] rate_hz = 0``): the contact path
+  fwd thread  (``--thread-hop``) fwd -poses with the socket read by a reader thread that
+              queues frames to the work loop, as for every other kind of device
 
 Relays take turns round by round, so a load change on the machine hits all of them alike.
+In a round the cursors land, move for the round's length and are lifted only after it, so
+the analysis of the performance they made runs between rounds; each round starts once its
+relay is idle again.
 Latency is send -> subscriber receive (CLOCK_MONOTONIC is system-wide); the sender writes
 its frame number into the cursors' y, so every relay's output names the frame it carries.
 CPU is the relay process's own on-CPU time (all its threads, /proc schedstat) divided by
@@ -50,7 +55,8 @@ Y0, Y_SPAN = 0.05, 0.9  # frame k of n is at y = Y0 + Y_SPAN * k / n: a steady s
 FLOOR_TOPIC = b"floor"
 CONTACT_TOPIC = b"fwd.v1.contact."
 DEVICE_TOPIC = b"fwd.v1.device."
-READY_TIMEOUT_S = 30.0
+READY_TIMEOUT_S = 120.0  # fwd starts in seconds, more on a loaded machine
+NO_POSES = Path(tempfile.gettempdir()) / "fwd-latency-no-poses.toml"
 DRAIN_S = 0.3  # after the last datagram, wait this long for late messages
 
 
@@ -104,7 +110,7 @@ def sender_main(pipe: multiprocessing.connection.Connection) -> None:
         job = pipe.recv()
         if job is None:
             return
-        port, hz, cursors, frames = job
+        port, hz, cursors, frames, release = job
         datagrams = [tuio_bundle(k, frames, cursors) for k in range(frames)]
         sent = [math.nan] * frames
         start = time.monotonic() + 0.05
@@ -115,7 +121,8 @@ def sender_main(pipe: multiprocessing.connection.Connection) -> None:
                 time.sleep(pause)
             sent[k] = time.monotonic()
             sock.sendto(data, ("127.0.0.1", port))
-        sock.sendto(tuio_release(frames), ("127.0.0.1", port))
+        if release:
+            sock.sendto(tuio_release(frames), ("127.0.0.1", port))
         pipe.send(sent)
 
 
@@ -183,13 +190,27 @@ def free_port(kind: int) -> int:
         return sock.getsockname()[1]
 
 
-def make_relays() -> list[Relay]:
+def fwd_with_a_reader_thread(port: int, endpoint: str) -> None:
+    """fwd run, but its TUIO socket read by a reader thread (what the daemon does for devices
+    that do not read from a buffer of their own): measures what that hop costs."""
+    from fwd.cli import main as fwd_main
+    from fwd.drivers.tuio.driver import TuioDriver
+
+    TuioDriver.reads_from_a_buffer = property(lambda self: False)  # type: ignore[method-assign]
+    uri = f"tuio:udp://127.0.0.1:{port}?width_mm={TABLE_MM:g}&height_mm={TABLE_MM:g}"
+    fwd_main(fwd_command(uri, endpoint, "--config", str(NO_POSES))[3:])
+
+
+def make_relays(thread_hop: bool) -> list[Relay]:
     relays = []
-    for name in ("floor", "python-osc", "fwd"):
+    for name in ("floor", "python-osc", "fwd", "fwd -poses", *(["fwd thread"] if thread_hop else [])):
         port, endpoint = free_port(socket.SOCK_DGRAM), f"tcp://127.0.0.1:{free_port(socket.SOCK_STREAM)}"
-        if name == "fwd":
+        if name == "fwd thread":
+            command = [sys.executable, __file__, "--relay", "fwd-thread", str(port), endpoint]
+            relays.append(Relay(name, command, port, endpoint, CONTACT_TOPIC, contact_frame))
+        elif name.startswith("fwd"):
             uri = f"tuio:udp://127.0.0.1:{port}?width_mm={TABLE_MM:g}&height_mm={TABLE_MM:g}"
-            command = fwd_command(uri, endpoint)
+            command = fwd_command(uri, endpoint, *(["--config", str(NO_POSES)] if "poses" in name else []))
             relays.append(Relay(name, command, port, endpoint, CONTACT_TOPIC, contact_frame))
         else:
             command = [sys.executable, __file__, "--relay", name, str(port), endpoint]
@@ -199,8 +220,7 @@ def make_relays() -> list[Relay]:
 
 
 def fwd_command(uri: str, endpoint: str, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "fwd", "run", "--device", uri, "--publish", endpoint,
-            "--idle-gap", "100000", "--quiet", *extra]
+    return [sys.executable, "-m", "fwd", "run", "--device", uri, "--publish", endpoint, "--quiet", *extra]
 
 
 def start(relay: Relay, context: zmq.Context) -> None:
@@ -222,7 +242,7 @@ def wait_ready(relay: Relay, sender: multiprocessing.connection.Connection) -> N
             relay.log.seek(0)
             sys.stderr.write(relay.log.read().decode(errors="replace")[-2000:])
             raise SystemExit(f"relay {relay.name} exited with status {relay.process.returncode}")
-        sender.send((relay.port, 240.0, 2, 24))
+        sender.send((relay.port, 240.0, 2, 24, True))
         sender.recv()
         if relay.socket.poll(300):
             drain(relay.socket)
@@ -278,8 +298,9 @@ def run_round(relay: Relay, sender: multiprocessing.connection.Connection, hz: f
     assert relay.socket is not None and relay.process is not None
     frames = int(hz * seconds)
     received: dict[int, float] = {}
+    settle(relay.process.pid)
     cpu0, wall0 = cpu_seconds(relay.process.pid), time.monotonic()
-    sender.send((relay.port, hz, cursors, frames))
+    sender.send((relay.port, hz, cursors, frames, False))
     sent: list[float] | None = None
     quiet_since = None
     while True:
@@ -304,6 +325,19 @@ def run_round(relay: Relay, sender: multiprocessing.connection.Connection, hz: f
     into.wall += time.monotonic() - wall0
     into.expected += frames
     into.latencies += [received[k] - sent[k] for k in received]
+    sender.send((relay.port, hz, cursors, 0, True))  # every cursor up, after the measurement
+    sender.recv()
+
+
+def settle(pid: int, idle_cores: float = 0.05, window: float = 0.25, limit: float = 30.0) -> None:
+    """Wait (up to ``limit`` seconds) until the relay is idle: what the last round left it to
+    do (a performance's analysis) is not measured as this round's work."""
+    deadline = time.monotonic() + limit
+    while time.monotonic() < deadline:
+        before = cpu_seconds(pid)
+        time.sleep(window)
+        if cpu_seconds(pid) - before < idle_cores * window:
+            return
 
 
 def hid_replay(context: zmq.Context, seconds: float) -> Result | None:
@@ -367,16 +401,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=5.0, help="seconds per round (default 5)")
     parser.add_argument("--hid-seconds", type=float, default=15.0, help="seconds of the HID replay (default 15)")
     parser.add_argument("--quick", action="store_true", help="1 round of 2 s, 5 s of HID")
+    parser.add_argument("--thread-hop", action="store_true",
+                        help="also fwd with a reader thread in front of the work loop (what the hop costs)")
     parser.add_argument("--relay", nargs=3, metavar=("NAME", "PORT", "ENDPOINT"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.relay:
         name, port, endpoint = args.relay
-        (floor_relay if name == "floor" else python_osc_relay)(int(port), endpoint)
+        relay = {"floor": floor_relay, "python-osc": python_osc_relay, "fwd-thread": fwd_with_a_reader_thread}[name]
+        relay(int(port), endpoint)
         return 0
     if args.quick:
         args.rounds, args.seconds, args.hid_seconds = 1, 2.0, 5.0
     context = zmq.Context.instance()
-    relays = make_relays()
+    NO_POSES.write_text("[live]\nrate_hz = 0\n")
+    relays = make_relays(args.thread_hop)
     spawn = multiprocessing.get_context("spawn")
     ours, theirs = spawn.Pipe()
     sender = spawn.Process(target=sender_main, args=(theirs,), daemon=True)

@@ -121,6 +121,13 @@ class Driver(ABC):
         return False
 
     @property
+    def reads_from_a_buffer(self) -> bool:
+        """True when ``read`` waits on a kernel buffer of its own (a socket) and returns within
+        its timeout: a burst waits there, bounded and counted by the kernel, so a reader
+        thread in front of the work loop would only add a thread hop to every frame."""
+        return False
+
+    @property
     def paced(self) -> bool:
         """True when frames come as the stream's time passes (a live device, a paced replay),
         so host time since the last frame is stream time too; False for a source read as
@@ -217,6 +224,10 @@ class WrappingDriver(Driver):
     @property
     def releases_contacts(self) -> bool:  # type: ignore[override]
         return self.inner.releases_contacts
+
+    @property
+    def reads_from_a_buffer(self) -> bool:
+        return self.inner.reads_from_a_buffer
 
     @property
     def hid_descriptor(self) -> bytes | None:

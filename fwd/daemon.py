@@ -85,6 +85,9 @@ class DeviceSlot:
     said_t: float | None = None
     #: its failure is one that retrying cannot fix
     final: bool = False
+    #: read by the work loop itself, not by a reader thread (see Daemon.step)
+    inline: bool = False
+    inline_message: _DeviceMessage | None = None
 
     @property
     def paced(self) -> bool:
@@ -119,6 +122,7 @@ class Daemon:
         # unbounded itself: every device's frames in it are bounded by the device's backlog
         self._inbox: queue.Queue[_DeviceMessage] = queue.Queue()
         self.stop_event = threading.Event()
+        self._single = False  # one device only (start): it may be read without a thread
         self.numbers = numbers or itertools.count().__next__
         self.frames = 0
         self.begun = 0
@@ -132,6 +136,7 @@ class Daemon:
     def start(self) -> None:
         """Construct every driver (bad URIs fail here, before anything runs) and start readers."""
         drivers = [(uri, self.driver_factory(uri)) for uri in self._uris]
+        self._single = len(drivers) == 1
         for uri, driver in drivers:
             name = self._unique_name(driver.device_id)
             slot = DeviceSlot(uri, driver, self._pipeline())
@@ -153,12 +158,24 @@ class Daemon:
         return 0
 
     def step(self, timeout: float) -> None:
-        """One iteration of the work loop: bounded work on frames, tick idle devices, heartbeat."""
+        """One iteration of the work loop: bounded work on frames, tick idle devices, heartbeat.
+
+        A device alone in the daemon whose driver reads from a kernel buffer (a TUIO socket)
+        is read here, once its reader thread has opened it: a thread in front of it would
+        only add a wake-up and a queue to every frame (bench/latency.py). Any other device
+        keeps its reader thread, so that a slow or blocking read never stalls the loop.
+        """
         self.loop_iterations += 1
-        try:
-            message = self._inbox.get(timeout=self._wait(timeout))
-        except queue.Empty:
-            message = None
+        inline = self._inline_slot()
+        if inline is None:
+            try:
+                message: _DeviceMessage | None = self._inbox.get(timeout=self._wait(timeout))
+            except queue.Empty:
+                message = None
+        else:
+            message = self._waiting() or self._read_inline(*inline, self._wait(timeout))
+        if self.publisher is not None:  # subscriptions first: a new one gets the cache, then news
+            self.publisher.pump()
         handled, budget_end = 0, self.clock() + STEP_BUDGET_S
         while message is not None:
             self._handle(message)
@@ -173,12 +190,43 @@ class Daemon:
         self._tick_idle()
         self._live_poses()
         if self.publisher is not None:
-            self.publisher.pump()
             if self.publisher.heartbeat_due():
                 self.publisher.heartbeat(len(self.slots))
 
     def stop(self) -> None:
         self.stop_event.set()
+
+    def _inline_slot(self) -> tuple[str, DeviceSlot] | None:
+        for name, slot in self.slots.items():
+            if slot.inline and not slot.stop.is_set() and not self.stop_event.is_set():
+                return name, slot
+        return None
+
+    def _waiting(self) -> _DeviceMessage | None:
+        try:
+            return self._inbox.get_nowait()
+        except queue.Empty:
+            return None
+
+    def _read_inline(self, name: str, slot: DeviceSlot, timeout: float) -> _DeviceMessage | None:
+        """One read of the device the loop reads itself; what the reader thread would queue."""
+        driver = slot.driver
+        assert driver is not None
+        try:
+            frame = driver.read(timeout)
+        except Exception as exc:  # as in the reader thread: the device fails, the loop goes on
+            slot.inline = False
+            return self._failure(name, driver, exc)
+        if frame is not None:
+            slot.backlog.acquire(blocking=False)  # _handle gives it back, as for a queued frame
+            message = slot.inline_message
+            assert message is not None
+            message.frame = frame  # one message object for all of them: _handle keeps none
+            return message
+        if driver.exhausted:
+            slot.inline = False
+            return _DeviceMessage(name, state="closed")
+        return None
 
     def reopen(self, name: str) -> None:
         """Start device ``name`` again with a fresh driver (the service's reconnect).
@@ -186,7 +234,7 @@ class Daemon:
         Construction errors propagate; the caller retries later with backoff.
         """
         slot = self.slots[name]
-        if slot.thread is not None and slot.thread.is_alive():
+        if slot.inline or (slot.thread is not None and slot.thread.is_alive()):
             return
         if slot.driver is not None:
             slot.driver.close()
@@ -246,6 +294,11 @@ class Daemon:
         try:
             driver.open()
             self._inbox.put(_DeviceMessage(name, state="open"))
+            if self._single and driver.reads_from_a_buffer:
+                slot = self.slots[name]
+                slot.inline_message = _DeviceMessage(name)
+                slot.inline = True  # the work loop reads it from now on (see step)
+                return
             while not self.stop_event.is_set() and not stop.is_set():
                 frame = driver.read(0.1)
                 if frame is not None:
@@ -254,17 +307,23 @@ class Daemon:
                 elif driver.exhausted:
                     self._inbox.put(_DeviceMessage(name, state="closed"))
                     return
-        except DeviceGone as exc:
-            self._inbox.put(_DeviceMessage(name, state="lost", error=str(exc)))
-        except DriverUnavailable as exc:  # installing the extra fixes it, retrying does not
-            self._inbox.put(_DeviceMessage(name, state="failed", error=str(exc), final=True))
-        except FwdError as exc:
-            self._inbox.put(_DeviceMessage(name, state="failed", error=str(exc)))
-        except OSError as exc:
-            self._inbox.put(_DeviceMessage(name, state="lost", error=f"{driver.uri.text}: {exc}"))
-        except Exception as exc:  # a driver bug must not leave the device silently dead
-            log.exception("%s: reader failed", name)
-            self._inbox.put(_DeviceMessage(name, state="failed", error=f"{type(exc).__name__}: {exc}"))
+        except Exception as exc:
+            self._inbox.put(self._failure(name, driver, exc))
+
+    @staticmethod
+    def _failure(name: str, driver: Driver, exc: Exception) -> _DeviceMessage:
+        """What a driver's exception means for its device."""
+        if isinstance(exc, DeviceGone):
+            return _DeviceMessage(name, state="lost", error=str(exc))
+        if isinstance(exc, DriverUnavailable):  # installing the extra fixes it, retrying does not
+            return _DeviceMessage(name, state="failed", error=str(exc), final=True)
+        if isinstance(exc, FwdError):
+            return _DeviceMessage(name, state="failed", error=str(exc))
+        if isinstance(exc, OSError):
+            return _DeviceMessage(name, state="lost", error=f"{driver.uri.text}: {exc}")
+        # a driver bug must not leave the device silently dead
+        log.exception("%s: reader failed", name, exc_info=exc)
+        return _DeviceMessage(name, state="failed", error=f"{type(exc).__name__}: {exc}")
 
     def _make_room(self, driver: Driver, stop: threading.Event, backlog: threading.BoundedSemaphore) -> bool:
         """Room for one more frame of this device: wait for it, or (live source) drop the frame."""
@@ -357,6 +416,8 @@ class Daemon:
         if slot.said_t is not None and t < slot.said_t:
             t = slot.said_t  # a tick estimated ahead of a frame that was still queued
         slot.said_t = t
+        if not step.touch_events and not step.segment_events:
+            return  # most ticks decide nothing: no per-pass dictionaries for them
         own = slot.driver.device_id if slot.driver is not None else name
         # one driver may carry several devices (TUIO sources on one socket): each keeps its
         # own topic; the driver's own device is published under the slot's unique name

@@ -4,7 +4,9 @@ The pipeline never waits on subscribers: sends are non-blocking, and ZeroMQ drop
 for a subscriber whose queue is past the high-water mark (that subscriber alone loses it and
 sees the gap in ``seq``; the others are unaffected). ``dropped`` counts the rarer case where
 the socket refuses a send outright. Late joiners get the latest ``device`` message and the last
-``performance`` state and live ``skeleton`` of every device as soon as their subscription arrives.
+``performance`` state and live ``skeleton`` of every device when subscriptions are next handled
+(:meth:`pump`; the daemon does it once per pass of its work loop, before that pass publishes,
+not once per message).
 """
 
 from __future__ import annotations
@@ -21,6 +23,8 @@ from fwd.errors import PublishError
 
 DEFAULT_ENDPOINT = "tcp://127.0.0.1:5556"
 CACHED_KINDS = ("device", "performance", "skeleton")
+#: (kind, device) topics kept encoded; past this many they are encoded per message
+MAX_TOPICS = 4096
 
 
 class Publisher:
@@ -57,6 +61,7 @@ class Publisher:
         self.subscriptions = 0
         self._seq: Counter[bytes] = Counter()
         self._cache: dict[bytes, bytes] = {}
+        self._topics: dict[tuple[str, str], bytes] = {}
         self._started = clock()
         self._last_sent = clock()
 
@@ -67,8 +72,11 @@ class Publisher:
 
     def publish(self, kind: str, device: str, body: dict[str, Any]) -> bool:
         """Send one message; False if it was dropped. ``body`` must hold ``t``."""
-        self.pump()
-        topic = wire.topic(kind, device)
+        topic = self._topics.get((kind, device))
+        if topic is None:
+            topic = wire.topic(kind, device)
+            if len(self._topics) < MAX_TOPICS:
+                self._topics[(kind, device)] = topic
         self._seq[topic] += 1
         message = {"v": wire.MINOR, "seq": self._seq[topic], "device": device, **body}
         payload = wire.encode(message)
@@ -90,7 +98,7 @@ class Publisher:
         ``timeout`` waits that long for a first one (the daemon never waits; tests do)."""
         if timeout > 0:
             self._socket.poll(int(timeout * 1000), zmq.POLLIN)
-        while True:
+        while self._socket.get(zmq.EVENTS) & zmq.POLLIN:  # only when the socket says there are some
             try:
                 event = self._socket.recv(zmq.NOBLOCK)
             except zmq.Again:

@@ -109,6 +109,10 @@ class TuioDriver(Driver):
         )
 
     @property
+    def reads_from_a_buffer(self) -> bool:
+        return True  # the socket's receive buffer
+
+    @property
     def decoder_settings(self) -> dict[str, Any]:
         """What replay passes to ``TuioDecoder(**settings)`` for this driver's records."""
         return dict(self.decoder_params)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import select
 import socket
 import struct
 from collections import deque
@@ -97,12 +96,12 @@ class UdpTransport:
             self._sock.close()
 
     def receive(self, timeout: float | None) -> bytes | None:
-        assert self._sock is not None, "open() first"
-        if not _readable(self._sock, timeout):
-            return None
+        sock = self._sock
+        assert sock is not None, "open() first"
+        _set_timeout(sock, timeout)  # the read itself waits: no readiness check before it
         try:
-            return self._sock.recv(UDP_BUFFER)
-        except (BlockingIOError, InterruptedError):
+            return sock.recv(UDP_BUFFER)
+        except (TimeoutError, BlockingIOError, InterruptedError):
             return None
         except ConnectionRefusedError:  # ICMP from an earlier send on this socket; harmless
             return None
@@ -148,11 +147,10 @@ class TcpTransport:
         if self._packets:
             return self._packets.popleft()
         assert self._sock is not None, "open() first"
-        if not _readable(self._sock, timeout):
-            return None
+        _set_timeout(self._sock, timeout)
         try:
             chunk = self._sock.recv(UDP_BUFFER)
-        except (BlockingIOError, InterruptedError):
+        except (TimeoutError, BlockingIOError, InterruptedError):
             return None
         except OSError as exc:
             raise DeviceGone(f"TUIO server tcp://{self._host}:{self._port}: {exc}") from exc
@@ -162,6 +160,7 @@ class TcpTransport:
         return self._packets.popleft() if self._packets else None
 
 
-def _readable(sock: socket.socket, timeout: float | None) -> bool:
-    readable, _, _ = select.select([sock], [], [], timeout)
-    return bool(readable)
+def _set_timeout(sock: socket.socket, timeout: float | None) -> None:
+    """Only when it changes: the driver asks with the same timeout read after read."""
+    if sock.gettimeout() != timeout:
+        sock.settimeout(timeout)
