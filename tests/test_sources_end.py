@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import queue
 import threading
 import time
 from collections.abc import Callable
@@ -39,6 +40,8 @@ class Wire:
         self.sub = self.context.socket(zmq.SUB)
         self.sub.setsockopt(zmq.SUBSCRIBE, b"fwd.v1.")
         self.messages: list[Message] = []
+        self.endpoints: queue.Queue[str] = queue.Queue()  # bound by the service, to connect
+        self.bound = 0
         file = tmp_path / "fwd.toml"
         file.write_text(config + '\n[publish]\nendpoint = "tcp://127.0.0.1:0"\n')
         self.service = Service(parse_settings(config, str(file)), config_file=file, env={},
@@ -46,12 +49,17 @@ class Wire:
         self.thread = threading.Thread(target=self.service.run, daemon=True)
 
     def _publisher(self, settings: Any) -> Publisher:
-        self.publisher = Publisher(self.endpoint, context=self.context)
-        self.sub.connect(self.endpoint)  # inproc: connect once the publisher is bound
+        # Called on the service's thread (again on reload): a ZeroMQ socket is not thread-safe,
+        # so the subscriber is connected by the test's thread, in until(), never here.
+        self.bound += 1
+        endpoint = f"{self.endpoint}-{self.bound}"
+        publisher = Publisher(endpoint, context=self.context)
+        self.endpoints.put(endpoint)
         deadline = time.monotonic() + WAIT_S
-        while self.publisher.subscriptions == 0 and time.monotonic() < deadline:
-            self.publisher.pump(timeout=0.1)  # nothing published is lost to a late subscription
-        return self.publisher
+        while publisher.subscriptions == 0 and time.monotonic() < deadline:
+            publisher.pump(timeout=0.1)  # nothing published is lost to a late subscription
+        self.publisher = publisher
+        return publisher
 
     def __enter__(self) -> Wire:
         self.thread.start()
@@ -67,6 +75,8 @@ class Wire:
         deadline = time.monotonic() + WAIT_S
         while not done(self.messages):
             assert time.monotonic() < deadline, f"not seen within {WAIT_S} s: {self.summary()[-8:]}"
+            while not self.endpoints.empty():
+                self.sub.connect(self.endpoints.get_nowait())
             if self.sub.closed or not self.sub.poll(100):
                 continue
             topic, payload = self.sub.recv_multipart()
