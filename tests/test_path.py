@@ -188,6 +188,13 @@ def test_duty_factor_and_foot_parity() -> None:
     run = [fp(40.0 * i, 0.0, 0.3 * i, dur=0.1) for i in range(5)]
     times = np.array([[f.t_down, f.t_up] for f in run])
     assert duty_factor(times[:, 0], times[:, 1], np.zeros(5, dtype=bool)) == pytest.approx(1.0 / 3.0)
+    # contacts not lifted yet (a live performance passes t_up = t_down) and merged double
+    # stances have no contact time of their own: they do not make a walk look like a run
+    walk = np.array([[0.0, 0.6], [0.5, 1.1], [1.0, 1.6], [1.5, 1.5], [2.0, 2.0]])
+    assert duty_factor(walk[:, 0], walk[:, 1], np.zeros(5, dtype=bool)) == pytest.approx(1.2)
+    fixed = np.array([False, False, True, False, False])
+    merged = np.array([[0.0, 0.6], [0.5, 1.1], [1.0, 1.9], [1.5, 2.1], [2.0, 2.6]])
+    assert duty_factor(merged[:, 0], merged[:, 1], fixed) == pytest.approx(1.2)
     # a merged double stance is two feet: the alternation skips one there
     assert foot_parity(np.array([1, 1, 2, 1, 1])).tolist() == [1.0, -1.0, 1.0, 1.0, -1.0]
     assert foot_parity(np.array([1, 1, 1])).tolist() == [1.0, -1.0, 1.0]
@@ -293,11 +300,13 @@ from hypothesis import strategies as st  # noqa: E402
 coordinate = st.floats(-500.0, 500.0, allow_nan=False)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=80, deadline=None)
 @given(st.lists(st.tuples(coordinate, coordinate, st.booleans()), min_size=0, max_size=25),
-       st.sampled_from(METHODS))
-def test_any_footprints_give_a_defined_path(points: list[tuple[float, float, bool]], method: str) -> None:
-    footprints = [fp(x, y, 0.5 * i, merged) for i, (x, y, merged) in enumerate(points)]
+       st.sampled_from(METHODS), st.sampled_from([0.1, 0.6]))
+def test_any_footprints_give_a_defined_path(points: list[tuple[float, float, bool]], method: str,
+                                            contact_s: float) -> None:
+    # contacts of 0.1 s every 0.5 s are a run (width capped, no smoothing), of 0.6 s a walk
+    footprints = [fp(x, y, 0.5 * i, merged, dur=contact_s) for i, (x, y, merged) in enumerate(points)]
     path = estimate_path(footprints, method)
     assert np.isfinite(path.points).all()
     assert len(path.projected) == len(footprints) == len(path.arc_lengths)
