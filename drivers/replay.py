@@ -125,6 +125,12 @@ class ReplayDriver(Driver):
         return self._header.hid_descriptor if self._header else None
 
     @property
+    def decoder_settings(self) -> dict[str, Any]:
+        """The recording's decoder settings (evdev axes, TUIO table size and flips, HID
+        overrides): a recording of this replay decodes its raw records as this one does."""
+        return dict(self._header.decoder) if self._header else {}
+
+    @property
     def header(self) -> RecordingHeader | None:
         return self._header
 

@@ -248,3 +248,32 @@ def test_usb_detect_lists_unbound_digitizers_only() -> None:
     (found,) = UsbDriver.detect(finder=finder)
     assert found.uri == "usb:0eef:790a" and found.backends == ("usb",)
     assert found.max_contacts == 10 and found.width_mm > 0
+
+
+def test_a_recording_keeps_the_decoder_overrides(tmp_path: Path) -> None:
+    from fwd.cli._common import StopFlag
+    from fwd.cli.record import record_fwdrec
+    from fwd.drivers.registry import open_driver
+
+    device = recorded()
+
+    def driver() -> HidapiDriver:
+        clock = Clock()
+        return HidapiDriver(DeviceURI.parse("hidapi:0eef:790a?width_mm=200&height_mm=100"), clock=clock,
+                            device_factory=lambda: FakeHidapiDevice(device, clock))
+
+    live = driver()
+    path = tmp_path / "table.fwdrec"
+    with pytest.raises(DeviceGone):  # the fake is unplugged after its last report
+        record_fwdrec(live, path, {}, StopFlag(), None)
+    frames = []
+    with pytest.raises(DeviceGone), driver() as again:
+        while True:
+            if (frame := again.read(0.1)) is not None:
+                frames.append(frame)
+    replayed = []
+    with open_driver(f"replay:{path}") as replay:
+        while (frame := replay.read(None)) is not None:
+            replayed.append(frame)
+    xs = [c.x for f in frames for c in f.contacts]
+    assert max(xs) <= 200.0 and xs == [c.x for f in replayed[: len(frames)] for c in f.contacts]

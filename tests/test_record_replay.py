@@ -153,3 +153,46 @@ def test_hid_sources_record_raw_reports_and_replay_identically(corpus: Path, tmp
     assert len(original) > 10
     assert _touch_view(f"replay:{fwdrec}") == original
     assert _touch_view(f"replay:{hidrec}") == original
+
+
+def _touches(uri: str) -> list[tuple]:
+    """Every touch of a source as the tracker sees it: (t_down, t_up, first x, first y, last x, last y)."""
+    from fwd.pipeline import Pipeline
+
+    pipeline = Pipeline()
+    ups = []
+    with open_driver(uri) as driver:
+        pipeline.adopt(driver)
+        while (frame := driver.read(None)) is not None:
+            ups += [e.touch for e in pipeline.feed(frame).touch_events if e.kind == "up"]
+    ups += [e.touch for e in pipeline.flush().touch_events if e.kind == "up"]
+    return [(t.t_down, t.t_up, t.samples[0].x, t.samples[0].y, t.samples[-1].x, t.samples[-1].y) for t in ups]
+
+
+def _tuio_recording(corpus: Path, path: Path) -> Path:
+    """Raw OSC datagrams of a TUIO 1.1 walk, recorded from a flipped 800 x 450 mm table."""
+    from fwd.model import DeviceInfo
+
+    decoder = {"width_mm": 800.0, "height_mm": 450.0, "flip_x": True, "flip_y": False}
+    info = DeviceInfo("TUIO udp 127.0.0.1:3333", "tuio:?flip_x=1&width_mm=800&height_mm=450", "udp", width_mm=800.0, height_mm=450.0)
+    with RecordingWriter(path, RecordingHeader("tuio", info, decoder=decoder)) as writer:
+        for index, datagram in enumerate(sorted((corpus / "tuio/packets/tuio11_cpp_ref_2cursor_walk").glob("*.bin"))):
+            writer.write_raw(index / 60, "osc", datagram.read_bytes())
+    return path
+
+
+@pytest.mark.parametrize("kind", ["evemu", "tuio", "hid", "fwdrec"])
+def test_recording_a_replay_gives_the_same_touches_back(kind: str, corpus: Path, recording: Path, tmp_path: Path) -> None:
+    sources = {
+        "evemu": corpus / "evdev/evemu-devices_touchscreens/Atmel maXTouch Touchscreen.4-finger-drag-down.events",
+        "hid": corpus / "hid/recordings/multitouch/win8/egalax-capacitive_0eef_790a.hid",
+        "fwdrec": recording,
+    }
+    source = _tuio_recording(corpus, tmp_path / "tuio.fwdrec") if kind == "tuio" else sources[kind]
+    again = tmp_path / "again.fwdrec"
+    assert main(["record", f"replay:{source}", "-o", str(again)]) == 0
+    original = _touches(f"replay:{source}")
+    assert len(original) >= 2
+    assert _touches(f"replay:{again}") == original
+    if kind == "tuio":  # the table's size and flip are kept: x = 800 mm x (1 - normalised x)
+        assert all(0.0 <= x <= 800.0 for _, _, x, _, _, _ in original)

@@ -145,6 +145,12 @@ class HidDriverBase(Driver):
         return safe_device_id(self.info.name)
 
     @property
+    def decoder_settings(self) -> dict[str, Any]:
+        """The decoder overrides this driver was given (size, ranges, quirks, ...), so a
+        recording's reports replay as they were decoded live."""
+        return dict(self.overrides)
+
+    @property
     def hid_descriptor(self) -> bytes | None:
         return self._descriptor or None
 
