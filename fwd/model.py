@@ -1,8 +1,20 @@
-"""The data model shared by every stage (DESIGN §3).
+"""The data model shared by every stage.
 
 Units: millimetres in table coordinates (origin top-left of the active area, +x right,
 +y toward the user), radians, seconds on one monotonic clock per stream. Unknown
 values are NaN in memory and ``null`` on the wire.
+
+Time: ``Frame.t`` is when the device reported the frame; a frame holds every contact live
+at that time. ``Contact.t`` is when that contact was last sampled, so ``Contact.t <=
+Frame.t``: equal for a contact the frame reported, earlier for one it carried unchanged
+(a serial HID panel reports one or a few contacts per report). Drivers keep this rule
+(tests/driver_contract.py checks every driver); the tracker stamps every sample it emits
+with its frame's time, so from touch events on (touches, footprints, the wire) a sample's
+``t`` is its frame's.
+
+Ids: ``Contact.id`` in a driver's frame names a contact while it is down (a HID slot's
+contact, a TUIO session id, an evdev tracking id) and may be reused later; ``Touch.id``,
+and the id of every sample the tracker emits, is the tracker's, unique in the stream.
 """
 
 from __future__ import annotations

@@ -37,6 +37,46 @@ class TestReplayContract(DriverContract):
         return open_driver(f"replay:{self.path}")
 
 
+class TestPacedReplayContract(TestReplayContract):
+    virtual_time = True
+
+    def make_driver(self) -> ReplayDriver:
+        return ReplayDriver(DeviceURI.parse(f"replay:{self.path}?realtime=1"), clock=self.clock, sleep=self.clock.sleep)
+
+
+class _CorpusReplayContract(DriverContract):
+    """A corpus recording replayed in real time on the contract's clock."""
+
+    virtual_time = True
+    recording = ""
+
+    @pytest.fixture(autouse=True)
+    def _corpus(self, corpus: Path) -> None:
+        type(self).corpus_path = corpus
+
+    def make_driver(self) -> ReplayDriver:
+        uri = DeviceURI.parse(f"replay:{self.corpus_path / self.recording}?realtime=1")
+        return ReplayDriver(uri, clock=self.clock, sleep=self.clock.sleep)
+
+
+class TestMultiReportHidReplayContract(_CorpusReplayContract):
+    # hybrid mode: a frame spread over several reports, contacts carried between them
+    min_frames = 400
+    read_timeout = 30.0  # on the contract's clock: the pauses between touches pass at once
+    recording = "hid/recordings/multitouch/win7/trs-star_238f_0001.hid"
+
+
+class TestSerialHidReplayContract(_CorpusReplayContract):
+    # one contact per report: every other live contact is carried with its last sample's time
+    min_frames = 100
+    read_timeout = 30.0
+    recording = "hid/recordings/multitouch/win7/egalax-capacitive_0eef_a001.hid"
+
+
+class TestEvemuReplayContract(_CorpusReplayContract):
+    recording = "evdev/evemu-devices_touchscreens/Atmel maXTouch Touchscreen.4-finger-drag-down.events"
+
+
 def view(perfs) -> list:
     return [(p.t_begin, p.t_end, [(f.x, f.y, f.t_down, f.t_up, f.touches, f.merged) for f in p.footprints]) for p in perfs]
 

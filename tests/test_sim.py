@@ -19,12 +19,12 @@ class TestSimContract(DriverContract):
 
 
 class TestRealtimeSimContract(DriverContract):
+    virtual_time = True
+
     def make_driver(self) -> SimDriver:
-        now = [0.0]
-        return SimDriver(
-            __import__("fwd.drivers.uri", fromlist=["DeviceURI"]).DeviceURI.parse("sim:?type=run&realtime=1"),
-            clock=lambda: now[0], sleep=lambda s: now.__setitem__(0, now[0] + s),
-        )
+        from fwd.drivers.uri import DeviceURI
+
+        return SimDriver(DeviceURI.parse("sim:?type=run&realtime=1"), clock=self.clock, sleep=self.clock.sleep)
 
 
 def test_seeded_runs_are_reproducible_and_seeds_differ() -> None:
