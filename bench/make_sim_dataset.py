@@ -17,6 +17,7 @@ import numpy as np
 
 from fwd.analysis.types import CYCLIC_TYPES, LOCOMOTION_TYPES
 from fwd.cli import main as fwd_main
+from fwd.cli._common import progress_line
 
 SHAPES = ("straight", "turn45", "turn90", "turn180", "curve")
 
@@ -49,12 +50,14 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     jobs = uris(args.subjects, args.count)
+    progress = progress_line("")  # None into a pipe or a file: no \r redraws kept there
     for number, (name, uri) in enumerate(jobs, 1):
         status = fwd_main(["record", uri, "-o", str(args.out / name)])
         if status:
             return status
-        print(f"\r{number}/{len(jobs)} {name:<32}", end="", file=sys.stderr, flush=True)
-    print(f"\nwrote {len(jobs)} recordings to {args.out}", file=sys.stderr)
+        if progress is not None:
+            progress(number, len(jobs), name)
+    print(f"wrote {len(jobs)} recordings to {args.out}", file=sys.stderr)
     return 0
 
 

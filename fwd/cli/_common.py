@@ -9,10 +9,11 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Iterator
+import importlib
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from types import FrameType
-from typing import Any
+from typing import Any, TextIO
 
 from fwd.drivers.base import Driver
 from fwd.drivers.registry import open_driver
@@ -110,6 +111,45 @@ def open_source(text: str) -> Driver:
     return open_driver(source_uri(text))
 
 
+class LazyChoices(Sequence[str]):
+    """argparse ``choices`` that live in a module with a heavy stack (classifiers in the
+    scikit-learn module, path methods beside numpy): the module is imported only when its
+    command parses its arguments or prints its help, so building the parser stays fast and
+    the names keep one owner."""
+
+    def __init__(self, module: str, name: str) -> None:
+        self._where = (module, name)
+        self._names: tuple[str, ...] | None = None
+
+    def _load(self) -> tuple[str, ...]:
+        if self._names is None:
+            module, name = self._where
+            self._names = tuple(getattr(importlib.import_module(module), name))
+        return self._names
+
+    def __getitem__(self, index: Any) -> Any:
+        return self._load()[index]
+
+    def __len__(self) -> int:
+        return len(self._load())
+
+    def __contains__(self, value: object) -> bool:
+        return value in self._load()
+
+
+def progress_line(label: str, stream: TextIO | None = None) -> Callable[[int, int, str], None] | None:
+    """A progress callback ``(done, total, name)`` redrawing one line with a carriage return
+    on a terminal; None (no progress) into a pipe or a file, which would keep every redraw."""
+    out = sys.stderr if stream is None else stream
+    if not out.isatty():
+        return None
+
+    def show(done: int, total: int, name: str) -> None:
+        print(f"\r{label}{done}/{total} {name[:40]:<40}", end="" if done < total else "\n", file=out, flush=True)
+
+    return show
+
+
 def print_json(obj: Any) -> None:
     sys.stdout.write(json.dumps(obj, separators=(", ", ": "), allow_nan=False) + "\n")
     sys.stdout.flush()
@@ -138,4 +178,4 @@ def parse_labels(items: list[str] | None) -> dict[str, Any]:
 
 
 __all__ = ["FwdError", "StopFlag", "StreamClock", "quiet_ticks", "add_seconds_argument", "add_source_argument", "fmt", "frames",
-           "open_source", "parse_labels", "print_json", "source_uri"]
+           "open_source", "parse_labels", "print_json", "progress_line", "LazyChoices", "source_uri"]

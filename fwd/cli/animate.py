@@ -10,16 +10,16 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
-from fwd.cli._common import print_json, source_uri
+from fwd.cli._common import LazyChoices, print_json, source_uri
 from fwd.errors import ConfigError, FwdError, MotionError
 from fwd.model import Performance, json_value
 from fwd.motion.types import LOCOMOTION_TYPES
-from fwd.motion.world import BVH_UNITS, SCALES, WorldScale
 from fwd.service.config import MotionSettings, ProfileSettings, option_type
 
 if TYPE_CHECKING:
+    from fwd.motion.world import WorldScale
+    import numpy as np
+
     from fwd.motion.skeleton import Clip
 
 DEFAULT_FINGER_MM = 75.0
@@ -45,11 +45,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.bvh|OUT.json")
     parser.add_argument("--type", choices=LOCOMOTION_TYPES, help="locomotion type (default: classified)")
     parser.add_argument("--finger-mm", type=option_type(ProfileSettings, "finger_mm"), metavar="F", help="finger length in mm (default: recording label, else 75)")
-    parser.add_argument("--scale", choices=SCALES, default="human",
+    parser.add_argument("--scale", choices=LazyChoices("fwd.motion.world", "SCALES"), default="human",
                         help="human: a person's leg (default); finger: leg = finger length, table millimetres")
     parser.add_argument("--human-leg-m", type=option_type(MotionSettings, "human_leg_m"), metavar="M",
                         help="the character's leg at human scale (default: the clip's own, 0.82 m)")
-    parser.add_argument("--bvh-unit", choices=tuple(BVH_UNITS), default="m", help="unit of BVH numbers (default m)")
+    parser.add_argument("--bvh-unit", choices=LazyChoices("fwd.motion.world", "BVH_UNITS"), default="m", help="unit of BVH numbers (default m)")
     parser.add_argument("--clip", type=Path, metavar="FILE.bvh", help="edit this BVH clip instead of the canonical one")
     parser.add_argument("--loop", metavar="START:STOP", help="loop frame range of --clip (default: searched)")
     parser.add_argument("--clips", type=Path, metavar="FOLDER", help="a clip library folder with clips.json")
@@ -104,6 +104,8 @@ def _world(args: argparse.Namespace) -> WorldScale:
     leg = args.human_leg_m  # checked as [motion] human_leg_m is, by its argparse type
     if leg is not None and args.scale == "finger":
         raise ConfigError("--human-leg-m applies to --scale human")
+    from fwd.motion.world import WorldScale
+
     return WorldScale(args.scale, leg)
 
 
@@ -141,6 +143,8 @@ def _prepare(perf: Performance, kind: str | None, finger_mm: float) -> _Job:
         raise MotionError(f"performance {perf.index}: no path could be estimated")
     if kind is None:
         kind = _classify(perf, finger_mm)
+    import numpy as np
+
     return _Job(perf, np.asarray(path, dtype=float), kind)
 
 

@@ -7,8 +7,6 @@ import json
 import sys
 from pathlib import Path
 
-from fwd.analysis.calibrate import checked_length, finger_from_image, finger_from_touches
-from fwd.analysis.png import read_png_intensity
 from fwd.analysis.profiles import Profile, profile_path, save_profile
 from fwd.cli._common import StopFlag, add_seconds_argument, frames, open_source
 from fwd.errors import ConfigError
@@ -41,6 +39,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from fwd.analysis.calibrate import checked_length, finger_from_touches
+
     chosen = [x is not None for x in (args.source, args.image, args.finger_mm)]
     if sum(chosen) != 1:
         raise ConfigError("give exactly one of SOURCE (two touches), --image FILE.png or --finger-mm F")
@@ -63,6 +63,9 @@ def run(args: argparse.Namespace) -> int:
 
 
 def measure_image(args: argparse.Namespace) -> Profile:
+    from fwd.analysis.calibrate import finger_from_image
+    from fwd.analysis.png import read_png_intensity
+
     if args.mm_per_pixel is None:
         raise ConfigError("--image needs --mm-per-pixel (the image's scale)")
     hand = finger_from_image(read_png_intensity(args.image), args.mm_per_pixel, args.threshold)

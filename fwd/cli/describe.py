@@ -7,11 +7,6 @@ from pathlib import Path
 from typing import Any
 
 from fwd.cli._common import print_json
-from fwd.drivers.hid.datasheet import datasheet
-from fwd.drivers.hid.decoder import bus_number
-from fwd.drivers.hid.descriptor import ReportDescriptor, parse_hex
-from fwd.drivers.hid.hidrecorder import read_hid_recording
-from fwd.drivers.hid.summary import summarize
 from fwd.errors import DescriptorError
 
 
@@ -34,6 +29,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _sources(text: str) -> list[dict[str, Any]]:
     """Descriptors with what is known of their device (name, bus, ids)."""
+    from fwd.drivers.hid.decoder import bus_number
+    from fwd.drivers.hid.descriptor import parse_hex
+    from fwd.drivers.hid.hidrecorder import read_hid_recording
+
     if text.startswith("hidraw:") or text.startswith("/dev/"):
         from fwd.drivers.hid.hidraw import HidrawDriver
         from fwd.drivers.uri import DeviceURI
@@ -63,6 +62,10 @@ def _sources(text: str) -> list[dict[str, Any]]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from fwd.drivers.hid.datasheet import datasheet
+    from fwd.drivers.hid.descriptor import ReportDescriptor
+    from fwd.drivers.hid.summary import summarize
+
     sources = _sources(args.source)
     if args.json:
         out = []

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 
 from fwd.cli._common import fmt, print_json
-from fwd.drivers.hid.enumerate import find_digitizers
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -23,6 +22,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from fwd.drivers.hid.enumerate import find_digitizers
+
     found = find_digitizers(args.root, include_libraries=args.root == "/")
     if args.json:
         print_json([d.to_json() for d in found])

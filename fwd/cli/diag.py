@@ -7,16 +7,18 @@ import json
 import time
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from fwd.cli._common import source_uri
 from fwd.drivers.base import Driver
 from fwd.drivers.registry import open_driver
-from fwd.service.diag import Diagnostics, DiagReport
 from fwd.record import RecordingHeader
 from fwd.service.config import checked, not_negative
-from fwd.service.diag_hid import HidObserver
-from fwd.service.diag_tuio import TuioObserver, tuio_facts
+
+if TYPE_CHECKING:  # the diagnosis needs numpy: imported when one runs, not to build the parser
+    from fwd.service.diag import Diagnostics, DiagReport
+    from fwd.service.diag_hid import HidObserver
+    from fwd.service.diag_tuio import TuioObserver
 
 #: exit status when the diagnosis found a problem (1 is an error of fwd itself)
 PROBLEMS_FOUND = 3
@@ -48,6 +50,8 @@ def decoder_facts(driver: Driver) -> dict[str, Any]:
     A driver may expose ``decoder_facts``: a mapping, an object with ``to_json()``, or a
     method returning either.
     """
+    from fwd.service.diag_tuio import tuio_facts
+
     source: Any = getattr(driver, "decoder_facts", None)
     counters = getattr(getattr(driver, "decoder", None), "counters", None)
     if source is None and isinstance(counters, Mapping):
@@ -61,6 +65,10 @@ def decoder_facts(driver: Driver) -> dict[str, Any]:
 
 def diagnose(driver: Driver, seconds: float | None, poll: float = 0.25) -> tuple[Diagnostics, DiagReport]:
     """Read ``driver`` until it is exhausted or ``seconds`` pass (host or stream time)."""
+    from fwd.service.diag import Diagnostics
+    from fwd.service.diag_hid import HidObserver
+    from fwd.service.diag_tuio import TuioObserver
+
     diagnostics = Diagnostics()
     observer: HidObserver | TuioObserver | None = None
 

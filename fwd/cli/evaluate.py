@@ -7,11 +7,17 @@ import json
 import sys
 from pathlib import Path
 
-from fwd.analysis.classify import CLASSIFIERS
-from fwd.analysis.dataset import load_dataset
-from fwd.analysis.evaluation import Evaluation, leave_one_subject_out
-from fwd.analysis.features import VARIANTS
+from typing import TYPE_CHECKING
+
+from fwd.cli._common import LazyChoices, progress_line
 from fwd.errors import ConfigError
+
+if TYPE_CHECKING:
+    from fwd.analysis.evaluation import Evaluation
+
+
+CLASSIFIERS = LazyChoices("fwd.analysis.classify", "CLASSIFIERS")
+VARIANTS = LazyChoices("fwd.analysis.features", "VARIANTS")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -32,16 +38,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def progress(done: int, total: int, name: str) -> None:
-    print(f"\r  {done}/{total} {name[:50]:<50}", end="" if done < total else "\n", file=sys.stderr, flush=True)
-
-
 def run(args: argparse.Namespace) -> int:
+    from fwd.analysis.dataset import load_dataset
+    from fwd.analysis.evaluation import leave_one_subject_out
+
     print(f"reading {args.dataset} ...", file=sys.stderr)
-    dataset = load_dataset(args.dataset, progress)
+    dataset = load_dataset(args.dataset, progress_line("  "))
     print(f"{len(dataset)} performances of {len(set(dataset.subjects))} subjects; cross-validating ...",
           file=sys.stderr)
-    evaluation = leave_one_subject_out(dataset, progress=progress)
+    evaluation = leave_one_subject_out(dataset, progress=progress_line("  "))
     if args.json:
         print(json.dumps(evaluation.to_json(args.classifier, args.variant)))
     else:

@@ -7,9 +7,11 @@ import json
 import sys
 from pathlib import Path
 
-from fwd.analysis.footprints import footprints_from_json, merge_double_stances
-from fwd.analysis.path import METHODS, estimate_path
+from fwd.cli._common import LazyChoices
 from fwd.errors import AnalysisError
+
+
+METHODS = LazyChoices("fwd.analysis.path", "METHODS")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -48,6 +50,9 @@ def _read(file: str, source: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from fwd.analysis.footprints import footprints_from_json, merge_double_stances
+    from fwd.analysis.path import estimate_path
+
     source = "<stdin>" if args.file == "-" else args.file
     text = _read(args.file, source)
     try:

@@ -5,12 +5,14 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import IO
+from typing import IO, TYPE_CHECKING
 
 from fwd.cli._common import StopFlag, add_seconds_argument, add_source_argument, frames, open_source, parse_labels
-from fwd.drivers.base import Driver
 from fwd.errors import ConfigError
 from fwd.record import RecordingHeader, RecordingWriter
+
+if TYPE_CHECKING:
+    from fwd.drivers.base import Driver
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

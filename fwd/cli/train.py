@@ -7,10 +7,11 @@ import sys
 from collections import Counter
 from pathlib import Path
 
-from fwd.analysis.classify import CLASSIFIERS
-from fwd.analysis.dataset import load_dataset
-from fwd.analysis.features import VARIANTS
-from fwd.analysis.model import LocomotionModel
+from fwd.cli._common import LazyChoices, progress_line
+
+
+CLASSIFIERS = LazyChoices("fwd.analysis.classify", "CLASSIFIERS")
+VARIANTS = LazyChoices("fwd.analysis.features", "VARIANTS")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -31,12 +32,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def progress(done: int, total: int, name: str) -> None:
-    print(f"\rreading {done}/{total} {name[:40]:<40}", end="" if done < total else "\n", file=sys.stderr, flush=True)
-
-
 def run(args: argparse.Namespace) -> int:
-    dataset = load_dataset(args.dataset, progress if sys.stderr.isatty() else None)
+    from fwd.analysis.dataset import load_dataset
+    from fwd.analysis.model import LocomotionModel
+
+    dataset = load_dataset(args.dataset, progress_line("reading "))
     note = args.source_note or f"fwd train {args.dataset.name}: {len(dataset)} performances"
     model = LocomotionModel(args.classifier, args.variant, source=note)
     model.fit(dataset.features[args.variant], dataset.labels, dataset.subjects)
