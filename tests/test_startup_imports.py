@@ -71,3 +71,47 @@ def test_commands_that_need_the_stacks_still_get_them(files: dict[str, Path], tm
     # the lazy imports are real imports: analyze imports what the analysis needs when it runs
     status, modules = imported_by(["analyze", "sim:?type=walk&count=1&seed=1", "--json"], tmp_path)
     assert status == 0 and {"numpy", "sklearn"} <= modules
+
+
+def test_lazy_choices_still_check_and_list_the_names(capsys) -> None:
+    from fwd.analysis.path import METHODS
+    from fwd.cli import main
+
+    with pytest.raises(SystemExit) as stopped:
+        main(["path", "steps.json", "--method", "nope"])
+    assert stopped.value.code == 2
+    err = capsys.readouterr().err
+    assert all(repr(name) in err for name in METHODS), err
+    with pytest.raises(SystemExit):
+        main(["path", "--help"])
+    assert ", ".join(METHODS[:2]) in capsys.readouterr().out.replace("\n", " ").replace("  ", " ")
+
+
+def test_progress_redraws_only_on_a_terminal() -> None:
+    import io
+
+    from fwd.cli._common import progress_line
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    assert progress_line("reading ", io.StringIO()) is None  # a pipe or a file keeps no \r redraws
+    screen = Terminal()
+    show = progress_line("reading ", screen)
+    assert show is not None
+    show(1, 2, "a.fwdrec")
+    show(2, 2, "b.fwdrec")
+    assert screen.getvalue().startswith("\rreading 1/2 a.fwdrec") and screen.getvalue().endswith("\n")
+    assert screen.getvalue().count("\r") == 2
+
+
+@pytest.mark.parametrize("command", ["diag", "check-config", "replay"])
+def test_every_command_help_has_examples(command: str, capsys) -> None:
+    from fwd.cli import main
+
+    with pytest.raises(SystemExit):
+        main([command, "--help"])
+    out = capsys.readouterr().out
+    examples = out[out.index("examples:"):].splitlines()[1:]
+    assert examples and all(line.startswith("  fwd ") for line in examples if line.strip())

@@ -115,7 +115,8 @@ class LazyChoices(Sequence[str]):
     """argparse ``choices`` that live in a module with a heavy stack (classifiers in the
     scikit-learn module, path methods beside numpy): the module is imported only when its
     command parses its arguments or prints its help, so building the parser stays fast and
-    the names keep one owner."""
+    the names keep one owner. Give the argument a ``metavar`` (argparse lists the choices in
+    the usage line otherwise, when the argument is added) and ``%(choices)s`` in its help."""
 
     def __init__(self, module: str, name: str) -> None:
         self._where = (module, name)

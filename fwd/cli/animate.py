@@ -45,11 +45,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.bvh|OUT.json")
     parser.add_argument("--type", choices=LOCOMOTION_TYPES, help="locomotion type (default: classified)")
     parser.add_argument("--finger-mm", type=option_type(ProfileSettings, "finger_mm"), metavar="F", help="finger length in mm (default: recording label, else 75)")
-    parser.add_argument("--scale", choices=LazyChoices("fwd.motion.world", "SCALES"), default="human",
-                        help="human: a person's leg (default); finger: leg = finger length, table millimetres")
+    parser.add_argument("--scale", choices=LazyChoices("fwd.motion.world", "SCALES"), default="human", metavar="SCALE",
+                        help="%(choices)s; human: a person's leg (default); finger: leg = finger length, table millimetres")
     parser.add_argument("--human-leg-m", type=option_type(MotionSettings, "human_leg_m"), metavar="M",
                         help="the character's leg at human scale (default: the clip's own, 0.82 m)")
-    parser.add_argument("--bvh-unit", choices=LazyChoices("fwd.motion.world", "BVH_UNITS"), default="m", help="unit of BVH numbers (default m)")
+    parser.add_argument("--bvh-unit", choices=LazyChoices("fwd.motion.world", "BVH_UNITS"),
+                        default="m", metavar="UNIT", help="unit of BVH numbers: %(choices)s (default m)")
     parser.add_argument("--clip", type=Path, metavar="FILE.bvh", help="edit this BVH clip instead of the canonical one")
     parser.add_argument("--loop", metavar="START:STOP", help="loop frame range of --clip (default: searched)")
     parser.add_argument("--clips", type=Path, metavar="FOLDER", help="a clip library folder with clips.json")

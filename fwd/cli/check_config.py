@@ -15,6 +15,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Read and validate the configuration `fwd run` would use: --config FILE, "
         "else $CONFIGURATION_DIRECTORY/fwd.toml, else /etc/fwd/fwd.toml. Mistakes are "
         "reported as FILE:LINE: KEY: problem; exit status 1.",
+        epilog="examples:\n  fwd check-config                          (the file fwd run would read)\n"
+        "  fwd check-config --config /etc/fwd/fwd.toml && sudo systemctl reload fwd",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--config", metavar="FILE", help="the configuration file to check")
     parser.set_defaults(func=run)

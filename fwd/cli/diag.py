@@ -33,6 +33,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "timing jitter, late and dropped frames, parse errors, contacts released by timeout, "
         "coverage of the active area, and one verdict line per problem. Exit status 3 when a "
         "problem was found. Touch the table while it runs.",
+        epilog="examples:\n  fwd diag hidraw:/dev/hidraw0 --seconds 20     (touch the whole table meanwhile)\n"
+        "  fwd diag tuio:udp://127.0.0.1:3333 --json\n  fwd diag session.hid --plot session.png",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("source", metavar="SOURCE", help="device URI, or a recording file (.fwdrec, .hid)")
     parser.add_argument("--seconds", type=checked(float, not_negative), default=None, metavar="N",

@@ -33,8 +33,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("dataset", type=Path, metavar="DATASET", help="folder of labelled .fwdrec files")
     parser.add_argument("--json", action="store_true", help="print the results as JSON")
     parser.add_argument("--plot", type=Path, metavar="FILE.png", help="also plot Figures 10 and 11 (needs matplotlib)")
-    parser.add_argument("--classifier", choices=CLASSIFIERS, default="svm_rbf", help="for the confusion matrix")
-    parser.add_argument("--variant", choices=VARIANTS, default="relative_path", help="for the confusion matrix")
+    parser.add_argument("--classifier", choices=CLASSIFIERS, default="svm_rbf", metavar="NAME",
+                        help="for the confusion matrix: one of %(choices)s (default %(default)s)")
+    parser.add_argument("--variant", choices=VARIANTS, default="relative_path", metavar="NAME",
+                        help="for the confusion matrix: one of %(choices)s (default %(default)s)")
     parser.set_defaults(func=run)
 
 

@@ -26,9 +26,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("file", metavar="FILE", help="footprints JSON file, or - for standard input")
     parser.add_argument("--json", action="store_true", help="print JSON (path and merged footprints)")
-    parser.add_argument("--method", choices=METHODS, default="default",
-                        help="estimator (default: the body-aware root path; body_centre: its smooth centre, "
-                        "no sway; cpa_lean: fwd's earlier CPA; cpa_paper: Appendix A as printed, sign of t fixed)")
+    parser.add_argument("--method", choices=METHODS, default="default", metavar="NAME",
+                        help="estimator, one of %(choices)s (default: the body-aware root path; body_centre: its "
+                        "smooth centre, no sway; cpa_lean: fwd's earlier CPA; cpa_paper: Appendix A as printed, "
+                        "sign of t fixed)")
     parser.add_argument("--max-iterations", type=int, default=10, metavar="N", help="refinement limit (default 10)")
     parser.set_defaults(func=run)
 

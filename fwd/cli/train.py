@@ -26,8 +26,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("dataset", type=Path, metavar="DATASET", help="folder of labelled .fwdrec files")
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="MODEL", help="model JSON to write")
-    parser.add_argument("--classifier", choices=CLASSIFIERS, default="svm_rbf", help="default svm_rbf")
-    parser.add_argument("--variant", choices=VARIANTS, default="relative_path", help="default relative_path")
+    parser.add_argument("--classifier", choices=CLASSIFIERS, default="svm_rbf", metavar="NAME",
+                        help="one of %(choices)s (default %(default)s)")
+    parser.add_argument("--variant", choices=VARIANTS, default="relative_path", metavar="NAME",
+                        help="one of %(choices)s (default %(default)s)")
     parser.add_argument("--source-note", default="", metavar="TEXT", help="where the data came from (stored)")
     parser.set_defaults(func=run)
 
