@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import gc
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import os
 from dataclasses import replace
@@ -15,11 +15,15 @@ from fwd.cli._common import add_seconds_argument, source_uri
 from fwd.errors import ConfigError
 from fwd.publish import DEFAULT_ENDPOINT
 from fwd.service.config import (
-    ProfileSettings, PublishSettings, SegmentationSettings, Settings, config_path, load_settings, option_type,
+    ProfileSettings, PublishSettings, SegmentationSettings, Settings, checked, config_path, load_settings,
+    option_type, udp_target,
 )
 from fwd.service.journal import setup_logging
-from fwd.service.stages import performance_hook
+from fwd.service.stages import engine_outputs, performance_hook
 from fwd.service.supervisor import Service
+
+if TYPE_CHECKING:
+    from fwd.engines.sender import EngineOutputs
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -31,6 +35,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         epilog="examples:\n  fwd run --device 'sim:?type=walk&count=0&realtime=1'\n"
         "  fwd run --device hidraw:/dev/hidraw0 --device tuio: --publish tcp://127.0.0.1:5556\n"
         "  fwd run --config /etc/fwd/fwd.toml     (what systemd runs; SIGHUP reloads it)\n"
+        "  fwd run --device 'sim:?type=walk&count=0&realtime=1' --vmc 127.0.0.1:39539   (a VMC receiver)\n"
         "subscribe with `fwd listen` or the clients in examples/.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -40,6 +45,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--device", action="append", metavar="URI", help="a device URI (repeatable), added to the configured ones")
     parser.add_argument("--publish", metavar="ENDPOINT", type=option_type(PublishSettings, "endpoint"),
                         help=f"ZeroMQ endpoint to bind (default from the configuration, else {DEFAULT_ENDPOINT})")
+    parser.add_argument("--vmc", action="append", metavar="HOST:PORT", type=checked(str, udp_target),
+                        help="stream the live character over VMC to this receiver (repeatable; EVMC4U, VMC4B and "
+                        "most listen on 127.0.0.1:39539), added to [vmc] target")
+    parser.add_argument("--osc", action="append", metavar="HOST:PORT", type=checked(str, udp_target),
+                        help="send /fwd/... OSC events to this receiver (repeatable), added to [osc] target")
     parser.add_argument("--finger-mm", type=option_type(ProfileSettings, "finger_mm"), metavar="F", help="the performer's finger length in mm")
     parser.add_argument("--idle-gap", type=option_type(SegmentationSettings, "idle_gap_s"), metavar="S", help="seconds of no contact that end a performance (default 0.8)")
     parser.add_argument("--once", action="store_true",
@@ -54,16 +64,21 @@ def run(args: argparse.Namespace) -> int:
     settings = load_settings(config_file) if config_file is not None else Settings()
     settings = _apply_options(settings, args)
     setup_logging(settings.service.log_level)
+    outputs = engine_outputs(settings)
     service = Service(
         settings,
         config_file=config_file,
         extra_devices=[source_uri(u) for u in args.device or []],
         performance_hook=lambda s: performance_hook(s, args.finger_mm),
-        on_event=lambda kind, device, body: print_event(kind, device, body, args.quiet),
+        on_event=lambda kind, device, body: on_event(kind, device, body, args.quiet, outputs),
         reconnect=not args.once,
     )
     service.install_signals()
-    status = service.run(args.seconds)  # it logs what it did, journald-prefixed under systemd
+    try:
+        status = service.run(args.seconds)  # it logs what it did, journald-prefixed under systemd
+    finally:
+        if outputs is not None:
+            outputs.close()
     # everything is closed and flushed: spare the exit a full garbage collection of the
     # scientific stack (0.1 s instead of 0.8 s measured on a busy 2-core machine)
     gc.freeze()
@@ -87,9 +102,20 @@ def _apply_options(settings: Settings, args: argparse.Namespace) -> Settings:
         settings = replace(settings, publish=replace(settings.publish, endpoint=args.publish))
     if args.finger_mm is not None:  # the live character's scale too, not only the analysis'
         settings = replace(settings, profile=replace(settings.profile, finger_mm=args.finger_mm))
+    for name, extra in (("vmc", args.vmc), ("osc", args.osc)):
+        if extra:
+            section = getattr(settings, name)
+            targets = tuple(dict.fromkeys((*section.target, *extra)))  # each target once
+            settings = replace(settings, **{name: replace(section, target=targets)})
     if args.idle_gap is not None:
         settings = replace(settings, segmentation=replace(settings.segmentation, idle_gap_s=args.idle_gap))
     return settings
+
+
+def on_event(kind: str, device: str, body: dict[str, Any], quiet: bool, outputs: EngineOutputs | None) -> None:
+    print_event(kind, device, body, quiet)
+    if outputs is not None:
+        outputs(kind, device, body)
 
 
 def print_event(kind: str, device: str, body: dict[str, Any], quiet: bool) -> None:

@@ -127,6 +127,32 @@ def zmq_endpoint(value: str) -> str | None:
     return f"must be a ZeroMQ endpoint such as 'tcp://127.0.0.1:5556', got {value!r}"
 
 
+def split_target(text: str) -> tuple[str, int] | None:
+    """``host:port`` or ``[v6 address]:port`` -> (host, port); None when it is neither."""
+    host, _, port = text.rpartition(":")
+    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host
+    if not host or not port.isdigit() or not 1 <= int(port) <= 65535 or any(c.isspace() for c in host):
+        return None
+    return host, int(port)
+
+
+def udp_target(value: str) -> str | None:
+    if split_target(value) is None:
+        return f"must be 'host:port' such as '127.0.0.1:39539', got {value!r}"
+    return None
+
+
+def udp_targets(values: tuple[str, ...]) -> str | None:
+    """``host:port`` (``[v6 address]:port``) entries, each once."""
+    for value in values:
+        problem = udp_target(value)
+        if problem:
+            return problem
+    if len(set(values)) != len(values):
+        return "names the same target twice"
+    return None
+
+
 def table_point(value: tuple[float, ...]) -> str | None:
     if len(value) == 2:
         return None
@@ -175,9 +201,13 @@ def _from_text(kind: type, text: str) -> Any:
     return value
 
 
-def setting(default: Any = dataclasses.MISSING, check: Check | None = None, **kw: Any) -> Any:
-    """A dataclass field with a value check."""
-    metadata = {"check": check} if check else {}
+def setting(default: Any = dataclasses.MISSING, check: Check | None = None, *, one_or_many: bool = False,
+            **kw: Any) -> Any:
+    """A dataclass field with a value check; ``one_or_many``: an array field that also takes
+    a single value (``target = "a"`` as well as ``target = ["a", "b"]``)."""
+    metadata: dict[str, Any] = {"check": check} if check else {}
+    if one_or_many:
+        metadata["one_or_many"] = True
     if isinstance(default, (list, dict)):
         raise TypeError("mutable defaults are not allowed; use a tuple")
     return field(default=default, metadata=metadata, **kw)
@@ -269,6 +299,22 @@ class PublishSettings:
 
 
 @dataclass(frozen=True, slots=True)
+class VmcSettings:
+    #: VMC receivers, "host:port" or a list of them (EVMC4U and most listen on 39539); none = off
+    target: tuple[str, ...] = setting((), udp_targets, one_or_many=True)
+    #: with several performers, the one streamed: the earliest still under way, or the latest
+    performer: Literal["first", "latest"] = "first"
+    #: stream only performers of this device
+    device: str | None = setting(None, device_name)
+
+
+@dataclass(frozen=True, slots=True)
+class OscSettings:
+    #: OSC receivers of /fwd/contact, /fwd/footprint, /fwd/performance, /fwd/class, /fwd/root
+    target: tuple[str, ...] = setting((), udp_targets, one_or_many=True)
+
+
+@dataclass(frozen=True, slots=True)
 class RecordingSettings:
     enabled: bool = False
     #: defaults to "recordings" in the state directory ($STATE_DIRECTORY, /var/lib/fwd)
@@ -291,6 +337,8 @@ class Settings:
     motion: MotionSettings = MotionSettings()
     live: LiveSettings = LiveSettings()
     publish: PublishSettings = PublishSettings()
+    vmc: VmcSettings = VmcSettings()
+    osc: OscSettings = OscSettings()
     recording: RecordingSettings = RecordingSettings()
     profile: ProfileSettings = ProfileSettings()
     #: the file these settings came from ("" for defaults)
@@ -401,7 +449,10 @@ class _Reader:
                 if spec.default is dataclasses.MISSING and spec.default_factory is dataclasses.MISSING:
                     raise self.error((*path, spec.name), "required key missing")
                 continue
-            value = self.value(hints[spec.name], data[spec.name], (*path, spec.name))
+            raw = data[spec.name]
+            if spec.metadata.get("one_or_many") and not isinstance(raw, list):
+                raw = [raw]
+            value = self.value(hints[spec.name], raw, (*path, spec.name))
             check = spec.metadata.get("check")
             if check is not None and value is not None:
                 problem = check(value)

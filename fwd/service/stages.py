@@ -9,9 +9,9 @@ from fwd.service.config import AnalysisSettings, MotionSettings, Settings
 
 if TYPE_CHECKING:
     from fwd.analysis.model import LocomotionModel
+    from fwd.engines.sender import EngineOutputs
     from fwd.live import LiveStage
     from fwd.motion.world import WorldScale
-    from fwd.live import LiveStage
 
 
 def analysis_model(analysis: AnalysisSettings) -> LocomotionModel | None:
@@ -47,7 +47,6 @@ def performance_hook(settings: Settings, finger_mm: float | None = None) -> Perf
 
 def world_scale(motion: MotionSettings) -> WorldScale:
     """The configured table-to-world mapping of everything engines read."""
-    from fwd.live import LiveStage
     from fwd.motion.world import WorldScale
 
     return WorldScale(motion.scale, motion.human_leg_m, motion.origin_mm)
@@ -60,3 +59,16 @@ def live_stage(settings: Settings) -> LiveStage | None:
     from fwd.live import LiveStage
 
     return LiveStage(settings.live.rate_hz, settings.profile.finger_mm, analysis_model(settings.analysis))
+
+
+def engine_outputs(settings: Settings) -> EngineOutputs | None:
+    """The VMC and OSC senders the configuration asks for (None when both are off)."""
+    if not settings.vmc.target and not settings.osc.target:
+        return None
+    from fwd.engines.performers import Performers
+    from fwd.engines.sender import EngineOutputs, UdpSender
+
+    performers = Performers(world_scale(settings.motion), settings.vmc.performer, settings.vmc.device)
+    vmc = UdpSender(settings.vmc.target, "VMC") if settings.vmc.target else None
+    osc = UdpSender(settings.osc.target, "OSC") if settings.osc.target else None
+    return EngineOutputs(performers, vmc, osc)
