@@ -71,7 +71,8 @@ def test_an_independent_vmc_receiver_follows_the_pose_stream_to_the_millimetre()
     assert sender.stats.errors == sender.stats.dropped == 0 and outputs.failures == 0
     # every pose is one VMC frame with every bone, at the pose rate
     assert len(receiver.frames) == len(poses)
-    assert [f.t for f in receiver.frames] == pytest.approx([p["t"] for p in poses], abs=1e-4)
+    # /VMC/Ext/T: the pose's stream time, counted from the first frame sent
+    assert [f.t for f in receiver.frames] == pytest.approx([p["t"] - poses[0]["t"] for p in poses], abs=1e-4)
     # (the pose stream skips ahead when stream time jumps, as the simulator's does at the end)
     gaps = np.diff([f.t for f in receiver.frames])
     assert np.median(gaps) == pytest.approx(1.0 / RATE, abs=1e-5)

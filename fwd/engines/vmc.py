@@ -316,6 +316,9 @@ class VmcStream:
         self.max_datagram = max_datagram
         self._encoders: dict[Key, VmcEncoder] = {}
         self.frames = 0
+        #: /VMC/Ext/T counts from the first frame sent: a float32 keeps a stream clock that
+        #: has run for days (a device's uptime) only to about 10 ms, too coarse for 60 Hz
+        self.t0: float | None = None
 
     def pose(self, character: Character, body: dict[str, Any]) -> list[memoryview]:
         """Datagrams of one ``pose`` message, or none when another performer is followed."""
@@ -333,4 +336,7 @@ class VmcStream:
         # straight from the JSON lists: three times faster than np.asarray of nested lists
         flat = np.fromiter(chain.from_iterable(joints), dtype=float, count=4 * encoder.joint_count)
         self.frames += 1
-        return encoder.frame(float(body["t"]), character.hips(body["root"]), flat)
+        t = float(body["t"])
+        if self.t0 is None:
+            self.t0 = t
+        return encoder.frame(t - self.t0, character.hips(body["root"]), flat)
