@@ -176,5 +176,7 @@ def test_a_malformed_message_is_counted_and_the_sink_goes_on() -> None:
 def test_fwd_run_vmc_option_is_checked_like_the_configuration(capsys) -> None:
     from fwd.cli import main
 
-    assert main(["run", "--device", "sim:?count=1", "--vmc", "localhost", "--seconds", "1"]) == 1
-    assert "--vmc: must be 'host:port' such as '127.0.0.1:39539', got 'localhost'" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exited:  # a malformed command line: argparse's status 2
+        main(["run", "--device", "sim:?count=1", "--vmc", "localhost", "--seconds", "1"])
+    assert exited.value.code == 2
+    assert "argument --vmc: must be 'host:port' such as '127.0.0.1:39539', got 'localhost'" in capsys.readouterr().err
