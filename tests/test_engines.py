@@ -46,11 +46,13 @@ def _run(uri: str, outputs: EngineOutputs, drain) -> list[tuple[str, str, dict[s
         outputs(kind, device, body)
 
     settings = parse_settings("", "<test>")
+    # a still host clock: the stream's own time alone paces the poses, so every frame is due
+    # between the simulator's frames however fast they come
     daemon = Daemon([uri], None, live=LiveStage(RATE), on_performance=performance_hook(settings, 75.0),
-                    on_event=sink)
+                    on_event=sink, clock=lambda: 0.0)
     daemon.start()
     for _ in range(100_000):
-        daemon.step(0.01)
+        daemon.step(0.05)
         drain()
         if all(s.state in ("closed", "failed", "lost") for s in daemon.slots.values()) and daemon._inbox.empty():
             break
@@ -73,9 +75,9 @@ def test_an_independent_vmc_receiver_follows_the_pose_stream_to_the_millimetre()
     assert len(receiver.frames) == len(poses)
     # /VMC/Ext/T: the pose's stream time, counted from the first frame sent
     assert [f.t for f in receiver.frames] == pytest.approx([p["t"] - poses[0]["t"] for p in poses], abs=1e-4)
-    # (the pose stream skips ahead when stream time jumps, as the simulator's does at the end)
+    assert [p["frame"] for p in poses] == list(range(len(poses)))
     gaps = np.diff([f.t for f in receiver.frames])
-    assert np.median(gaps) == pytest.approx(1.0 / RATE, abs=1e-5)
+    assert np.abs(gaps - 1.0 / RATE).max() < 1e-4
     assert all(sorted(f.bones) == sorted(HUMAN_BONES) and f.ok == 1 for f in receiver.frames)
     # human scale: metres per table mm = 0.82 m leg / 75 mm finger; Unity = fwd mirrored in X
     m = 0.82 / skeleton["finger_mm"]
