@@ -58,10 +58,12 @@ TUNINGS = (
             "lean_gain": (0.7, 1.0, 1.15, 1.3, 1.5),
             "run_width_cap": (0.04, 0.08, 0.15),
             "smoothing": (0.0, 0.1, 0.3),
+            "run_smoothing": (0.0, 0.1),
             "sway": (0.1, 0.2, 0.3),
             "end_steps": (0.0, 0.2, 0.4),
         },
-        {name: getattr(DEFAULT_BODY, name) for name in ("lean_gain", "run_width_cap", "smoothing", "sway", "end_steps")},
+        {name: getattr(DEFAULT_BODY, name)
+         for name in ("lean_gain", "run_width_cap", "smoothing", "run_smoothing", "sway", "end_steps")},
         lambda footprints, values: estimate_path(footprints, "default", body=replace(DEFAULT_BODY, **values)),
     ),
     Tuning(

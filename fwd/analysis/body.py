@@ -41,6 +41,9 @@ class BodyModel:
     lean_gain: float = 1.15  # times h/g·v²·κ
     run_width_cap: float = 0.08  # |w| at most this many step lengths for runs
     smoothing: float = 0.1  # weight of a walk's centre second differences against its fit
+    # the same for runs: none, as a run's feet land nearly in line, so what the capped width
+    # leaves is real, and smoothing a run's few footprints would flatten its turn
+    run_smoothing: float = 0.0
     sway: float = 0.2  # share of the way from the centre path back toward each footprint
     end_steps: float = 0.2  # each end continues this many end steps along its curvature
     pelvis_time_s2: float = PELVIS_TIME_S2

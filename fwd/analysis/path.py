@@ -343,9 +343,7 @@ def _body_path(steps: _Steps, method: str, max_iterations: int, model: BodyModel
     parity = foot_parity(steps.feet)
     running = duty_factor(steps.t_down, steps.t_up, steps.fixed) < RUN_DUTY_FACTOR
     cap = model.run_width_cap * _median_step(positions) if running else math.inf
-    # a run's feet land nearly in line: what the capped width leaves is real, and smoothing
-    # its few footprints would flatten the turn
-    smoothing = 0.0 if running else model.smoothing
+    smoothing = model.run_smoothing if running else model.smoothing
     projected = np.empty_like(positions)
     clean: list[np.ndarray] = []
     fits: list[CentreFit] = []
