@@ -3,8 +3,8 @@
 Three facts of human locomotion shape it (each measured on the motion-capture corpus):
 
 - **Step width.** Left and right footprints sit about ±w either side of a smooth centre
-  curve. w is fitted by least squares: the centre points p_i − w·s_i·n_i (s_i = ±1 by foot
-  parity, n_i the curve's normal) that bend least (smallest second differences). Runs
+  curve. c and w are fitted by least squares: the centre c_i near p_i − w·s_i·n_i (s_i = ±1
+  by foot parity, n_i the curve's normal) that bends least (second differences). Runs
   (duty factor below RUN_DUTY_FACTOR) put their feet nearly on one line; with few
   footprints an unconstrained fit there trades the turn for a wide stance, so |w| is capped.
 - **Lean into turns.** The footprints' centre line (the mean centre of pressure) lies
@@ -20,10 +20,7 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-
 from scipy.linalg.lapack import dpbtrf, dpbtrs
-
-from fwd.analysis.spline import NaturalSpline
 
 # h/g (s²) for an adult pelvis (h ≈ 0.85 m).
 PELVIS_TIME_S2 = 0.085
@@ -195,7 +192,7 @@ def _initial_normals(positions: np.ndarray) -> np.ndarray:
         tangent = np.empty_like(positions)
         tangent[1:-1] = positions[2:] - positions[:-2]
         tangent[0], tangent[-1] = tangent[1], tangent[-2]
-    return _left_normals(tangent)
+    return left_normals(tangent)
 
 
 def chord_normals(points: np.ndarray, fallback: np.ndarray) -> np.ndarray:
@@ -239,34 +236,6 @@ def end_tangents(points: np.ndarray, curvature: np.ndarray) -> tuple[np.ndarray,
     return tangents[0], tangents[1]
 
 
-def knot_normals(spline: NaturalSpline) -> np.ndarray:
-    """Unit left normals of the spline at its knots."""
-    return _left_normals(knot_derivatives(spline)[0])
-
-
-def knot_derivatives(spline: NaturalSpline) -> tuple[np.ndarray, np.ndarray]:
-    """First and second derivatives (by chord length) at every knot."""
-    last = spline.segments - 1
-    seg = np.minimum(np.arange(len(spline.knots)), last)
-    u = np.where(np.arange(len(spline.knots)) > last, 1.0, 0.0)
-    return spline.evaluate(seg, u, order=1), spline.evaluate(seg, u, order=2)
-
-
-def knot_curvature(spline: NaturalSpline) -> np.ndarray:
-    """Signed curvature at each knot (+ turns left); the ends take their neighbour's.
-
-    The natural end condition makes the spline straight at its ends, which is an artefact of
-    the fit, not of the walk.
-    """
-    first, second = knot_derivatives(spline)
-    speed = np.linalg.norm(first, axis=1)
-    cross = first[:, 0] * second[:, 1] - first[:, 1] * second[:, 0]
-    curvature = cross / np.maximum(speed**3, 1e-12)
-    if len(curvature) >= 3:
-        curvature[0], curvature[-1] = curvature[1], curvature[-2]
-    return curvature
-
-
 def lean_offsets(centre: np.ndarray, times: np.ndarray, curvature: np.ndarray, time_s2: float) -> np.ndarray:
     """Signed move along the left normal toward each turn's centre: (h/g)·v²·κ, capped."""
     offset = time_s2 * local_speed(centre, times) ** 2 * curvature
@@ -303,7 +272,8 @@ def _sinc(x: float) -> float:
     return math.sin(x) / x if abs(x) > 1e-9 else 1.0 - x * x / 6.0
 
 
-def _left_normals(tangent: np.ndarray) -> np.ndarray:
+def left_normals(tangent: np.ndarray) -> np.ndarray:
+    """Unit normals turned +90 degrees from each tangent (zero for a zero tangent)."""
     length = np.linalg.norm(tangent, axis=1, keepdims=True)
     unit = tangent / np.where(length > 0.0, length, 1.0)
     return np.stack((-unit[:, 1], unit[:, 0]), axis=1)

@@ -48,19 +48,18 @@ from typing import Any
 import numpy as np
 
 from fwd.analysis.body import (
+    RUN_DUTY_FACTOR,
     BodyModel,
     CentreFit,
     along_circle,
     discrete_curvature,
-    end_tangents,
     duty_factor,
+    end_tangents,
     fit_centre,
     foot_parity,
-    median,
-    knot_curvature,
-    knot_normals,
     lean_offsets,
-    RUN_DUTY_FACTOR,
+    left_normals,
+    median,
 )
 from fwd.analysis.cpa import SignRule, project_footprints
 from fwd.analysis.nearest import nearest_parameters, unit_normals
@@ -580,6 +579,34 @@ def _max_change_deg(old: np.ndarray, new: np.ndarray) -> float:
     """Largest angle between old and new lateral directions, taken as lines (sign-free)."""
     cosine = np.abs(np.einsum("ij,ij->i", old, new))
     return float(np.degrees(np.arccos(np.clip(cosine, 0.0, 1.0))).max())
+
+
+def knot_normals(spline: NaturalSpline) -> np.ndarray:
+    """Unit left normals of the spline at its knots."""
+    return left_normals(knot_derivatives(spline)[0])
+
+
+def knot_derivatives(spline: NaturalSpline) -> tuple[np.ndarray, np.ndarray]:
+    """First and second derivatives (by chord length) at every knot."""
+    last = spline.segments - 1
+    seg = np.minimum(np.arange(len(spline.knots)), last)
+    u = np.where(np.arange(len(spline.knots)) > last, 1.0, 0.0)
+    return spline.evaluate(seg, u, order=1), spline.evaluate(seg, u, order=2)
+
+
+def knot_curvature(spline: NaturalSpline) -> np.ndarray:
+    """Signed curvature at each knot (+ turns left); the ends take their neighbour's.
+
+    The natural end condition makes the spline straight at its ends, which is an artefact of
+    the fit, not of the walk.
+    """
+    first, second = knot_derivatives(spline)
+    speed = np.linalg.norm(first, axis=1)
+    cross = first[:, 0] * second[:, 1] - first[:, 1] * second[:, 0]
+    curvature = cross / np.maximum(speed**3, 1e-12)
+    if len(curvature) >= 3:
+        curvature[0], curvature[-1] = curvature[1], curvature[-2]
+    return curvature
 
 
 def _lean_into_turns(projected: np.ndarray, fixed: np.ndarray, times: np.ndarray, lean_time_s2: float) -> np.ndarray:
