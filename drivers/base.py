@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 from abc import ABC, abstractmethod
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -30,7 +30,11 @@ class DriverStats:
     parse_errors: Counter[str] = field(default_factory=Counter)
     #: frames the daemon could not take in time from a live source (it was overloaded)
     drops: int = 0
+    #: datagrams the kernel dropped before fwd could read them (its receive buffer was full)
+    kernel_drops: int = 0
     last_error: str = ""
+    #: the decoder's counts of what it threw away, by reason (read when the stats are sent)
+    discards: Callable[[], Mapping[str, int]] | None = None
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -38,6 +42,8 @@ class DriverStats:
             "reports": self.reports,
             "parse_errors": dict(self.parse_errors),
             "drops": self.drops,
+            "kernel_drops": self.kernel_drops,
+            "discarded": dict(self.discards()) if self.discards is not None else {},
             "last_error": self.last_error,
         }
 

@@ -191,7 +191,7 @@ class Daemon:
         self._live_poses()
         if self.publisher is not None:
             if self.publisher.heartbeat_due():
-                self.publisher.heartbeat(len(self.slots))
+                self.publisher.heartbeat(len(self.slots), self.device_stats())
 
     def stop(self) -> None:
         self.stop_event.set()
@@ -227,6 +227,10 @@ class Daemon:
             slot.inline = False
             return _DeviceMessage(name, state="closed")
         return None
+
+    def device_stats(self) -> dict[str, dict[str, Any]]:
+        """Every device's counters (frames, drops, discards, errors), as ``device`` messages carry them."""
+        return {name: slot.driver.stats.to_json() for name, slot in self.slots.items() if slot.driver is not None}
 
     def reopen(self, name: str) -> None:
         """Start device ``name`` again with a fresh driver (the service's reconnect).

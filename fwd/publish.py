@@ -41,7 +41,7 @@ class Publisher:
     ) -> None:
         self.endpoint = endpoint
         self.clock = clock
-        self.heartbeat_s = heartbeat_s  # [publish] heartbeat_s: at most this long without a message
+        self.heartbeat_s = heartbeat_s  # [publish] heartbeat_s: a heartbeat this often, however busy
         self._context = context or zmq.Context.instance()
         self._socket = self._context.socket(zmq.XPUB)
         self._socket.setsockopt(zmq.XPUB_VERBOSE, 1)  # see every subscription, even repeated ones
@@ -63,7 +63,7 @@ class Publisher:
         self._cache: dict[bytes, bytes] = {}
         self._topics: dict[tuple[str, str], bytes] = {}
         self._started = clock()
-        self._last_sent = clock()
+        self._last_heartbeat = clock()
 
     @property
     def bound_endpoint(self) -> str:
@@ -84,13 +84,18 @@ class Publisher:
             self._cache[topic] = payload
         return self._send(kind, topic, payload)
 
-    def heartbeat(self, devices: int) -> bool:
+    def heartbeat(self, devices: int, stats: dict[str, dict[str, Any]] | None = None) -> bool:
+        """``stats``: each device's counters, so losses show while they happen."""
         now = self.clock()
-        body = {"t": now, "uptime": now - self._started, "devices": devices}
+        self._last_heartbeat = now
+        body: dict[str, Any] = {"t": now, "uptime": now - self._started, "devices": devices}
+        if stats is not None:
+            body["stats"] = stats
         return self.publish("hb", "fwd", body)
 
     def heartbeat_due(self) -> bool:
-        return self.clock() - self._last_sent >= self.heartbeat_s
+        """Every ``heartbeat_s``, however busy: under load the stats it carries matter most."""
+        return self.clock() - self._last_heartbeat >= self.heartbeat_s
 
     def pump(self, timeout: float = 0.0) -> None:
         """Handle pending subscriptions: replay cached last values to the new subscriber.
@@ -118,7 +123,6 @@ class Publisher:
             self.dropped[kind] += 1
             return False
         self.sent[kind] += 1
-        self._last_sent = self.clock()
         return True
 
     def stats(self) -> dict[str, Any]:

@@ -7,6 +7,9 @@ from __future__ import annotations
 import errno
 import json
 import os
+import socket
+import subprocess
+import sys
 import threading
 from pathlib import Path
 from typing import Any
@@ -14,16 +17,18 @@ from typing import Any
 import pytest
 
 from fwd import daemon as daemon_module
-from fwd.cli.check_config import run as check_config
+from fwd import wire
 from fwd.daemon import Daemon
 from fwd.drivers.base import Driver
 from fwd.drivers.registry import open_driver
 from fwd.drivers.uri import DeviceURI
-from fwd.errors import ConfigError, FwdError
+from fwd.errors import ConfigError
 from fwd.model import Contact, DeviceInfo, Frame
 from fwd.record import RecordingReader, RecordingWriter
-from fwd.service.config import DeviceSettings, load_settings
+from fwd.service.config import DeviceSettings, load_settings, parse_settings
 from fwd.service.devices import ConfiguredDriver
+from fwd.service.supervisor import Service
+from test_service import RECV_TIMEOUT, WALKER, config_text, notify_socket, start, wait_for  # noqa: F401 (fixture)
 
 Event = tuple[str, str, dict[str, Any]]
 RECORD = '{"t":0.1,"contacts":[{"id":1,"x":10,"y":10}]}\n'
@@ -234,3 +239,216 @@ def test_a_step_stops_when_its_time_budget_is_spent() -> None:
     assert (daemon.frames, daemon.busy_steps) == (0, 1)  # the device's "open" alone
     daemon.step(0)
     assert (daemon.frames, daemon.busy_steps) == (1, 2)
+
+
+# -- signals while starting -----------------------------------------------------------
+SIGNAL_SPY = """
+import json, os, signal, sys
+seen = []
+real_signal = signal.signal
+def spy(signum, handler):
+    result = real_signal(signum, handler)
+    if not seen:  # the first handler fwd installs: what was imported by then
+        seen.append(sorted(m for m in ("numpy", "scipy", "sklearn", "zmq") if m in sys.modules))
+    if signum == signal.SIGHUP and len(seen) == 1:  # all are installed (SIGHUP last): signal at once
+        seen.append(True)
+        for name in sys.argv[1].split(","):
+            os.kill(os.getpid(), getattr(signal, name))
+    return result
+signal.signal = spy
+from fwd.cli import main
+status = main(["run", "--device", "sim:?type=walk&count=0&realtime=1", "--publish", "tcp://127.0.0.1:0"])
+print(json.dumps({"status": status, "heavy_before_handlers": seen[0]}))
+"""
+
+
+@pytest.mark.parametrize("signals", ["SIGTERM", "SIGHUP,SIGTERM"])
+def test_signals_while_starting_are_held_and_sigterm_exits_cleanly(signals: str) -> None:
+    result = subprocess.run([sys.executable, "-c", SIGNAL_SPY, signals], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr  # not 143 (SIGTERM) nor 129 (SIGHUP)
+    outcome = json.loads(result.stdout.splitlines()[-1])
+    assert outcome == {"status": 0, "heavy_before_handlers": []}
+    assert "stopped before start" in result.stderr and "READY" not in result.stdout
+
+
+# -- a reload that cannot be applied ---------------------------------------------------
+def test_a_reload_onto_an_endpoint_in_use_keeps_the_running_configuration(
+    tmp_path: Path, notify_socket: tuple[socket.socket, str]
+) -> None:
+    sock, path = notify_socket
+    taken = socket.socket()
+    taken.bind(("127.0.0.1", 0))
+    taken.listen()
+    port = taken.getsockname()[1]
+    config = tmp_path / "fwd.toml"
+    config.write_text(config_text([("a", WALKER.replace("name=walker", "name=a"))]))
+    service = Service(parse_settings(config.read_text(), str(config)), config_file=config, env={"NOTIFY_SOCKET": path})
+    thread = start(service)
+    try:
+        wait_for(sock, lambda m: m.startswith("STATUS=1 device(s): a open"))
+        running = service.publisher
+        endpoint = running.bound_endpoint
+        busy = config_text([("b", WALKER.replace("name=walker", "name=b"))]).replace(
+            "tcp://127.0.0.1:0", f"tcp://127.0.0.1:{port}")
+        config.write_text(busy)
+        service.reload_event.set()
+        seen = wait_for(sock, lambda m: m.startswith("READY=1"))
+        assert any(m.startswith("RELOADING=1") for m in seen)
+        assert wait_for(sock, lambda m: m.startswith("STATUS="))[-1].startswith("STATUS=1 device(s): a open")
+        assert service.reloads == 0 and service.publisher is running and running.bound_endpoint == endpoint
+        assert thread.is_alive()
+    finally:
+        service.stop()
+        thread.join(RECV_TIMEOUT)
+        taken.close()
+    assert not thread.is_alive()
+
+
+def test_a_source_faster_than_the_pipeline_does_not_stop_the_pings_or_the_heartbeat(
+    notify_socket: tuple[socket.socket, str]
+) -> None:
+    sock, path = notify_socket
+    fast = "sim:?type=walk&count=0&realtime=0&name=fast"
+    service = Service(parse_settings(config_text([("fast", fast)]), "t.toml"),
+                      env={"NOTIFY_SOCKET": path, "WATCHDOG_USEC": "100000"})
+    thread = start(service)
+    try:
+        wait_for(sock, lambda m: m.startswith("READY=1"))
+        for _ in range(30):  # each ping is half the watchdog interval after the one before
+            wait_for(sock, lambda m: m == "WATCHDOG=1")
+        wait_for(sock, lambda m: m.startswith("STATUS=1 device(s): fast open"))
+        assert service.publisher.sent["hb"] >= 1  # 30 pings span more than the heartbeat interval
+        assert service.daemon.busy_steps > 0  # it was overloaded all along
+    finally:
+        service.stop()
+        thread.join(RECV_TIMEOUT)
+    assert not thread.is_alive()  # and it stopped when told
+
+
+# -- losses nobody saw ------------------------------------------------------------------
+linux_only = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="SO_RXQ_OVFL is Linux's")
+
+
+def flood_udp(port: int, packets: list[bytes]) -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sender:
+        for packet in packets:
+            sender.sendto(packet, ("127.0.0.1", port))  # loopback delivers (or drops) at once
+
+
+def tiny_udp_socket() -> socket.socket:
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1)  # the kernel's minimum: a few datagrams
+    sock.bind(("127.0.0.1", 0))
+    return sock
+
+
+@linux_only
+def test_kernel_receive_drops_are_counted_and_every_discard_class_is_in_the_device_stats() -> None:
+    from test_tuio_wire import tuio2_frame
+
+    from fwd.drivers.tuio.decoder import MAX_SOURCES
+    from fwd.drivers.tuio.driver import TuioDriver
+
+    sock = tiny_udp_socket()
+    driver = TuioDriver(DeviceURI.parse("tuio:udp://127.0.0.1:0?release_timeout=1000"), sock=sock)  # no releases
+    with driver:
+        port = sock.getsockname()[1]
+        # every source holds a contact, so none can be forgotten for the one past the limit
+        frames = [tuio2_frame(1, {1: (0.5, 0.5)}, source=f"s{n}") for n in range(MAX_SOURCES + 1)]
+        received = 0
+        for frame in frames:
+            flood_udp(port, [frame])
+            received += driver.read(1.0) is not None  # read one by one: nothing lost yet
+        flood_udp(port, frames[:1] * 500)  # now far more than the buffer holds, unread
+        before = -1
+        while driver.stats.reports != before:  # read what the buffer kept
+            before = driver.stats.reports
+            driver.read(0.2)
+        # a datagram carries the drop count as of its arrival: the next one tells of the flood
+        flood_udp(port, [tuio2_frame(2, {1: (0.5, 0.5)}, source="s0")])
+        assert driver.read(5.0) is not None
+        stats = driver.stats.to_json()
+    assert received == MAX_SOURCES  # the last source was one too many
+    assert stats["discarded"] == {"too_many_sources": 1}
+    assert 0 < stats["kernel_drops"] < 500 and stats["kernel_drops"] + stats["reports"] == len(frames) + 501
+    sock.close()
+
+
+def test_the_heartbeat_carries_every_devices_stats() -> None:
+    import zmq
+
+    from fwd.publish import Publisher
+
+    context = zmq.Context()
+    try:
+        publisher = Publisher("inproc://hb-stats", context=context, clock=Clock(tick=10.0))  # always due
+        sub = context.socket(zmq.SUB)
+        sub.setsockopt(zmq.SUBSCRIBE, b"fwd.v1.hb")
+        sub.connect("inproc://hb-stats")
+        while publisher.subscriptions == 0:
+            publisher.pump(timeout=0.1)
+        daemon = Daemon(["sim:?type=walk&count=1&name=walker"], publisher)
+        daemon.start()
+        daemon.run(seconds=60)
+        daemon.step(0)
+        assert sub.poll(10_000)
+        body = json.loads(sub.recv_multipart()[1])
+        assert wire.validate("hb", body) == []
+        walker = body["stats"]["walker"]
+        assert walker["frames"] > 0 and {"drops", "kernel_drops", "discarded", "parse_errors"} <= set(walker)
+        sub.close(0)
+        publisher.close()
+    finally:
+        context.term()
+
+
+def test_diag_names_kernel_drops() -> None:
+    from fwd.service.diag import Diagnostics, verdicts
+
+    diagnostics = Diagnostics()
+    diagnostics.add_frame(Frame(0.0, "d", (Contact(1, 0.0, 1.0, 1.0),)))
+    diagnostics.add_frame(Frame(0.01, "d", (Contact(1, 0.01, 1.0, 1.0),)))
+    found = [v.text for v in verdicts(diagnostics.report(decoder={"kernel_drops": 7}))]
+    assert any(text.startswith("the kernel dropped 7 datagram(s)") for text in found)
+
+
+# -- TCP TUIO that keeps sending junk --------------------------------------------------
+def test_a_tcp_tuio_server_sending_junk_is_reconnected_with_backoff_and_said_so(
+    notify_socket: tuple[socket.socket, str]
+) -> None:
+    sock, path = notify_socket
+    server = socket.create_server(("127.0.0.1", 0))
+    connections: list[socket.socket] = []
+
+    def serve() -> None:
+        while True:
+            try:
+                connection, _ = server.accept()
+            except OSError:
+                return
+            connections.append(connection)
+            connection.sendall(b"\x7f\xff\xff\xff junk")  # a length prefix no TUIO packet has
+
+    threading.Thread(target=serve, daemon=True).start()
+    events: list[dict[str, Any]] = []
+    uri = f"tuio:tcp://127.0.0.1:{server.getsockname()[1]}"
+    text = config_text([("tcp", uri)], "reconnect_initial_s = 0.05\nreconnect_max_s = 0.2\n")
+    service = Service(parse_settings(text, "t.toml"), env={"NOTIFY_SOCKET": path},
+                      on_event=lambda k, d, b: events.append(b) if k == "device" else None)
+    thread = start(service)
+    try:
+        wait_for(sock, lambda m: "tcp retrying (4)" in m)
+    finally:
+        service.stop()
+        thread.join(RECV_TIMEOUT)
+        server.close()
+    attempts = service.backoffs["tcp"].failures
+    assert len(connections) <= attempts + 1  # one connection per attempt, no storm in between
+    states = [b["state"] for b in events]
+    assert states[:3] == ["open", "lost", "retrying"]
+    lost = next(b for b in events if b["state"] == "lost")
+    assert "out of sync" in lost["error"] and lost["stats"]["parse_errors"] == {"tcp_framing": 1}
+    delays = [b["retry_in_s"] for b in events if b["state"] == "retrying"]
+    assert delays[0] < delays[-1]  # backing off
+    for connection in connections:
+        connection.close()

@@ -136,21 +136,19 @@ def test_tcp_length_prefixed_frames_decode(tcp_server: socket.socket) -> None:
             driver.read(2.0)
 
 
-def test_tcp_desynchronised_stream_is_counted_and_reconnected(tcp_server: socket.socket) -> None:
+def test_tcp_desynchronised_stream_is_counted_and_the_connection_lost(tcp_server: socket.socket) -> None:
     port = tcp_server.getsockname()[1]
     with open_driver(f"tuio:tcp://127.0.0.1:{port}") as driver:
         first, _ = tcp_server.accept()
-        first.sendall(b"\x7f\xff\xff\xff garbage")
-        for _ in range(20):  # the bad prefix arrives, is counted, the driver reconnects
-            assert driver.read(0.1) is None
-            if driver.stats.parse_errors:
-                break
+        with first:
+            first.sendall(b"\x7f\xff\xff\xff garbage")
+            with pytest.raises(DeviceGone, match="out of sync"):
+                for _ in range(200):  # bounded: the bad prefix arrives, is counted, the connection is lost
+                    assert driver.read(0.1) is None
         assert driver.stats.parse_errors["tcp_framing"] == 1
-        second, _ = tcp_server.accept()  # the driver connected again
-        with first, second:
-            second.sendall(frame_tcp_packet(tuio1_frame(1, {1: (0.5, 0.5)}, source="again")))
-            frame = driver.read(2.0)
-        assert frame is not None and frame.device == "tuio-again"
+        tcp_server.setblocking(False)
+        with pytest.raises(BlockingIOError):
+            tcp_server.accept()  # reconnecting is the service's (with backoff), not the driver's
 
 
 # -- the driver contract, fed by a loopback sender thread ------------------------------------

@@ -28,6 +28,9 @@ MAX_CONTACTS = 32
 #: sources tracked at once; idle ones are forgotten first when a new one appears
 MAX_SOURCES = 64
 _NOT_ID_CHARS = re.compile(r"[^A-Za-z0-9_-]+")
+#: the counters that count input thrown away (the others count repairs and events)
+DISCARDS = ("late_frames", "too_many_sources", "too_many_contacts", "filtered_sources", "out_of_range",
+            "duplicate_ids", "ignored_profiles")
 
 
 class TuioDecoder:
@@ -59,6 +62,10 @@ class TuioDecoder:
         self.on_error = on_error
         self.counters: Counter[str] = Counter()
         self._streams: dict[tuple[str, str], SourceStream] = {}
+
+    def discards(self) -> dict[str, int]:
+        """What was thrown away, by reason (only the reasons that happened)."""
+        return {key: self.counters[key] for key in DISCARDS if self.counters[key]}
 
     @property
     def devices(self) -> list[str]:

@@ -19,7 +19,7 @@ from fwd.drivers.tuio.decoder import DEFAULT_RELEASE_TIMEOUT, MAX_CONTACTS, Tuio
 from fwd.drivers.tuio.osc import TuioDatagramError
 from fwd.drivers.tuio.transport import TcpTransport, Transport, UdpTransport
 from fwd.drivers.uri import DeviceURI, boolean, positive, take_params
-from fwd.errors import InvalidURI, ParseError
+from fwd.errors import DeviceGone, InvalidURI, ParseError
 from fwd.model import DeviceInfo, Frame
 
 DEFAULT_HOST = "127.0.0.1"
@@ -83,6 +83,7 @@ class TuioDriver(Driver):
         self.transport_kind, host, port = parse_endpoint(uri)
         self.decoder_params = decoder_params(uri)
         self.decoder = TuioDecoder(**self.decoder_params, on_error=self._count_error)
+        self.stats.discards = self.decoder.discards
         self._transport: Transport = (
             TcpTransport(host, port, sock) if self.transport_kind == "tcp" else UdpTransport(host, port, sock)
         )
@@ -139,11 +140,13 @@ class TuioDriver(Driver):
     def _receive(self, wait: float) -> None:
         try:
             data = self._transport.receive(wait)
-        except TuioDatagramError as error:  # TCP stream out of sync: count, reconnect
+        except TuioDatagramError as error:
+            # a TCP stream out of sync cannot be trusted again: the connection is lost, and the
+            # service reconnects with backoff and says so (a server that keeps sending junk
+            # must not be hammered with connections)
             self._count_error(error)
-            if isinstance(self._transport, TcpTransport):
-                self._transport.reconnect()
-            return
+            raise DeviceGone(f"{self.uri.text}: {error}") from None
+        self.stats.kernel_drops = self._transport.kernel_drops
         if data is None:
             return
         t = self.clock()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import socket
 import struct
+import sys
 from collections import deque
 from typing import Protocol
 
@@ -15,11 +16,19 @@ UDP_BUFFER = 65536
 #: a TCP length prefix above this is a desynchronised stream, not a TUIO packet
 MAX_TCP_PACKET = 1 << 20
 _LENGTH = struct.Struct(">i")
+#: Linux: every datagram carries, as ancillary data, how many the socket has dropped so far
+SO_RXQ_OVFL = getattr(socket, "SO_RXQ_OVFL", 40)
+_DROP_COUNT = struct.Struct("=I")
 
 
 class Transport(Protocol):
     @property
     def address(self) -> tuple[str, int]: ...
+
+    @property
+    def kernel_drops(self) -> int:
+        """Packets the kernel dropped before they were read (0 where it does not tell)."""
+        ...
 
     def open(self) -> None: ...
 
@@ -71,6 +80,8 @@ class UdpTransport:
     def __init__(self, host: str, port: int, sock: socket.socket | None = None) -> None:
         self._host, self._port = host, port
         self._sock = sock
+        self._ancillary = 0  # room for the drop count, once the kernel agreed to send it
+        self.kernel_drops = 0
 
     @property
     def address(self) -> tuple[str, int]:
@@ -80,16 +91,25 @@ class UdpTransport:
         return self._host, self._port
 
     def open(self) -> None:
-        if self._sock is not None:
+        if self._sock is None:
+            family = socket.AF_INET6 if ":" in self._host else socket.AF_INET
+            sock = socket.socket(family, socket.SOCK_DGRAM)
+            try:
+                sock.bind((self._host, self._port))
+            except OSError as exc:
+                sock.close()
+                raise DriverError(f"cannot listen for TUIO on udp://{self._host}:{self._port}: {exc}") from exc
+            self._sock = sock
+        self._count_kernel_drops(self._sock)
+
+    def _count_kernel_drops(self, sock: socket.socket) -> None:
+        if not sys.platform.startswith("linux"):
             return
-        family = socket.AF_INET6 if ":" in self._host else socket.AF_INET
-        sock = socket.socket(family, socket.SOCK_DGRAM)
         try:
-            sock.bind((self._host, self._port))
-        except OSError as exc:
-            sock.close()
-            raise DriverError(f"cannot listen for TUIO on udp://{self._host}:{self._port}: {exc}") from exc
-        self._sock = sock
+            sock.setsockopt(socket.SOL_SOCKET, SO_RXQ_OVFL, 1)
+        except OSError:
+            return  # an old kernel: drops stay unknown
+        self._ancillary = socket.CMSG_SPACE(_DROP_COUNT.size)
 
     def close(self) -> None:
         if self._sock is not None:
@@ -100,11 +120,17 @@ class UdpTransport:
         assert sock is not None, "open() first"
         _set_timeout(sock, timeout)  # the read itself waits: no readiness check before it
         try:
-            return sock.recv(UDP_BUFFER)
+            if not self._ancillary:
+                return sock.recv(UDP_BUFFER)
+            data, ancillary, _, _ = sock.recvmsg(UDP_BUFFER, self._ancillary)
         except (TimeoutError, BlockingIOError, InterruptedError):
             return None
         except ConnectionRefusedError:  # ICMP from an earlier send on this socket; harmless
             return None
+        for level, kind, value in ancillary:
+            if level == socket.SOL_SOCKET and kind == SO_RXQ_OVFL and len(value) >= _DROP_COUNT.size:
+                self.kernel_drops = _DROP_COUNT.unpack_from(value)[0]  # the socket's total so far
+        return data
 
 
 class TcpTransport:
@@ -123,6 +149,10 @@ class TcpTransport:
     def address(self) -> tuple[str, int]:
         return self._host, self._port
 
+    @property
+    def kernel_drops(self) -> int:
+        return 0  # TCP loses nothing: a slow reader slows the sender down
+
     def open(self) -> None:
         if self._sock is not None:
             return
@@ -137,11 +167,6 @@ class TcpTransport:
             self._sock = None
         self._stream = LengthPrefixedStream()
         self._packets.clear()
-
-    def reconnect(self) -> None:
-        """After a framing error the stream cannot be trusted: start a fresh connection."""
-        self.close()
-        self.open()
 
     def receive(self, timeout: float | None) -> bytes | None:
         if self._packets:

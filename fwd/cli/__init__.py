@@ -45,6 +45,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    if (sys.argv[1:] if argv is None else list(argv))[:1] == ["run"]:
+        from fwd.service import signals
+
+        signals.hold()  # before the heavy imports: a service manager may signal at any time
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):

@@ -101,6 +101,8 @@ def diagnose(driver: Driver, seconds: float | None, poll: float = 0.25) -> tuple
             if time.monotonic() - started >= live_limit and not _is_recording(driver):
                 break
         facts = decoder_facts(driver) or (observer.facts() if observer is not None else {})
+        if driver.stats.kernel_drops:
+            facts["kernel_drops"] = driver.stats.kernel_drops
         report = diagnostics.report(driver.stats.parse_errors, driver.stats.drops, facts)
     return diagnostics, report
 

@@ -393,6 +393,9 @@ def verdicts(report: DiagReport) -> list[Verdict]:
         add("problem", f"{report.out_of_order_frames} frame(s) out of time order")
     if report.driver_drops:
         add("problem", f"the driver dropped {report.driver_drops} late or out-of-sequence frame(s)")
+    if report.decoder.get("kernel_drops"):
+        add("problem", f"the kernel dropped {report.decoder['kernel_drops']} datagram(s) before fwd read them "
+                       "(its receive buffer was full: the sender is faster than fwd reads, or the host is busy)")
     for key in ("scan_time_gaps", "fseq_gaps"):
         if report.decoder.get(key):
             add("problem", f"{report.decoder[key]} {key.replace('_', ' ')} (frames the device made but fwd never saw)")

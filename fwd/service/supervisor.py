@@ -34,6 +34,7 @@ from fwd.errors import ConfigError, FwdError
 from fwd.model import DeviceInfo
 from fwd.publish import Publisher
 from fwd.segment import SegmenterOptions
+from fwd.service import signals as held_signals
 from fwd.service.backoff import Backoff
 from fwd.service.config import DeviceSettings, PublishSettings, Settings, load_settings, require_devices
 from fwd.service.devices import DriverFactory, configured_driver_factory
@@ -113,6 +114,11 @@ def _authenticate_clients(folder: Path) -> None:
     _authenticator.configure_curve(domain="*", location=str(folder))
 
 
+def _any_port(endpoint: str) -> bool:
+    """``tcp://HOST:*`` / ``:0`` bind a free port each time: never in use by the old socket."""
+    return endpoint.startswith("tcp://") and endpoint.rsplit(":", 1)[-1] in ("*", "0")
+
+
 def warm_up(hook: PerformanceHook) -> None:
     """Analyse one simulated performance before READY=1.
 
@@ -184,6 +190,11 @@ class Service:
         signal.signal(signal.SIGTERM, self._on_stop_signal)
         signal.signal(signal.SIGINT, self._on_stop_signal)
         signal.signal(signal.SIGHUP, self._on_reload_signal)
+        for signum in held_signals.take():  # arrived while starting
+            if signum == signal.SIGHUP:
+                log.info("SIGHUP while starting: the configuration was just read, nothing to reload")
+            else:
+                self.stop_event.set()
 
     def _on_stop_signal(self, signum: int, frame: FrameType | None) -> None:
         self.stop_event.set()
@@ -197,10 +208,14 @@ class Service:
     # -- the loop ------------------------------------------------------------------
     def run(self, seconds: float | None = None) -> int:
         require_devices(self.settings)
+        if self.stop_event.is_set():  # told to stop while starting: nothing was started yet
+            log.info("stopped before start")
+            self.notifier.close()
+            return 0
         self.publisher = self.make_publisher(self.settings.publish)
         try:
             hook = self._make_hook(self.settings)
-            if hook is not None:
+            if hook is not None and not self.stop_event.is_set():
                 warm_up(hook)
             self.daemon = self._start_daemon(self.settings, hook)
             log.info("publishing on %s; %d device(s)", self.publisher.bound_endpoint, len(self.daemon.slots))
@@ -351,7 +366,8 @@ class Service:
 
     # -- reload and status ---------------------------------------------------------
     def _reload(self) -> None:
-        """SIGHUP: re-read the file; a broken file keeps the running configuration."""
+        """SIGHUP: re-read the file. A reload that cannot be applied (a broken file, an
+        endpoint in use, a model that does not load) keeps the running configuration."""
         self.reload_event.clear()
         if self.config_file is None:
             log.warning("SIGHUP: no configuration file to reload (devices came from the command line)")
@@ -360,20 +376,45 @@ class Service:
         try:
             settings = self._with_extra_devices(load_settings(self.config_file), self.extra_devices)
             hook = self._make_hook(settings)  # e.g. a model file that does not load
+            publisher = self._bind_new_publisher(settings.publish)
         except FwdError as exc:
             log.error("reload failed, keeping the running configuration: %s", exc)
             self.notifier.ready(self.status_text())
             return
         self._stop_daemon("reload")
-        if settings.publish != self.settings.publish:
+        if publisher is not None:
             assert self.publisher is not None
             self.publisher.close()
-            self.publisher = self.make_publisher(settings.publish)
-        self.settings = settings
-        self.daemon = self._start_daemon(settings, hook)
+            self.publisher = publisher
+        old_settings, self.settings = self.settings, settings
+        try:
+            self.daemon = self._start_daemon(settings, hook)
+        except FwdError as exc:  # the old devices are closed already: start them again
+            log.error("reload failed, back to the running configuration: %s", exc)
+            self.settings = old_settings
+            self.daemon = self._start_daemon(old_settings, self._make_hook(old_settings))
+            self.notifier.ready(self.status_text())
+            return
         self.reloads += 1
         log.info("reloaded %s: %d device(s)", self.config_file, len(self.daemon.slots))
         self.notifier.ready(self.status_text())
+
+    def _bind_new_publisher(self, publish: PublishSettings) -> Publisher | None:
+        """The publisher for changed settings, bound while the old one still runs (None if
+        unchanged). The same endpoint cannot be bound twice: then the old one gives way,
+        and comes back if the new one fails."""
+        assert self.publisher is not None
+        current = self.settings.publish
+        if publish == current:
+            return None
+        if publish.endpoint != current.endpoint or _any_port(publish.endpoint):
+            return self.make_publisher(publish)
+        self.publisher.close()
+        try:
+            return self.make_publisher(publish)
+        except FwdError:
+            self.publisher = self.make_publisher(current)
+            raise
 
     def _refresh_status(self) -> None:
         now = self.clock()
