@@ -70,6 +70,14 @@ def test_unit_has_the_service_contract() -> None:
     assert options["ExecReload"] == ["/bin/kill -HUP $MAINPID"]
 
 
+def test_unit_bounds_memory_and_tasks() -> None:
+    options = unit_options()
+    mib = {key: int(re.fullmatch(r"(\d+)M", options[key][0]).group(1)) for key in ("MemoryHigh", "MemoryMax")}
+    assert 256 <= mib["MemoryHigh"] < mib["MemoryMax"] <= 1024  # room for the scientific stack, not for a leak
+    assert 32 <= int(options["TasksMax"][0]) <= 256
+    assert "OPENBLAS_NUM_THREADS=1" in options["Environment"][0].split()  # else BLAS starts a thread per core
+
+
 RULE = re.compile(
     r'SUBSYSTEM=="hidraw", KERNELS=="\*:([0-9A-F]{4}):([0-9A-F]{4})\.\*", GROUP="fwd", MODE="0660"'
 )
