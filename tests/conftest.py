@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -16,3 +18,15 @@ def corpus() -> Path:
     if not CORPUS.is_dir():
         pytest.skip(f"shared corpus not found at {CORPUS} (it lives beside the repository)")
     return CORPUS
+
+
+@pytest.fixture
+def zmq_context() -> Iterator[Any]:
+    """A ZeroMQ context destroyed (every socket closed, linger 0) however the test ends: a
+    context left to the garbage collector blocks its finalizer in zmq_ctx_term while any
+    of its sockets is open, and pytest hangs there instead of reporting the failure."""
+    import zmq
+
+    context = zmq.Context()
+    yield context
+    context.destroy(linger=0)

@@ -51,8 +51,8 @@ def check(messages: list[tuple[str, dict]]) -> None:
         assert wire.validate(kind, body) == [], (kind, body)
 
 
-def test_early_and_late_subscribers_get_valid_messages() -> None:
-    context = zmq.Context()
+def test_early_and_late_subscribers_get_valid_messages(zmq_context: zmq.Context) -> None:
+    context = zmq_context
     publisher = Publisher("tcp://127.0.0.1:*", context=context)
     endpoint = publisher.bound_endpoint
     early = subscriber(context, endpoint)
@@ -84,16 +84,14 @@ def test_early_and_late_subscribers_get_valid_messages() -> None:
     check(late_got)
     last_perf = [b for k, b in late_got if k == "performance"][-1]
     assert last_perf["state"] == "end" and last_perf["performance"] == ends[-1]["performance"]
-    early.close(); late.close(); publisher.close(); context.term()
 
 
-def test_a_subscriber_that_reads_nothing_does_not_slow_the_pipeline() -> None:
+def test_a_subscriber_that_reads_nothing_does_not_slow_the_pipeline(zmq_context: zmq.Context) -> None:
     # inproc, not tcp: a TCP connection buffers megabytes in the kernel, so whether anything is
     # dropped would depend on how fast that machine's io thread is. Over inproc the queue between
     # the two sockets is exactly the two high-water marks, so the stuck reader must lose messages.
-    context = zmq.Context()
-    publisher = Publisher("inproc://stuck-reader", context=context, high_water_mark=50)
-    stuck = context.socket(zmq.SUB)
+    publisher = Publisher("inproc://stuck-reader", context=zmq_context, high_water_mark=50)
+    stuck = zmq_context.socket(zmq.SUB)
     stuck.setsockopt(zmq.RCVHWM, 10)
     stuck.setsockopt(zmq.SUBSCRIBE, b"")
     stuck.connect(publisher.bound_endpoint)
@@ -104,17 +102,19 @@ def test_a_subscriber_that_reads_nothing_does_not_slow_the_pipeline() -> None:
     driver = next(iter(daemon.slots.values())).driver
     assert daemon.frames == driver.stats.frames > 2000  # every frame was processed
     assert daemon.performances == 40
+    # the publisher never waited: each message was handed over or refused at once, and counted
     published = sum(publisher.sent.values()) + sum(publisher.dropped.values())
     assert published > 3000
     received = drain(stuck, 200)  # the reader wakes once: what its queue held, then sleeps again
-    assert len(received) < published  # the stuck reader lost messages; the pipeline did not wait for it
+    # what ZeroMQ kept for the stuck reader is bounded by the high-water marks, not by the stream
+    assert 0 < len(received) <= 50 + 10 < published
     more = Daemon(["sim:?type=run&count=2&seed=2"], publisher)  # the same topics, later
     more.start()
     more.run(seconds=60)
     received += drain(stuck, 200)
     contact_seqs = [b["seq"] for k, b in received if k == "contact"]
-    assert contact_seqs and max(contact_seqs) > len(contact_seqs)  # it sees the gaps in seq
-    stuck.close(linger=0); publisher.close(); context.term()
+    assert contact_seqs == sorted(contact_seqs) and contact_seqs[0] == 1  # the oldest first, in order
+    assert max(contact_seqs) > len(contact_seqs)  # it sees the gaps in seq
 
 
 def test_bind_failure_is_a_clear_error() -> None:
@@ -161,7 +161,7 @@ def test_listen_without_publisher_fails_in_one_line() -> None:
     port = _free_port()
     result = subprocess.run(
         [sys.executable, "-m", "fwd", "listen", f"tcp://127.0.0.1:{port}", "--connect-timeout", "0.5"],
-        capture_output=True, text=True, timeout=20,
+        capture_output=True, text=True, timeout=180,  # a bound for a loaded machine; starting takes seconds
     )
     assert result.returncode == 1
     assert result.stderr.strip().splitlines() == [

@@ -84,6 +84,17 @@ def test_ready_status_watchdog_stopping(notify_socket: tuple[socket.socket, str]
     assert not thread.is_alive()
 
 
+class ManualClock:
+    """Host time for the service that moves only when the test moves it (thread-safe enough:
+    one float, written by the test, read by the service)."""
+
+    def __init__(self) -> None:
+        self.now = 1000.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
 def test_a_wedged_pipeline_stops_the_watchdog_pings(notify_socket: tuple[socket.socket, str]) -> None:
     sock, path = notify_socket
     wedge, wedged, release = threading.Event(), threading.Event(), threading.Event()
@@ -93,26 +104,29 @@ def test_a_wedged_pipeline_stops_the_watchdog_pings(notify_socket: tuple[socket.
             wedged.set()
             release.wait(RECV_TIMEOUT)  # a pipeline stage that hangs
 
+    clock = ManualClock()  # a ping is due only when the test moves the clock past the interval
     settings = parse_settings(config_text([("walker", WALKER)]), "test.toml")
-    service = Service(settings, env={"NOTIFY_SOCKET": path, "WATCHDOG_USEC": "100000"}, on_event=stage)
+    service = Service(settings, env={"NOTIFY_SOCKET": path, "WATCHDOG_USEC": "100000"}, on_event=stage, clock=clock)
     thread = start(service)
-    wait_for(sock, lambda m: m == "WATCHDOG=1")
-    wait_for(sock, lambda m: m == "WATCHDOG=1")  # pinging steadily
+    wait_for(sock, lambda m: m == "WATCHDOG=1")  # the first pass pings
+    clock.now += 0.06
+    wait_for(sock, lambda m: m == "WATCHDOG=1")  # and the next once the interval has passed
+    pings = service.pinger.pings
     wedge.set()
     assert wedged.wait(RECV_TIMEOUT)
-    sock.settimeout(0.05)
-    try:  # drain what was sent before the wedge
-        while True:
-            sock.recv(4096)
+    clock.now += 1.0  # twenty ping intervals: a loop that still worked would ping now
+    sock.settimeout(0.5)
+    try:
+        while True:  # nothing but what the wedged pass had sent before it hung (a STATUS at most)
+            assert sock.recv(4096).decode() != "WATCHDOG=1"
     except TimeoutError:
         pass
-    sock.settimeout(0.5)  # ten ping intervals
-    with pytest.raises(TimeoutError):
-        sock.recv(4096)
+    assert service.pinger.pings == pings  # the loop, wedged, never asked for a ping
     wedge.clear()
     release.set()
     sock.settimeout(RECV_TIMEOUT)
     wait_for(sock, lambda m: m == "WATCHDOG=1")  # unwedged: pings resume
+    assert service.pinger.pings == pings + 1
     service.stop()
     thread.join(RECV_TIMEOUT)
 

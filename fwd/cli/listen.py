@@ -54,6 +54,14 @@ def run(args: argparse.Namespace) -> int:
     socket = context.socket(zmq.SUB)
     socket.setsockopt(zmq.LINGER, 0)
     monitor = socket.get_monitor_socket(zmq.EVENT_CONNECTED)
+    try:  # both sockets closed on every way out: an open one makes the exit wait in zmq_ctx_term
+        return _listen(socket, monitor, args, stop)
+    finally:
+        monitor.close(0)
+        socket.close(0)
+
+
+def _listen(socket: zmq.Socket, monitor: zmq.Socket, args: argparse.Namespace, stop: StopFlag) -> int:
     try:
         socket.connect(args.endpoint)
     except zmq.ZMQError as exc:
@@ -69,7 +77,6 @@ def run(args: argparse.Namespace) -> int:
             continue
         topic, payload = socket.recv_multipart()
         problems += show(topic, payload, args, last_seq)
-    socket.close()
     return 1 if args.check and problems else 0
 
 
