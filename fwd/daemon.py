@@ -131,6 +131,8 @@ class Daemon:
         self.loop_iterations = 0
         #: steps that ended on their bound with messages still waiting (the loop is overloaded)
         self.busy_steps = 0
+        #: frames of sources that can wait still queued when the daemon stopped, left unprocessed
+        self.left_unread = 0
 
     # -- lifecycle ---------------------------------------------------------------------
     def start(self) -> None:
@@ -279,7 +281,7 @@ class Daemon:
         for slot in self.slots.values():
             if slot.thread is not None:
                 slot.thread.join(timeout=1.0)
-        self._handle_waiting()
+        self._handle_waiting(stopping=True)
         for name, slot in self.slots.items():
             self._finish(name, slot, cause)
             if slot.driver is not None:
@@ -342,9 +344,18 @@ class Daemon:
         return True
 
     # -- main thread -------------------------------------------------------------------
-    def _handle_waiting(self) -> None:
+    def _handle_waiting(self, stopping: bool = False) -> None:
+        """Everything still queued. ``stopping``: frames of sources that can wait are left
+        (as if never read: a recording or the simulator loses nothing real), so stopping
+        does not first work off a fast source's whole backlog; a live source's are real input."""
         while not self._inbox.empty():
-            self._handle(self._inbox.get_nowait())
+            message = self._inbox.get_nowait()
+            slot = self.slots[message.device]
+            if stopping and message.frame is not None and slot.driver is not None and slot.driver.can_wait:
+                slot.backlog.release()
+                self.left_unread += 1
+                continue
+            self._handle(message)
 
     def _handle(self, message: _DeviceMessage) -> None:
         slot = self.slots[message.device]

@@ -229,8 +229,28 @@ def test_a_source_that_can_wait_is_slowed_down_and_loses_nothing() -> None:
     driver = daemon.slots["fast"].driver
     daemon.stop()
     daemon.shutdown()
-    assert driver.stats.drops == 0 and daemon.frames == driver.stats.frames
+    assert driver.stats.drops == 0 and daemon.frames + daemon.left_unread == driver.stats.frames
     assert daemon.frames <= 20 * daemon_module.STEP_MESSAGES
+    assert daemon.left_unread <= daemon_module.DEVICE_BACKLOG
+
+
+class PatientHose(Firehose):
+    """The same burst from a source that can wait (a recording read as fast as it goes)."""
+
+    @property
+    def can_wait(self) -> bool:
+        return True
+
+
+def test_stopping_leaves_a_waiting_sources_backlog_unread() -> None:
+    hose = PatientHose(DeviceURI.parse("firehose:"), total=3000)
+    daemon = Daemon(["firehose:"], None, driver_factory=lambda u: hose, clock=Clock())
+    daemon.start()
+    while hose.made <= daemon_module.DEVICE_BACKLOG:  # the reader fills the backlog, then waits
+        threading.Event().wait(0.01)
+    daemon.shutdown()
+    assert hose.stats.drops == 0 and daemon.frames == 0  # nothing lost, nothing worked off
+    assert daemon.left_unread == daemon_module.DEVICE_BACKLOG and hose.made == daemon_module.DEVICE_BACKLOG + 1
 
 
 def test_a_step_stops_when_its_time_budget_is_spent() -> None:
@@ -374,32 +394,28 @@ def test_kernel_receive_drops_are_counted_and_every_discard_class_is_in_the_devi
     sock.close()
 
 
-def test_the_heartbeat_carries_every_devices_stats() -> None:
+def test_the_heartbeat_carries_every_devices_stats(zmq_context: Any) -> None:
     import zmq
 
     from fwd.publish import Publisher
 
-    context = zmq.Context()
-    try:
-        publisher = Publisher("inproc://hb-stats", context=context, clock=Clock(tick=10.0))  # always due
-        sub = context.socket(zmq.SUB)
-        sub.setsockopt(zmq.SUBSCRIBE, b"fwd.v1.hb")
-        sub.connect("inproc://hb-stats")
-        while publisher.subscriptions == 0:
-            publisher.pump(timeout=0.1)
-        daemon = Daemon(["sim:?type=walk&count=1&name=walker"], publisher)
-        daemon.start()
-        daemon.run(seconds=60)
-        daemon.step(0)
-        assert sub.poll(10_000)
-        body = json.loads(sub.recv_multipart()[1])
-        assert wire.validate("hb", body) == []
-        walker = body["stats"]["walker"]
-        assert walker["frames"] > 0 and {"drops", "kernel_drops", "discarded", "parse_errors"} <= set(walker)
-        sub.close(0)
-        publisher.close()
-    finally:
-        context.term()
+    publisher = Publisher("inproc://hb-stats", context=zmq_context, clock=Clock(tick=10.0))  # always due
+    sub = zmq_context.socket(zmq.SUB)
+    sub.setsockopt(zmq.SUBSCRIBE, b"fwd.v1.hb")
+    sub.connect("inproc://hb-stats")
+    while publisher.subscriptions == 0:
+        publisher.pump(timeout=0.1)
+    daemon = Daemon(["sim:?type=walk&count=1&name=walker"], publisher)
+    daemon.start()
+    daemon.run(seconds=60)
+    daemon.step(0)  # after the end: this heartbeat has all the frames
+    beats = []
+    while sub.poll(1000):
+        beats.append(json.loads(sub.recv_multipart()[1]))
+    assert beats and all(wire.validate("hb", body) == [] for body in beats)
+    walker = beats[-1]["stats"]["walker"]
+    assert walker["frames"] == daemon.frames > 0
+    assert {"drops", "kernel_drops", "discarded", "parse_errors"} <= set(walker)
 
 
 def test_diag_names_kernel_drops() -> None:
