@@ -177,6 +177,6 @@ def test_path_on_a_directory_says_so(tmp_path: Path, capsys) -> None:
 
 @pytest.mark.parametrize("address", ["127.0.0.1:99999", "127.0.0.1:-1", "127.0.0.1:http"])
 def test_view_refuses_a_port_out_of_range_in_one_line(address: str, capsys) -> None:
-    assert main(["view", "--http", address, "--seconds", "1"]) == 1
+    assert main(["view", "--http", address, "--seconds", "0"]) == 1
     err = capsys.readouterr().err.strip()
     assert err.startswith(f"fwd view: error: --http '{address}'") and "\n" not in err
