@@ -34,33 +34,33 @@ def corpus_recordings() -> list[Path]:
 def published_stream(uri: str) -> list[tuple[str, str, dict]]:
     """Replay ``uri`` through the daemon and a real publisher; every message a subscriber got."""
     context = zmq.Context()
-    publisher = Publisher(f"inproc://lifecycle-{id(context)}", context=context, high_water_mark=0)
-    sub = context.socket(zmq.SUB)
-    sub.setsockopt(zmq.RCVHWM, 0)
-    sub.setsockopt(zmq.SUBSCRIBE, b"fwd.v1.")
-    sub.connect(publisher.bound_endpoint)
-    while publisher.subscriptions == 0:
-        publisher.pump(timeout=0.1)
-    got: list[tuple[str, str, dict]] = []
+    try:  # destroyed however this ends: a context left to the garbage collector can hang it
+        publisher = Publisher(f"inproc://lifecycle-{id(context)}", context=context, high_water_mark=0)
+        sub = context.socket(zmq.SUB)
+        sub.setsockopt(zmq.RCVHWM, 0)
+        sub.setsockopt(zmq.SUBSCRIBE, b"fwd.v1.")
+        sub.connect(publisher.bound_endpoint)
+        while publisher.subscriptions == 0:
+            publisher.pump(timeout=0.1)
+        got: list[tuple[str, str, dict]] = []
 
-    def drain() -> None:
-        while sub.poll(0):
-            topic, payload = sub.recv_multipart()
-            kind, device = wire.parse_topic(topic)
-            got.append((kind, device, json.loads(payload)))
+        def drain() -> None:
+            while sub.poll(0):
+                topic, payload = sub.recv_multipart()
+                kind, device = wire.parse_topic(topic)
+                got.append((kind, device, json.loads(payload)))
 
-    daemon = Daemon([uri], publisher)
-    daemon.start()
-    while not daemon.stop_event.is_set():
-        daemon.step(0.05)
+        daemon = Daemon([uri], publisher)
+        daemon.start()
+        while not daemon.stop_event.is_set():
+            daemon.step(0.05)
+            drain()
+            if all(s.state in ("closed", "failed", "lost") for s in daemon.slots.values()):
+                break
+        daemon.shutdown()
         drain()
-        if all(s.state in ("closed", "failed", "lost") for s in daemon.slots.values()):
-            break
-    daemon.shutdown()
-    drain()
-    sub.close(0)
-    publisher.close()
-    context.term()
+    finally:
+        context.destroy(linger=0)
     return got
 
 

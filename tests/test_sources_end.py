@@ -44,7 +44,8 @@ class Wire:
         self.bound = 0
         file = tmp_path / "fwd.toml"
         file.write_text(config + '\n[publish]\nendpoint = "tcp://127.0.0.1:0"\n')
-        self.service = Service(parse_settings(config, str(file)), config_file=file, env={},
+        # the settings of the file itself: a reload of the same file changes nothing but the daemon
+        self.service = Service(parse_settings(file.read_text(), str(file)), config_file=file, env={},
                                make_publisher=self._publisher, **service)
         self.thread = threading.Thread(target=self.service.run, daemon=True)
 
@@ -69,7 +70,7 @@ class Wire:
         self.service.stop()
         self.thread.join(WAIT_S)
         self.sub.close(0)
-        self.context.term()
+        self.context.destroy(linger=0)
 
     def until(self, done: Callable[[list[Message]], bool]) -> list[Message]:
         deadline = time.monotonic() + WAIT_S

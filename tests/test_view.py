@@ -46,7 +46,7 @@ def test_page_and_event_stream_relay_published_messages() -> None:
         server.shutdown()
         relay.stop()
         publisher.close()
-        context.term()
+        context.destroy(linger=0)
 
 
 def test_a_late_page_gets_the_latest_state_first() -> None:
