@@ -1,14 +1,19 @@
 """A live view in the browser: fwd's ZeroMQ messages relayed as server-sent events.
 
 One thread subscribes to the publisher and fans each message out to the connected pages;
-the HTTP side is the standard library's threading server. Nothing from the wire is
+the HTTP side is the standard library's threading server, bounded: at most
+``MAX_CONNECTIONS`` connections at once (more are closed as they arrive), each silent for at
+most ``CONNECTION_TIMEOUT_S``, and only requests whose Host header names this server are
+answered (a DNS-rebinding page elsewhere cannot read the stream). Nothing from the wire is
 evaluated: messages are parsed as JSON and re-serialised.
 """
 
 from __future__ import annotations
 
+import ipaddress
 import json
 import queue
+import socket
 import threading
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
@@ -90,18 +95,73 @@ class Relay:
                 pass
 
 
+#: pages and requests served at once; more connections are refused (closed at once), so a
+#: flood of idle connections cannot make a thread each
+MAX_CONNECTIONS = 32
+#: seconds a connection may stay silent (a request not sent, a page that stopped reading)
+CONNECTION_TIMEOUT_S = 10.0
+#: connections the kernel queues before the server accepts them
+LISTEN_BACKLOG = 128
+LOCAL_NAMES = ("localhost", "127.0.0.1", "::1")
+
+
+def allowed_hosts(bound_host: str, port: int, extra: tuple[str, ...] = ()) -> frozenset[str]:
+    """Host header values a page of this server may send: the bound address (loopback names
+    when it is loopback; any address of this machine's when bound to all) and ``extra``
+    names, each with the port. A name outside these is refused: a DNS-rebinding page on
+    another site resolves its own name to 127.0.0.1 and would read the stream otherwise."""
+    names = {bound_host, *extra}
+    if bound_host in LOCAL_NAMES or bound_host.startswith("127."):
+        names.update(LOCAL_NAMES)
+    hosts = set()
+    for name in names:
+        shown = f"[{name}]" if ":" in name else name
+        hosts.add(f"{shown}:{port}".lower())
+        if port == 80:
+            hosts.add(shown.lower())
+    return frozenset(hosts)
+
+
+def host_allowed(header: str | None, allowed: frozenset[str], any_address_port: int | None) -> bool:
+    """``any_address_port``: the port when bound to every interface, where any IP address
+    literal of this machine is fine (a rebinding attack needs a name)."""
+    if not header:
+        return False
+    value = header.strip().lower()
+    if value in allowed:
+        return True
+    if any_address_port is None:
+        return False
+    host, _, port = value.rpartition(":")
+    try:
+        ipaddress.ip_address(host.strip("[]"))
+    except ValueError:
+        return False
+    return port == str(any_address_port)
+
+
 def page_html() -> bytes:
     return resources.files("fwd").joinpath("data/viewer.html").read_bytes()
 
 
-def make_handler(relay: Relay) -> type[BaseHTTPRequestHandler]:
+def make_handler(relay: Relay, timeout: float = CONNECTION_TIMEOUT_S) -> type[BaseHTTPRequestHandler]:
     html = page_html()
 
     class Handler(BaseHTTPRequestHandler):
-        server_version = "fwd-view"
+        server: ViewServer
+
+        def version_string(self) -> str:
+            return "fwd-view"  # not the Python version: nothing for a scanner to match
+
+        def setup(self) -> None:
+            self.timeout = timeout  # a connection that sends nothing, or stops reading, ends
+            super().setup()
 
         def do_GET(self) -> None:  # noqa: N802 - the http.server API
-            if self.path in ("/", "/index.html"):
+            if not self.server.host_allowed(self.headers.get("Host")):
+                self.server.refused_hosts += 1
+                self._send(421, "text/plain", b"this server does not answer for that Host\n")
+            elif self.path in ("/", "/index.html"):
                 self._send(200, "text/html; charset=utf-8", html)
             elif self.path == "/events":
                 self._stream()
@@ -131,8 +191,8 @@ def make_handler(relay: Relay) -> type[BaseHTTPRequestHandler]:
                         event = None
                     self.wfile.write(b": keep-alive\n\n" if event is None else f"data: {event}\n\n".encode())
                     self.wfile.flush()
-            except (BrokenPipeError, ConnectionResetError):
-                pass  # the page was closed
+            except (BrokenPipeError, ConnectionResetError, TimeoutError):
+                pass  # the page was closed, or stopped reading
             finally:
                 relay.unsubscribe(page)
 
@@ -142,7 +202,47 @@ def make_handler(relay: Relay) -> type[BaseHTTPRequestHandler]:
     return Handler
 
 
-def serve(relay: Relay, host: str, port: int) -> ThreadingHTTPServer:
-    server = ThreadingHTTPServer((host, port), make_handler(relay))
-    server.daemon_threads = True
-    return server
+class ViewServer(ThreadingHTTPServer):
+    """A threading HTTP server with a bound on connections and a Host check."""
+
+    daemon_threads = True
+    request_queue_size = LISTEN_BACKLOG
+
+    def __init__(self, address: tuple[str, int], handler: type[BaseHTTPRequestHandler],
+                 max_connections: int = MAX_CONNECTIONS, extra_hosts: tuple[str, ...] = ()) -> None:
+        if ":" in address[0]:
+            self.address_family = socket.AF_INET6
+        super().__init__(address, handler)
+        self._slots = threading.BoundedSemaphore(max_connections)
+        bound_host, bound_port = self.server_address[:2]
+        self._allowed = allowed_hosts(str(bound_host), int(bound_port), extra_hosts)
+        self._any_address_port = int(bound_port) if str(bound_host) in ("0.0.0.0", "::") else None
+        #: connections closed at once because ``max_connections`` were open
+        self.refused_connections = 0
+        #: requests answered 421 for a Host header naming another server
+        self.refused_hosts = 0
+
+    def host_allowed(self, header: str | None) -> bool:
+        return host_allowed(header, self._allowed, self._any_address_port)
+
+    def process_request(self, request: socket.socket, client_address: Any) -> None:  # type: ignore[override]
+        if not self._slots.acquire(blocking=False):
+            self.refused_connections += 1
+            self.shutdown_request(request)
+            return
+        try:
+            super().process_request(request, client_address)
+        except BaseException:
+            self._slots.release()
+            raise
+
+    def process_request_thread(self, request: socket.socket, client_address: Any) -> None:  # type: ignore[override]
+        try:
+            super().process_request_thread(request, client_address)
+        finally:
+            self._slots.release()
+
+
+def serve(relay: Relay, host: str, port: int, *, max_connections: int = MAX_CONNECTIONS,
+          timeout: float = CONNECTION_TIMEOUT_S, extra_hosts: tuple[str, ...] = ()) -> ViewServer:
+    return ViewServer((host, port), make_handler(relay, timeout), max_connections, extra_hosts)

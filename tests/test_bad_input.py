@@ -180,3 +180,31 @@ def test_view_refuses_a_port_out_of_range_in_one_line(address: str, capsys) -> N
     assert main(["view", "--http", address, "--seconds", "0"]) == 1
     err = capsys.readouterr().err.strip()
     assert err.startswith(f"fwd view: error: --http '{address}'") and "\n" not in err
+
+
+def _readme_recording_section() -> str:
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    return readme[readme.index("## Recording format"):readme.index("## Performance")]
+
+
+def test_the_readme_minimal_header_is_enough(tmp_path: Path) -> None:
+    section = _readme_recording_section()
+    example = next(line.strip() for line in section.splitlines() if line.startswith("    {\"fwdrec\""))
+    path = tmp_path / "hand.fwdrec"
+    path.write_text(example + "\n" + RECORD + "\n")
+    daemon = Daemon([f"replay:{path}"], None)
+    daemon.run(seconds=20)
+    (slot,) = daemon.slots.values()
+    assert slot.state == "closed" and daemon.frames == 1
+    assert slot.info is not None and slot.info.name == "my table"
+    assert (slot.info.width_mm, slot.info.height_mm) == (520, 320)
+
+
+def test_the_readme_wrong_header_message_is_what_fwd_says(tmp_path: Path, capsys) -> None:
+    section = _readme_recording_section()
+    shown = next(line.strip() for line in section.splitlines() if ":1: bad header:" in line)
+    path = tmp_path / "walk.fwdrec"
+    path.write_text(header(device={"name": "t", "width_mm": "wide", "height_mm": 10}) + "\n" + RECORD + "\n")
+    assert main(["diag", str(path)]) == 1
+    assert capsys.readouterr().err.strip() == f"fwd diag: error: {tmp_path}/{shown}"
+    assert "__init__" not in shown

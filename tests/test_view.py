@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import socket
 import threading
 import time
 import urllib.request
@@ -10,7 +11,7 @@ import urllib.request
 import zmq
 
 from fwd.publish import Publisher
-from fwd.viewer import Relay, serve
+from fwd.viewer import Relay, allowed_hosts, host_allowed, serve
 
 
 def test_page_and_event_stream_relay_published_messages() -> None:
@@ -59,3 +60,105 @@ def test_a_late_page_gets_the_latest_state_first() -> None:
     assert first["kind"] == "device" and first["body"]["state"] == "open"
     assert page.empty()  # contacts are live only, not replayed
     assert relay.malformed == 1
+
+
+def _server(**options: object):
+    relay = Relay("tcp://127.0.0.1:1")
+    server = serve(relay, "127.0.0.1", 0, **options)  # type: ignore[arg-type]
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    return relay, server
+
+
+def _request(port: int, host: str | None, path: str = "/") -> tuple[int, dict[str, str]]:
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as conn:
+        head = f"GET {path} HTTP/1.1\r\n" + (f"Host: {host}\r\n" if host is not None else "") + "\r\n"
+        conn.sendall(head.encode())
+        reader = conn.makefile("rb")
+        reply = reader.readline().decode()
+        headers = {}
+        for line in reader:
+            if line in (b"\r\n", b""):
+                break
+            key, _, value = line.decode().partition(":")
+            headers[key.lower()] = value.strip()
+    return int(reply.split()[1]), headers
+
+
+def test_only_requests_naming_this_server_are_answered() -> None:
+    relay, server = _server()
+    port = server.server_address[1]
+    try:
+        assert _request(port, f"127.0.0.1:{port}")[0] == 200
+        assert _request(port, f"localhost:{port}")[0] == 200
+        # a DNS-rebinding page: another name resolved to 127.0.0.1, or no Host at all
+        for host in ("evil.example", f"evil.example:{port}", f"127.0.0.1:{port + 1}", None):
+            assert _request(port, host, "/events")[0] == 421, host
+        assert relay._pages == []  # the refused stream never subscribed
+        assert server.refused_hosts == 4
+    finally:
+        server.shutdown()
+        server.server_close()
+
+
+def test_hosts_bound_to_every_interface_and_named_hosts() -> None:
+    assert allowed_hosts("192.168.1.5", 8765) == frozenset({"192.168.1.5:8765"})
+    assert "[::1]:8765" in allowed_hosts("127.0.0.1", 8765) and "localhost:8765" in allowed_hosts("127.0.0.1", 8765)
+    assert "table.local:8765" in allowed_hosts("0.0.0.0", 8765, ("table.local",))
+    # on every interface any address literal of the port will do, never a name
+    assert host_allowed("10.0.0.7:8765", frozenset(), 8765)
+    assert not host_allowed("10.0.0.7:8766", frozenset(), 8765)
+    assert not host_allowed("rebind.example:8765", frozenset(), 8765)
+
+
+def test_the_server_header_names_no_python_version() -> None:
+    relay, server = _server()
+    port = server.server_address[1]
+    try:
+        status, headers = _request(port, f"127.0.0.1:{port}")
+        assert status == 200 and headers["server"] == "fwd-view"
+        assert server.request_queue_size >= 128  # the listen backlog
+    finally:
+        server.shutdown()
+        server.server_close()
+
+
+def test_idle_connections_are_bounded_and_refused_beyond_the_bound() -> None:
+    relay, server = _server(max_connections=2, timeout=60.0)
+    port = server.server_address[1]
+    base_threads = threading.active_count()
+    held = [socket.create_connection(("127.0.0.1", port), timeout=20) for _ in range(2)]
+    try:
+        # each held connection has sent nothing: the server handles it, waiting for a request
+        held[0].sendall(b"GET / HTTP/1.1\r\n")
+        held[1].sendall(b"GET / HTTP/1.1\r\n")
+        flood = [socket.create_connection(("127.0.0.1", port), timeout=20) for _ in range(20)]
+        for conn in flood:
+            assert conn.recv(1) == b""  # closed by the server at once: no thread for it
+            conn.close()
+        assert server.refused_connections == 20
+        assert threading.active_count() - base_threads <= 2
+    finally:
+        for conn in held:
+            conn.close()
+    # the held connections ended: their room is free again
+    deadline = time.monotonic() + 20
+    status = 0
+    while status != 200 and time.monotonic() < deadline:
+        try:
+            status = _request(port, f"127.0.0.1:{port}")[0]
+        except (ConnectionError, IndexError):
+            status = 0
+    server.shutdown()
+    server.server_close()
+    assert status == 200
+
+
+def test_a_silent_connection_is_closed_by_the_server() -> None:
+    relay, server = _server(timeout=0.2)
+    port = server.server_address[1]
+    try:
+        with socket.create_connection(("127.0.0.1", port), timeout=30) as conn:
+            assert conn.recv(1) == b""  # the server gave up on it (the client would wait 30 s)
+    finally:
+        server.shutdown()
+        server.server_close()

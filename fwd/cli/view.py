@@ -24,6 +24,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help=f"the publisher (default {DEFAULT_ENDPOINT})")
     parser.add_argument("--http", default="127.0.0.1:8765", metavar="HOST:PORT",
                         help="where to serve the page (default 127.0.0.1:8765; port 0 picks a free one)")
+    parser.add_argument("--allow-host", action="append", default=[], metavar="NAME",
+                        help="also answer pages that reach this server by NAME (e.g. table.local when "
+                        "serving on 0.0.0.0); other names are refused, against DNS rebinding (repeatable)")
     add_seconds_argument(parser)
     parser.set_defaults(func=run)
 
@@ -47,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     stop = StopFlag().install()
     relay = Relay(args.endpoint).start()
     try:
-        server = serve(relay, host, port_number)
+        server = serve(relay, host, port_number, extra_hosts=tuple(args.allow_host))
     except OSError as exc:
         relay.stop()
         raise PublishError(f"cannot serve on {args.http}: {(exc.strerror or str(exc)).lower()}") from None
@@ -57,6 +60,9 @@ def run(args: argparse.Namespace) -> int:
     print(f"fwd view: open http://{bound_host}:{bound_port}/ (relaying {args.endpoint})", flush=True)
     stop.event.wait(args.seconds)
     server.shutdown()
+    server.server_close()
     relay.stop()
-    print(f"fwd view: relayed {relay.relayed} messages", file=sys.stderr)
+    refused = f"; refused {server.refused_connections} connections over the limit, {server.refused_hosts} " \
+        "requests for another Host" if server.refused_connections or server.refused_hosts else ""
+    print(f"fwd view: relayed {relay.relayed} messages{refused}", file=sys.stderr)
     return 0
