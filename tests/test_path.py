@@ -345,3 +345,21 @@ def test_distance_to_polyline_matches_every_segment_by_brute_force() -> None:
     assert np.allclose(distance_to_polyline(points, query), brute, rtol=0.0, atol=1e-9)
     assert distance_to_polyline(points[:1], query[:2]).tolist() == pytest.approx(
         np.linalg.norm(query[:2] - points[0], axis=1).tolist())
+
+
+def test_a_new_footprint_barely_moves_the_path_behind_it() -> None:
+    """The live character re-estimates the path at every footprint and blends the change:
+    what a new footprint moves must be near the end, not all along the walk."""
+    rng = np.random.default_rng(11)
+    heading, x, y, walk = 0.0, 0.0, 0.0, []
+    for i in range(40):
+        heading += 0.15 * math.sin(i / 7.0)
+        x, y = x + 40.0 * math.cos(heading), y + 40.0 * math.sin(heading)
+        side = 8.0 if i % 2 else -8.0
+        walk.append(fp(x - math.sin(heading) * side + rng.normal(0, 1.5),
+                       y + math.cos(heading) * side + rng.normal(0, 1.5), 0.3 * i, dur=0.35))
+    for count in range(5, len(walk)):
+        before = estimate_path(walk[:count]).projected
+        after = estimate_path(walk[:count + 1]).projected
+        moved = np.linalg.norm(before - after[:count], axis=1)
+        assert moved[:-4].max() < 2.0, count  # mm, against 40 mm steps
