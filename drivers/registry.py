@@ -57,14 +57,20 @@ def resolve_driver(scheme: str) -> type[Driver]:
 def open_driver(uri: str | DeviceURI, *, clock: Clock | None = None) -> Driver:
     """Construct (but do not open) the driver a URI names.
 
-    ``loop=1`` (any scheme, meant for finite ones) plays the source again each time it ends.
+    ``loop=1`` (any scheme, meant for finite ones) plays the source again each time it ends;
+    ``rotation``, ``flip_x`` and ``flip_y`` (any scheme) go through the one orientation
+    stage (``fwd.drivers.orient``), not the driver.
     """
+    from fwd.drivers.orient import OrientedDriver, split_orientation
+
     parsed = uri if isinstance(uri, DeviceURI) else DeviceURI.parse(uri)
     cls = resolve_driver(parsed.scheme)
     inner, loop = split_loop(parsed)
+    inner, orientation = split_orientation(inner)
 
     def make() -> Driver:
-        return cls(inner) if clock is None else cls(inner, clock=clock)
+        driver = cls(inner) if clock is None else cls(inner, clock=clock)
+        return driver if orientation.identity else OrientedDriver(driver, orientation)
 
     if loop:
         from fwd.drivers.looping import LoopingDriver

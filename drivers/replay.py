@@ -18,6 +18,7 @@ from typing import Any
 
 from fwd.drivers.base import Clock, Driver
 from fwd.drivers.decoding import RawDecoder
+from fwd.drivers.orient import SETTINGS_KEY, Orientation, Orienter
 from fwd.drivers.pacing import Pacer
 from fwd.drivers.uri import DeviceURI, boolean, positive, take_params
 from fwd.errors import DriverError, FwdError, ParseError, RecordingError
@@ -104,13 +105,15 @@ class ReplayDriver(Driver):
         self._reader: RecordingReader | None = None
         self._source_done = False
         self._last_t = 0.0
+        self._orienter: Orienter | None = None  # the orientation raw records were read with
 
     # -- contract ----------------------------------------------------------------------
     @property
     def info(self) -> DeviceInfo:
         if self._header is None:
             return DeviceInfo(name=self.path.stem, uri=self.uri.text, bus="file")
-        return replace(self._header.device, uri=self.uri.text)
+        info = replace(self._header.device, uri=self.uri.text)
+        return info if self._orienter is None else self._orienter.info(info)
 
     @property
     def device_id(self) -> str:
@@ -169,6 +172,17 @@ class ReplayDriver(Driver):
             self._reader = RecordingReader(self.path, strict=self.strict)
             self._header = self._reader.header
             self._records = self._reader.records()
+            self._orienter = self._recorded_orientation(self._header)
+
+    def _recorded_orientation(self, header: RecordingHeader) -> Orienter | None:
+        """The orientation stage the raw records were read with live, if any."""
+        if SETTINGS_KEY not in header.decoder:
+            return None
+        try:
+            orientation = Orientation.from_json(header.decoder[SETTINGS_KEY])
+            return None if orientation.identity else Orienter(orientation, header.device)
+        except (ValueError, FwdError) as exc:
+            raise RecordingError(str(self.path), 1, f"bad header: {exc}") from None
 
     def _close(self) -> None:
         if self._reader is not None:
@@ -196,10 +210,10 @@ class ReplayDriver(Driver):
             self._source_done = True
             for decoder in self._decoders.values():
                 end = self._last_t + END_OF_STREAM_S
-                self._queue.extend(decoder.tick(end))
+                self._queue.extend(self._oriented(decoder.tick(end)))
                 flush = getattr(decoder, "flush", None)  # release what a timeout would not
                 if flush is not None:
-                    self._queue.extend(flush(end))
+                    self._queue.extend(self._oriented(flush(end)))
             return
         self._last_t = record.t
         if isinstance(record, Frame):
@@ -207,11 +221,18 @@ class ReplayDriver(Driver):
             return
         decoder = self._decoder(record.kind)
         self._emit_raw(record.t, record.kind, record.data)
-        self._queue.extend(decoder.tick(record.t))
+        self._queue.extend(self._oriented(decoder.tick(record.t)))
         try:
-            self._queue.extend(decoder.feed(record.t, record.data))
+            self._queue.extend(self._oriented(decoder.feed(record.t, record.data)))
         except ParseError as exc:
             self._count_error(exc)
+
+    def _oriented(self, frames: list[Frame]) -> list[Frame]:
+        """Decoded frames through the orientation they were read with (recorded frames
+        are stored as their driver gave them, oriented already)."""
+        if self._orienter is None:
+            return frames
+        return [self._orienter.frame(frame) for frame in frames]
 
     def _decoder(self, kind: str) -> RawDecoder:
         if kind not in self._decoders:
@@ -231,7 +252,7 @@ class ReplayDriver(Driver):
             raise RecordingError(str(self.path), 1, f"bad header: {exc}") from None
 
     def _decoder_from_header(self, kind: str, header: RecordingHeader) -> RawDecoder:
-        settings = header.decoder
+        settings = {k: v for k, v in header.decoder.items() if k != SETTINGS_KEY}
         if kind == "evdev":
             from fwd.drivers.evdev.decoder import EvdevDecoder, absinfo_from_settings
 

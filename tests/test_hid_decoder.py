@@ -115,16 +115,17 @@ def test_pen_is_reported_as_a_pen() -> None:
     assert pen.kind == "pen" and pen.x == pytest.approx(60.27, abs=0.05)
 
 
-def test_overrides_rotate_flip_and_resize() -> None:
-    d = decoder(rotation=90, width_mm=300, height_mm=400)
-    (frame,) = d.feed(0.0, touch([(1, 1, 0, 0)], 0, 1))
+def test_overrides_resize_and_range_but_never_orient() -> None:
+    d = decoder(width_mm=300, height_mm=400)
+    (frame,) = d.feed(0.0, touch([(1, 1, 4095, 4095)], 0, 1))
     c = frame.contacts[0]
-    assert (c.x, c.y) == (pytest.approx(300.0), 0.0)  # the sensor's origin is now top-right
-    d = decoder(flip_x=True, x_max=2047)
+    assert (c.x, c.y) == (pytest.approx(300.0), pytest.approx(400.0))
+    d = decoder(x_max=2047)
     (frame,) = d.feed(0.0, touch([(1, 1, 2047, 0)], 0, 1))
-    assert frame.contacts[0].x == pytest.approx(0.0)
-    with pytest.raises(ConfigError, match="rotation"):
-        decoder(rotation=45)
+    assert frame.contacts[0].x == pytest.approx(d.geometry.width_mm)
+    for key in ("rotation", "flip_x", "flip_y"):  # the orientation stage's, not the decoder's
+        with pytest.raises(ConfigError, match=f"unknown HID override '{key}'"):
+            decoder(**{key: 1})
     with pytest.raises(ConfigError, match="unknown HID override"):
         decoder(size=3)
     with pytest.raises(ConfigError, match="unknown HID quirk"):

@@ -24,9 +24,6 @@ from fwd.model import DeviceInfo, Frame
 HID_PARAMS: dict[str, Any] = {
     "width_mm": float,
     "height_mm": float,
-    "rotation": int,
-    "flip_x": boolean,
-    "flip_y": boolean,
     "x_min": int,
     "x_max": int,
     "y_min": int,

@@ -641,8 +641,8 @@ def make_hid_decoder(
 ) -> HidDecoder:
     """A decoder for the device with this report descriptor.
 
-    ``overrides`` may hold ``width_mm``, ``height_mm``, ``rotation``, ``flip_x``,
-    ``flip_y``, ``x_min``/``x_max``/``y_min``/``y_max``, ``calibration`` (6 numbers),
+    ``overrides`` may hold ``width_mm``, ``height_mm`` (along the sensor's axes),
+    ``x_min``/``x_max``/``y_min``/``y_max``, ``calibration`` (6 numbers),
     ``quirks`` (names, ``-NAME`` to drop one), ``release_timeout``, ``scan_time_unit_s``
     and ``max_contacts``. Raises DescriptorError when the device has no contact report.
     ``read_whole_reports=False`` reads every report slot by slot (the reference the fast

@@ -1,9 +1,10 @@
 """Logical HID coordinates to table millimetres, with per-device overrides.
 
 The surface size comes from the descriptor's physical extents; a device override can give
-the size, logical ranges (firmware that declares 0..4095 and sends 0..32767), a rotation
-of 0/90/180/270 degrees, flips, and a libinput-style 3x2 calibration matrix on normalised
-coordinates. When neither gives a size, fwd assumes square logical units spanning
+the size, logical ranges (firmware that declares 0..4095 and sends 0..32767) and a
+libinput-style 3x2 calibration matrix on normalised coordinates. Rotation and flips are
+not the decoder's: every driver's frames go through the one orientation stage
+(``fwd.drivers.orient``). When neither gives a size, fwd assumes square logical units spanning
 :data:`ASSUMED_LONG_SIDE_MM` and says so (``size_source == "assumed"``).
 """
 
@@ -22,9 +23,6 @@ OVERRIDE_KEYS = frozenset(
     {
         "width_mm",
         "height_mm",
-        "rotation",
-        "flip_x",
-        "flip_y",
         "x_min",
         "x_max",
         "y_min",
@@ -44,28 +42,23 @@ class Geometry:
     x_max: int
     y_min: int
     y_max: int
-    width_mm: float  # of the table, after rotation
+    width_mm: float  # along the sensor's own x and y
     height_mm: float
-    rotation: int = 0
-    flip_x: bool = False
-    flip_y: bool = False
     calibration: tuple[float, float, float, float, float, float] = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0)
     size_source: str = "descriptor"
 
     @property
     def mm_per_unit_x(self) -> float:
-        span = self.width_mm if self.rotation in (0, 180) else self.height_mm
-        return span / max(1, self.x_max - self.x_min)
+        return self.width_mm / max(1, self.x_max - self.x_min)
 
     @property
     def mm_per_unit_y(self) -> float:
-        span = self.height_mm if self.rotation in (0, 180) else self.width_mm
-        return span / max(1, self.y_max - self.y_min)
+        return self.height_mm / max(1, self.y_max - self.y_min)
 
     def linear(self) -> tuple[int, float, float, int, float, float] | None:
         """(x_min, mm/unit x, width, y_min, mm/unit y, height) when the map is a plain
-        scale (no rotation, flip or calibration): the decoder's fast path."""
-        if self.rotation or self.flip_x or self.flip_y or self.calibration != (1.0, 0.0, 0.0, 0.0, 1.0, 0.0):
+        scale (no calibration): the decoder's fast path."""
+        if self.calibration != (1.0, 0.0, 0.0, 0.0, 1.0, 0.0):
             return None
         sx = self.width_mm / ((self.x_max - self.x_min) or 1)
         sy = self.height_mm / ((self.y_max - self.y_min) or 1)
@@ -76,32 +69,12 @@ class Geometry:
         ny = (ly - self.y_min) / ((self.y_max - self.y_min) or 1)
         a, b, c, d, e, f = self.calibration
         nx, ny = a * nx + b * ny + c, d * nx + e * ny + f
-        if self.flip_x:
-            nx = 1.0 - nx
-        if self.flip_y:
-            ny = 1.0 - ny
-        if self.rotation == 90:
-            nx, ny = 1.0 - ny, nx
-        elif self.rotation == 180:
-            nx, ny = 1.0 - nx, 1.0 - ny
-        elif self.rotation == 270:
-            nx, ny = ny, 1.0 - nx
         # sensors overshoot their declared range by a few units; the table has edges
         return min(1.0, max(0.0, nx)), min(1.0, max(0.0, ny))
 
     def to_mm(self, lx: int, ly: int) -> tuple[float, float]:
         nx, ny = self.normalise(lx, ly)
         return nx * self.width_mm, ny * self.height_mm
-
-
-def _flag(value: Any, key: str) -> bool:
-    if isinstance(value, bool):
-        return value
-    if isinstance(value, str) and value.lower() in ("1", "true", "yes", "0", "false", "no"):
-        return value.lower() in ("1", "true", "yes")
-    if isinstance(value, int) and value in (0, 1):
-        return bool(value)
-    raise ConfigError(f"HID override {key!r} must be a boolean, got {value!r}")
 
 
 def _number(value: Any, key: str) -> float:
@@ -129,12 +102,7 @@ def build_geometry(x: Value, y: Value, overrides: Mapping[str, Any]) -> Geometry
     y_max = int(_number(overrides.get("y_max", y.logical_max), "y_max"))
     if x_max <= x_min or y_max <= y_min:
         raise ConfigError(f"HID logical ranges are empty: x {x_min}..{x_max}, y {y_min}..{y_max}")
-    rotation = int(_number(overrides.get("rotation", 0), "rotation")) % 360
-    if rotation not in (0, 90, 180, 270):
-        raise ConfigError(f"HID override 'rotation' must be 0, 90, 180 or 270, got {rotation}")
     sensor_w, sensor_h, source = _sensor_size(x, y, x_max - x_min, y_max - y_min)
-    if rotation in (90, 270):
-        sensor_w, sensor_h = sensor_h, sensor_w
     width = _number(overrides.get("width_mm", sensor_w), "width_mm")
     height = _number(overrides.get("height_mm", sensor_h), "height_mm")
     if width <= 0 or height <= 0:
@@ -154,9 +122,6 @@ def build_geometry(x: Value, y: Value, overrides: Mapping[str, Any]) -> Geometry
         y_max,
         width,
         height,
-        rotation,
-        _flag(overrides.get("flip_x", False), "flip_x"),
-        _flag(overrides.get("flip_y", False), "flip_y"),
         calibration,  # type: ignore[arg-type]
         source,
     )

@@ -89,6 +89,7 @@ def _driver_accepts(uri: Any) -> str | None:
     A driver whose optional dependency is missing is left to run time, where opening it
     reports the extra to install.
     """
+    from fwd.drivers.orient import split_orientation
     from fwd.drivers.registry import resolve_driver, split_loop
     from fwd.errors import DriverUnavailable, FwdError
 
@@ -97,7 +98,7 @@ def _driver_accepts(uri: Any) -> str | None:
     except DriverUnavailable:
         return None
     try:
-        driver_class(split_loop(uri)[0]).check_source()
+        driver_class(split_orientation(split_loop(uri)[0])[0]).check_source()
     except FwdError as exc:
         return str(exc)
     except (TypeError, ValueError) as exc:

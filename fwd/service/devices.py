@@ -26,7 +26,7 @@ from fwd.drivers.uri import DeviceURI
 from fwd.model import DeviceInfo, Frame
 from fwd.record import RecordingHeader, RecordingWriter
 from fwd.service.config import DeviceSettings
-from fwd.service.orient import Orientation, Orienter
+from fwd.drivers.orient import Orientation, Orienter
 
 log = logging.getLogger("fwd.service.devices")
 HID_SCHEMES = ("hidraw", "hidapi", "usb")
