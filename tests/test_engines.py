@@ -182,3 +182,33 @@ def test_fwd_run_vmc_option_is_checked_like_the_configuration(capsys) -> None:
         main(["run", "--device", "sim:?count=1", "--vmc", "localhost", "--seconds", "1"])
     assert exited.value.code == 2
     assert "argument --vmc: must be 'host:port' such as '127.0.0.1:39539', got 'localhost'" in capsys.readouterr().err
+
+
+def test_a_reload_moves_the_outputs_to_the_new_targets_and_a_bad_one_keeps_them() -> None:
+    from fwd.service.stages import EngineSink
+
+    old, new = _receiver_socket(), _receiver_socket()
+    config = '[osc]\ntarget = "127.0.0.1:{}"\n'
+    first = parse_settings(config.format(old.getsockname()[1]), "fwd.toml")
+    sink = EngineSink(first)
+    running = [first]
+    sink.current = lambda: running[0]
+    klass = {"performance": 1, "type": "walk", "probabilities": {"walk": 0.9}}
+    sink("class", "sim", klass)
+    running[0] = parse_settings(config.format(new.getsockname()[1]), "fwd.toml")  # SIGHUP
+    sink("class", "sim", klass)
+    running[0] = parse_settings('[osc]\ntarget = "no-such-host.invalid:9000"\n', "fwd.toml")
+    sink("class", "sim", klass)  # cannot resolve: logged, the running target stays
+    assert _count(old) == 1 and _count(new) == 2
+    sink.close(); old.close(); new.close()
+
+
+def _count(sock: socket.socket) -> int:
+    """Datagrams that reached ``sock`` (loopback delivers at send: no waiting needed)."""
+    count = 0
+    while True:
+        try:
+            sock.recv(65536)
+        except BlockingIOError:
+            return count
+        count += 1

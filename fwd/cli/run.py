@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import gc
 import time
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import os
 from dataclasses import replace
@@ -19,11 +19,9 @@ from fwd.service.config import (
     option_type, udp_target,
 )
 from fwd.service.journal import setup_logging
-from fwd.service.stages import engine_outputs, performance_hook
+from fwd.service.stages import EngineSink, performance_hook
 from fwd.service.supervisor import Service
 
-if TYPE_CHECKING:
-    from fwd.engines.sender import EngineOutputs
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -64,21 +62,21 @@ def run(args: argparse.Namespace) -> int:
     settings = load_settings(config_file) if config_file is not None else Settings()
     settings = _apply_options(settings, args)
     setup_logging(settings.service.log_level)
-    outputs = engine_outputs(settings)
+    engines = EngineSink(settings, lambda reloaded: _engine_targets(reloaded, args))
     service = Service(
         settings,
         config_file=config_file,
         extra_devices=[source_uri(u) for u in args.device or []],
         performance_hook=lambda s: performance_hook(s, args.finger_mm),
-        on_event=lambda kind, device, body: on_event(kind, device, body, args.quiet, outputs),
+        on_event=lambda kind, device, body: on_event(kind, device, body, args.quiet, engines),
         reconnect=not args.once,
     )
+    engines.current = lambda: service.settings  # a reload (SIGHUP) replaces them
     service.install_signals()
     try:
         status = service.run(args.seconds)  # it logs what it did, journald-prefixed under systemd
     finally:
-        if outputs is not None:
-            outputs.close()
+        engines.close()
     # everything is closed and flushed: spare the exit a full garbage collection of the
     # scientific stack (0.1 s instead of 0.8 s measured on a busy 2-core machine)
     gc.freeze()
@@ -102,20 +100,24 @@ def _apply_options(settings: Settings, args: argparse.Namespace) -> Settings:
         settings = replace(settings, publish=replace(settings.publish, endpoint=args.publish))
     if args.finger_mm is not None:  # the live character's scale too, not only the analysis'
         settings = replace(settings, profile=replace(settings.profile, finger_mm=args.finger_mm))
+    if args.idle_gap is not None:
+        settings = replace(settings, segmentation=replace(settings.segmentation, idle_gap_s=args.idle_gap))
+    return _engine_targets(settings, args)
+
+
+def _engine_targets(settings: Settings, args: argparse.Namespace) -> Settings:
+    """``--vmc`` / ``--osc`` added to the configured targets (also to a reloaded configuration)."""
     for name, extra in (("vmc", args.vmc), ("osc", args.osc)):
         if extra:
             section = getattr(settings, name)
             targets = tuple(dict.fromkeys((*section.target, *extra)))  # each target once
             settings = replace(settings, **{name: replace(section, target=targets)})
-    if args.idle_gap is not None:
-        settings = replace(settings, segmentation=replace(settings.segmentation, idle_gap_s=args.idle_gap))
     return settings
 
 
-def on_event(kind: str, device: str, body: dict[str, Any], quiet: bool, outputs: EngineOutputs | None) -> None:
+def on_event(kind: str, device: str, body: dict[str, Any], quiet: bool, engines: EngineSink) -> None:
     print_event(kind, device, body, quiet)
-    if outputs is not None:
-        outputs(kind, device, body)
+    engines(kind, device, body)
 
 
 def print_event(kind: str, device: str, body: dict[str, Any], quiet: bool) -> None:

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+import logging
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 from fwd.daemon import PerformanceHook
+from fwd.errors import FwdError
 from fwd.service.config import AnalysisSettings, MotionSettings, Settings
 
 if TYPE_CHECKING:
@@ -12,6 +15,8 @@ if TYPE_CHECKING:
     from fwd.engines.sender import EngineOutputs
     from fwd.live import LiveStage
     from fwd.motion.world import WorldScale
+
+log = logging.getLogger("fwd.service")
 
 
 def analysis_model(analysis: AnalysisSettings) -> LocomotionModel | None:
@@ -72,3 +77,50 @@ def engine_outputs(settings: Settings) -> EngineOutputs | None:
     vmc = UdpSender(settings.vmc.target, "VMC") if settings.vmc.target else None
     osc = UdpSender(settings.osc.target, "OSC") if settings.osc.target else None
     return EngineOutputs(performers, vmc, osc)
+
+
+class EngineSink:
+    """The daemon's event hook for the engine outputs of the running configuration: built
+    again when a reload changes ``[vmc]``, ``[osc]`` or ``[motion]``. ``overrides`` applies
+    the command line's targets to every configuration read; ``current`` gives the running
+    configuration (the service's, which a reload replaces)."""
+
+    def __init__(self, initial: Settings, overrides: Callable[[Settings], Settings] = lambda s: s) -> None:
+        self.overrides = overrides
+        self.current: Callable[[], Settings] = lambda: initial
+        self._source = initial
+        effective = overrides(initial)
+        self._key = _engine_key(effective)
+        self.outputs = engine_outputs(effective)  # a bad target fails the start, with its message
+
+    def __call__(self, kind: str, device: str, body: dict[str, Any]) -> None:
+        settings = self.current()
+        if settings is not self._source:
+            self._reconfigure(settings)
+        if self.outputs is not None:
+            self.outputs(kind, device, body)
+
+    def _reconfigure(self, settings: Settings) -> None:
+        self._source = settings
+        effective = self.overrides(settings)
+        key = _engine_key(effective)
+        if key == self._key:
+            return
+        try:
+            outputs = engine_outputs(effective)
+        except FwdError as exc:  # e.g. a target that does not resolve: keep the running ones
+            log.error("reload: VMC/OSC outputs keep their previous targets: %s", exc)
+            return
+        self.close()
+        self.outputs, self._key = outputs, key
+        log.info("VMC targets: %s; OSC targets: %s", ", ".join(effective.vmc.target) or "none",
+                 ", ".join(effective.osc.target) or "none")
+
+    def close(self) -> None:
+        if self.outputs is not None:
+            self.outputs.close()
+            self.outputs = None
+
+
+def _engine_key(settings: Settings) -> tuple[Any, ...]:
+    return (settings.vmc, settings.osc, settings.motion)
