@@ -39,7 +39,9 @@ Message = tuple[str, list[Any]]
 
 def poses() -> tuple[list[tuple[str, str, dict[str, Any]]], list[dict[str, Any]]]:
     seen: list[tuple[str, str, dict[str, Any]]] = []
-    Daemon([SIM], None, live=LiveStage(60.0), on_event=lambda k, d, b: seen.append((k, d, b))).run()
+    # a still host clock: poses paced by stream time alone, every frame of the walk
+    Daemon([SIM], None, live=LiveStage(60.0), on_event=lambda k, d, b: seen.append((k, d, b)),
+           clock=lambda: 0.0).run()
     return [m for m in seen if m[0] == "skeleton"], [b for k, _, b in seen if k == "pose"]
 
 
