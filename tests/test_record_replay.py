@@ -236,3 +236,20 @@ def test_recording_a_replay_gives_the_same_touches_back(kind: str, corpus: Path,
     assert _touches(f"replay:{again}") == original
     if kind == "tuio":  # the table's size and flip are kept: x = 800 mm x (1 - normalised x)
         assert all(0.0 <= x <= 800.0 for _, _, x, _, _, _ in original)
+
+
+def test_every_corpus_hid_recording_keeps_the_time_rule(corpus: Path) -> None:
+    """Contact.t <= Frame.t on every frame of every corpus recording, and the tracker's
+    samples carry their frame's time; carried contacts (older samples) do occur."""
+    from fwd.pipeline import Pipeline
+
+    frames = carried = 0
+    for path in sorted((corpus / "hid/recordings").rglob("*.hid")):
+        pipeline = Pipeline()
+        with open_driver(f"replay:{path}") as driver:
+            while (frame := driver.read(None)) is not None:
+                frames += 1
+                assert all(c.t <= frame.t for c in frame.contacts), path
+                carried += any(c.t < frame.t for c in frame.contacts)
+                assert all(e.contact.t == frame.t for e in pipeline.feed(frame).touch_events if e.kind != "up"), path
+    assert frames > 80_000 and carried > 10_000
