@@ -80,6 +80,7 @@ def test_the_godot_project_drives_its_character_from_a_live_fwd_run(tmp_path: Pa
                 process.wait()
         sub.close(linger=0)
         context.term()
+    assert not [line for line in lines if "SCRIPT ERROR" in line or "Parse Error" in line]
     frames = [line.split()[2:] for line in lines if line.startswith("FWD frame ")]
     assert int(lines[-1].split()[2]) == len(frames)
     # every pose frame fwd published arrived, with every bone

@@ -67,6 +67,8 @@ func _flush() -> void:
 		return
 	$Character.apply_frame(frame_root, frame_bones)
 	var hips: Vector3 = $Character.bone_world_position("Hips")
+	# the camera follows from the side, 5 m away
+	$Camera.look_at_from_position(hips + Vector3(4.0, 1.5, 3.0), hips, Vector3.UP)
 	frames += 1
 	print("FWD frame %f %d %f %f %f" % [frame_time, frame_bones.size(), hips.x, hips.y, hips.z])
 	frame_time = null

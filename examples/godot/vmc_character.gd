@@ -56,6 +56,20 @@ func _build(bones: Dictionary) -> void:
 		if parent != "":
 			set_bone_parent(index, find_bone(parent))
 		set_bone_rest(index, Transform(Basis(), position_of(bones[name])))
+		_add_marker(name)
+
+
+# a ball on every joint, so a window shows the character (no model needed)
+func _add_marker(bone: String) -> void:
+	var attachment := BoneAttachment.new()
+	attachment.bone_name = bone
+	var ball := MeshInstance.new()
+	var mesh := SphereMesh.new()
+	mesh.radius = 0.06 if bone != "Head" else 0.11
+	mesh.height = mesh.radius * 2.0
+	ball.mesh = mesh
+	attachment.add_child(ball)
+	add_child(attachment)
 
 
 func bone_world_position(name: String) -> Vector3:
