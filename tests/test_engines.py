@@ -36,8 +36,8 @@ def _receiver_socket() -> socket.socket:
     return sock
 
 
-def _run(uri: str, outputs: EngineOutputs, drain) -> list[tuple[str, str, dict[str, Any]]]:
-    """The daemon on ``uri`` with ``outputs`` as a sink; ``drain()`` reads the receivers
+def _run(uri: str | list[str], outputs: EngineOutputs, drain) -> list[tuple[str, str, dict[str, Any]]]:
+    """The daemon on ``uri`` (or several) with ``outputs`` as a sink; ``drain()`` reads the receivers
     between steps, so no socket buffer overflows however fast the simulator runs."""
     seen: list[tuple[str, str, dict[str, Any]]] = []
 
@@ -48,7 +48,7 @@ def _run(uri: str, outputs: EngineOutputs, drain) -> list[tuple[str, str, dict[s
     settings = parse_settings("", "<test>")
     # a still host clock: the stream's own time alone paces the poses, so every frame is due
     # between the simulator's frames however fast they come
-    daemon = Daemon([uri], None, live=LiveStage(RATE), on_performance=performance_hook(settings, 75.0),
+    daemon = Daemon([uri] if isinstance(uri, str) else uri, None, live=LiveStage(RATE), on_performance=performance_hook(settings, 75.0),
                     on_event=sink, clock=lambda: 0.0)
     daemon.start()
     for _ in range(100_000):
@@ -212,3 +212,29 @@ def _count(sock: socket.socket) -> int:
         except BlockingIOError:
             return count
         count += 1
+
+
+def test_with_two_performers_vmc_follows_one_at_a_time() -> None:
+    sock = _receiver_socket()
+    receiver = VmcReceiver()
+    sender = UdpSender([f"127.0.0.1:{sock.getsockname()[1]}"], "VMC")
+    outputs = EngineOutputs(Performers(WorldScale(), "first"), vmc=sender)
+    seen = _run([SIM, "sim:?type=jog&path=straight&count=1&seed=8&finger_mm=75"], outputs, lambda: receiver.read(sock))
+    skeletons = [(d, b["performance"]) for k, d, b in seen if k == "skeleton"]
+    assert len(set(skeletons)) == 2
+    m = 0.82 / 75.0
+    owners = []
+    for frame in receiver.frames:
+        hips = frame.world()["Hips"]
+        owner = {(d, b["performance"]) for k, d, b in seen if k == "pose" and
+                 np.abs(hips - [-b["root"][0] * m, b["root"][2] * m, b["root"][1] * m]).max() < 1e-3}
+        assert len(owner) >= 1
+        owners.append(owner)
+    first, second = skeletons[0], skeletons[1]
+    # the first performer to begin is followed to its final pose, then the other one (if
+    # still under way): never the two interleaved in one stream
+    switch = next((i for i, o in enumerate(owners) if first not in o), len(owners))
+    assert switch > 50 and all(second in o for o in owners[switch:])
+    first_poses = [b for k, d, b in seen if k == "pose" and (d, b["performance"]) == first]
+    assert switch == len(first_poses)
+    sock.close(); sender.close()
