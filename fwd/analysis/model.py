@@ -140,7 +140,9 @@ class LocomotionModel:
         try:
             text = Path(path).read_text(encoding="utf-8")
         except OSError as exc:
-            raise ModelError(f"{path}: cannot read model ({exc.strerror})") from None
+            raise ModelError(f"{path}: cannot read model ({(exc.strerror or str(exc)).lower()})") from None
+        except UnicodeDecodeError:
+            raise ModelError(f"{path}: not a model (not UTF-8 text: is this a binary file?)") from None
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:

@@ -151,6 +151,20 @@ def progress_line(label: str, stream: TextIO | None = None) -> Callable[[int, in
     return show
 
 
+def add_model_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--model", type=Path, metavar="FILE",
+                        help="classify with this model (written by `fwd train`) instead of the one shipped with fwd")
+
+
+def chosen_model(args: argparse.Namespace) -> Any:
+    """The ``--model`` the user named, loaded (a ModelError names a bad file), or None."""
+    if args.model is None:
+        return None
+    from fwd.analysis.model import LocomotionModel
+
+    return LocomotionModel.load(args.model)
+
+
 def print_json(obj: Any) -> None:
     sys.stdout.write(json.dumps(obj, separators=(", ", ": "), allow_nan=False) + "\n")
     sys.stdout.flush()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from fwd.analyzing import make_analyzer, performance_json
-from fwd.cli._common import StopFlag, add_seconds_argument, add_source_argument, fmt, open_source, print_json, quiet_ticks
+from fwd.cli._common import StopFlag, add_model_argument, add_seconds_argument, chosen_model, add_source_argument, fmt, open_source, print_json, quiet_ticks
 from fwd.model import Performance
 from fwd.pipeline import Pipeline, finished_performances
 from fwd.segment import SegmenterOptions
@@ -33,6 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--idle-gap", type=option_type(SegmentationSettings, "idle_gap_s"), default=0.8, metavar="S",
                         help="seconds without contact that end a performance (default 0.8)")
     parser.add_argument("--animate", action="store_true", help="also edit a full-body animation per performance")
+    add_model_argument(parser)
     add_seconds_argument(parser)
     parser.set_defaults(func=run)
 
@@ -48,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
         from fwd.analysis.profiles import load_finger_mm
 
         finger_mm = load_finger_mm(args.user, args.profile_dir)
-    analyze = make_analyzer(finger_mm, animate=args.animate)
+    analyze = make_analyzer(finger_mm, model=chosen_model(args), animate=args.animate)
     if not args.json:
         print(HEADER)
     for item in quiet_ticks(driver, stop, args.seconds):

@@ -35,7 +35,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "keeps the leg equal to the finger (one table mm = one mm), overlaying the table. BVH numbers are "
         "metres (--bvh-unit cm for tools that assume centimetres). "
         "SOURCE is a recording / device URI or a footprints JSON file {\"footprints\": [{x, y, t_down, t_up}]}. "
-        "With several performances, OUT gets a -2, -3, ... suffix for the second and later ones.",
+        "Performances are numbered as `fwd analyze` numbers them (from 0); with several, the first is "
+        "written to OUT and performance N after it to OUT-N (walk.bvh, walk-1.bvh, ...).",
         epilog="examples:\n  fwd animate walk.fwdrec -o walk.bvh --preview walk.png\n"
         "  fwd animate steps.json --type jog --finger-mm 80 -o jog.json\n"
         "  fwd animate walk.fwdrec -o walk.bvh --bvh-unit cm          (MotionBuilder, Maya)",
@@ -78,12 +79,14 @@ def run(args: argparse.Namespace) -> int:
         raise MotionError(f"{args.source}: no performance with footprints found")
     library = _library(args)
     written = 0
-    for number, perf in enumerate(performances, start=1):
+    first = performances[0].index
+    for perf in performances:
+        number = perf.index  # as `fwd analyze` numbers it
         finger = args.finger_mm or (perf.finger_mm if math.isfinite(perf.finger_mm) else DEFAULT_FINGER_MM)
         job = _prepare(perf, args.type, finger)
         clip = library(job.kind)
         animation = animate_along_path(job.path, job.kind, finger, perf.footprints, clip=clip, retime=args.retime)
-        out = _numbered(args.output, number)
+        out = _numbered(args.output, number, first)
         out.parent.mkdir(parents=True, exist_ok=True)
         if out.suffix.lower() == ".bvh":
             out.write_text(animation.to_bvh(world, args.bvh_unit))
@@ -94,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
         if args.preview:
             from fwd.motion.preview import render_preview
 
-            preview = render_preview(animation, job.path, perf.footprints, _numbered(args.preview, number),
+            preview = render_preview(animation, job.path, perf.footprints, _numbered(args.preview, number, first),
                                      title=f"{Path(args.source).name} #{number}: {job.kind}")
         _report(number, job.kind, finger, out, preview, summary, args.json)
         written += 1
@@ -189,8 +192,9 @@ def _parse_loop(text: str) -> tuple[int, int]:
     return start, stop
 
 
-def _numbered(path: Path, number: int) -> Path:
-    return path if number == 1 else path.with_name(f"{path.stem}-{number}{path.suffix}")
+def _numbered(path: Path, number: int, first: int) -> Path:
+    """OUT for the first performance, OUT-N for performance N after it."""
+    return path if number == first else path.with_name(f"{path.stem}-{number}{path.suffix}")
 
 
 def _report(number: int, kind: str, finger: float, out: Path, preview: Path | None, summary: dict, as_json: bool) -> None:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from fwd.analysis.profiles import Profile, profile_path, save_profile
 from fwd.cli._common import StopFlag, add_seconds_argument, frames, open_source
-from fwd.errors import ConfigError
+from fwd.errors import AnalysisError, ConfigError
 from fwd.model import Touch
 from fwd.service.config import ProfileSettings, option_type
 from fwd.tracker import Tracker
@@ -94,7 +94,12 @@ def first_touches(source: str, count: int, seconds: float | None) -> list[Touch]
 
     for frame in frames(driver, stop, seconds):
         take(tracker.feed(frame))
-        if len(done) >= count:
+        # a recording is read to its end: more touches than asked for mean it holds a
+        # performance, not a calibration (a live table stops at the asked-for touches)
+        if len(done) >= count and driver.paced:
             break
     take(tracker.flush())
+    if len(done) > count:
+        raise AnalysisError(f"{source}: {len(done)} touches, where a calibration is exactly {count} (fingertip, "
+                            "then finger base): this looks like a performance; record the two touches alone")
     return sorted(done, key=lambda t: t.t_down)[:count]

@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     rows: list[dict[str, Any]] = []
     started = time.monotonic()
     for n, (kind, path) in enumerate(PROGRAMME, 1):
-        name = f"{n:02d}_{kind}_{path}"
+        name = demo_recording_name(n, kind, path).removesuffix(".fwdrec")
         print(f"[{n}/{len(PROGRAMME)}] {kind} along {path} ...", file=sys.stderr, flush=True)
         recording = args.out / f"{name}.fwdrec"
         uri = f"sim:?type={kind}&path={path}&finger_mm={args.finger_mm}&seed={args.seed + n}&subject=demo"
@@ -66,6 +66,11 @@ def run(args: argparse.Namespace) -> int:
     (args.out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     print(f"\n{len(rows)} performances in {time.monotonic() - started:.1f} s; outputs in {args.out}/", flush=True)
     return 0
+
+
+def demo_recording_name(number: int, kind: str, path: str) -> str:
+    """The file the demo records its ``number``-th performance to (from 1)."""
+    return f"{number:02d}_{kind}_{path}.fwdrec"
 
 
 def record(uri: str, path: Path) -> None:

@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 import time
+from dataclasses import dataclass
 
 import zmq
 
@@ -71,16 +72,36 @@ def _listen(socket: zmq.Socket, monitor: zmq.Socket, args: argparse.Namespace, s
     _wait_connected(monitor, args.endpoint, args.connect_timeout)
     deadline = None if args.seconds is None else time.monotonic() + args.seconds
     last_seq: dict[bytes, int] = {}
-    problems = 0
-    while not stop.stopped and (deadline is None or time.monotonic() < deadline):
-        if not socket.poll(100):
-            continue
-        topic, payload = socket.recv_multipart()
-        problems += show(topic, payload, args, last_seq)
-    return 1 if args.check and problems else 0
+    tally = CheckTally()
+    try:
+        while not stop.stopped and (deadline is None or time.monotonic() < deadline):
+            if not socket.poll(100):
+                continue
+            topic, payload = socket.recv_multipart()
+            tally.messages += 1
+            tally.problems += show(topic, payload, args, last_seq, tally)
+    finally:
+        if args.check:  # a summary also when all was well: silence alone proves nothing
+            print(tally.line(), file=sys.stderr)
+    return 1 if args.check and tally.problems else 0
 
 
-def show(topic: bytes, payload: bytes, args: argparse.Namespace, last_seq: dict[bytes, int]) -> int:
+@dataclass
+class CheckTally:
+    """What ``--check`` saw: messages, schema problems and messages lost (seq gaps)."""
+
+    messages: int = 0
+    problems: int = 0
+    lost: int = 0
+
+    def line(self) -> str:
+        if not (self.problems or self.lost):
+            return f"check: {self.messages} message(s), all valid, no seq gaps"
+        return f"check: {self.messages} message(s), {self.problems} problem(s), {self.lost} lost (seq gaps)"
+
+
+def show(topic: bytes, payload: bytes, args: argparse.Namespace, last_seq: dict[bytes, int],
+         tally: CheckTally | None = None) -> int:
     try:
         kind, _ = wire.parse_topic(topic)
         body = json.loads(payload)
@@ -96,6 +117,8 @@ def show(topic: bytes, payload: bytes, args: argparse.Namespace, last_seq: dict[
         previous = last_seq.get(topic)
         if previous is not None and seq > previous + 1:
             print(f"gap: {topic.decode()}: lost {seq - previous - 1} message(s)", file=sys.stderr)
+            if tally is not None:
+                tally.lost += seq - previous - 1
         last_seq[topic] = max(seq, previous or 0)
     if args.json:
         sys.stdout.write(json.dumps({"topic": topic.decode(), "body": body}) + "\n")

@@ -7,7 +7,8 @@ import logging
 import sys
 
 from fwd.analyzing import make_analyzer
-from fwd.cli._common import StopFlag
+from fwd.cli._common import StopFlag, add_model_argument, chosen_model
+from fwd.cli.demo import PROGRAMME, demo_recording_name
 from fwd.cli.run import print_event
 from fwd.daemon import DEVICE_STATE_RECORD, Daemon
 from fwd.publish import Publisher
@@ -19,14 +20,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "replay", help="play a recording through the pipeline",
         description="Play a recording (.fwdrec, or hid-recorder .hid) through the same decoders and pipeline as a "
         "live device, printing footprints and performances; optionally publish like `fwd run`.",
-        epilog="examples:\n  fwd replay fwd-demo/walk.fwdrec\n  fwd replay session.fwdrec --realtime --publish tcp://127.0.0.1:5556",
+        epilog=f"examples:\n  fwd replay fwd-demo/{demo_recording_name(1, *PROGRAMME[0])}     (after `fwd demo`)\n  fwd replay session.fwdrec --realtime --publish tcp://127.0.0.1:5556",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("file", metavar="FILE", help="the recording")
     parser.add_argument("--realtime", action="store_true", help="pace records as they were recorded")
-    parser.add_argument("--speed", type=checked(float, positive), default=1.0, help="with --realtime: playback speed factor")
+    parser.add_argument("--speed", type=checked(float, positive), default=None, metavar="F", help="playback speed factor of --realtime (given alone, it implies --realtime)")
     parser.add_argument("--publish", metavar="ENDPOINT", help="also publish on this ZeroMQ endpoint")
     parser.add_argument("--quiet", action="store_true", help="print only performance ends")
+    add_model_argument(parser)
     parser.set_defaults(func=run)
 
 
@@ -35,11 +37,17 @@ def _not_a_device_state(record: logging.LogRecord) -> bool:
     return not hasattr(record, DEVICE_STATE_RECORD)
 
 
+def replay_uri(file: str, realtime: bool, speed: float | None) -> str:
+    """The device URI replaying ``file``; a speed means pacing (never silently ignored)."""
+    if realtime or speed is not None:
+        return f"replay:{file}?realtime=1&speed={speed or 1.0}"
+    return f"replay:{file}"
+
+
 def run(args: argparse.Namespace) -> int:
     stop = StopFlag().install()
-    query = f"?realtime=1&speed={args.speed}" if args.realtime else ""
     publisher = Publisher(args.publish) if args.publish else None
-    daemon = Daemon([f"replay:{args.file}{query}"], publisher, on_performance=make_analyzer(),
+    daemon = Daemon([replay_uri(args.file, args.realtime, args.speed)], publisher, on_performance=make_analyzer(model=chosen_model(args)),
                     on_event=lambda kind, device, body: print_event(kind, device, body, args.quiet))
     daemon.stop_event = stop.event
     daemon_log = logging.getLogger("fwd.daemon")

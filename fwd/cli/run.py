@@ -15,7 +15,7 @@ from fwd.cli._common import add_seconds_argument, source_uri
 from fwd.errors import ConfigError
 from fwd.publish import DEFAULT_ENDPOINT
 from fwd.service.config import (
-    ProfileSettings, PublishSettings, SegmentationSettings, Settings, checked, config_path, load_settings,
+    AnalysisSettings, ProfileSettings, PublishSettings, SegmentationSettings, Settings, checked, config_path, load_settings,
     option_type, udp_target,
 )
 from fwd.service.journal import setup_logging
@@ -49,6 +49,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--osc", action="append", metavar="HOST:PORT", type=checked(str, udp_target),
                         help="send /fwd/... OSC events to this receiver (repeatable), added to [osc] target")
     parser.add_argument("--finger-mm", type=option_type(ProfileSettings, "finger_mm"), metavar="F", help="the performer's finger length in mm")
+    parser.add_argument("--model", type=option_type(AnalysisSettings, "model"), metavar="FILE",
+                        help="classify with this model (written by `fwd train`; as [analysis] model)")
     parser.add_argument("--idle-gap", type=option_type(SegmentationSettings, "idle_gap_s"), metavar="S", help="seconds of no contact that end a performance (default 0.8)")
     parser.add_argument("--once", action="store_true",
                         help="stop when every device has ended instead of reconnecting with backoff")
@@ -100,6 +102,8 @@ def _apply_options(settings: Settings, args: argparse.Namespace) -> Settings:
         settings = replace(settings, publish=replace(settings.publish, endpoint=args.publish))
     if args.finger_mm is not None:  # the live character's scale too, not only the analysis'
         settings = replace(settings, profile=replace(settings.profile, finger_mm=args.finger_mm))
+    if args.model is not None:
+        settings = replace(settings, analysis=replace(settings.analysis, model=args.model))
     if args.idle_gap is not None:
         settings = replace(settings, segmentation=replace(settings.segmentation, idle_gap_s=args.idle_gap))
     return _engine_targets(settings, args)
@@ -120,6 +124,10 @@ def on_event(kind: str, device: str, body: dict[str, Any], quiet: bool, engines:
     engines(kind, device, body)
 
 
+def _size_known(info: dict[str, Any]) -> bool:
+    return bool(info.get("width_mm")) and bool(info.get("height_mm"))
+
+
 def print_event(kind: str, device: str, body: dict[str, Any], quiet: bool) -> None:
     """One line per device change, decided footprint and performance begin / end.
 
@@ -128,6 +136,8 @@ def print_event(kind: str, device: str, body: dict[str, Any], quiet: bool) -> No
     """
     if kind == "device":
         line = f"device {device}: {body['state']}" + (f" ({body['error']})" if body.get("error") else "")
+        if body["state"] == "open" and not _size_known(body.get("info") or {}):
+            line += " (size unknown: positions below are device units, not mm)"
         now = time.time()
         print(f"{time.strftime('%H:%M:%S', time.localtime(now))}.{int(now % 1 * 1000):03d}  {line}", flush=True)
         return
