@@ -3,10 +3,24 @@
 The pipeline never waits on subscribers: sends are non-blocking, and ZeroMQ drops a message
 for a subscriber whose queue is past the high-water mark (that subscriber alone loses it and
 sees the gap in ``seq``; the others are unaffected). ``dropped`` counts the rarer case where
-the socket refuses a send outright. Late joiners get the latest ``device`` message and the last
-``performance`` state and live ``skeleton`` of every device when subscriptions are next handled
-(:meth:`pump`; the daemon does it once per pass of its work loop, before that pass publishes,
-not once per message).
+the socket refuses a send outright. Subscriptions are handled when :meth:`pump` runs (the
+daemon does it once per pass of its work loop, before that pass publishes, not once per
+message).
+
+Subscriptions are applied by hand (``ZMQ_XPUB_MANUAL``), so the publisher decides what each
+may be and sends the cache to the new subscriber alone: libzmq's ``ZMQ_XPUB_MANUAL_LAST_VALUE``
+sends the first message after a subscription to its subscriber only. That is one message, so
+a subscription matching several cached topics (``fwd.v1.``: every device's latest ``device``,
+``performance`` and live ``skeleton``) gets them as one ``snapshot`` message; a subscription
+whose prefix a snapshot cannot match (one kind, several devices) gets the latest of them.
+Nobody else ever sees a cached message again.
+
+Subscriptions that cannot match an fwd topic, longer than ``MAX_PREFIX_BYTES`` or a new
+prefix beyond ``MAX_SUBSCRIPTIONS`` distinct ones are refused and counted in ``refused`` (ZeroMQ itself drops a
+connection whose message is longer than a topic could be, before its bytes are stored).
+Peers that speak no ZMTP 3 (raw TCP junk would otherwise count as an old peer subscribed to
+everything) are refused at the handshake: a ZAP domain is set, and ZeroMQ then accepts
+ZMTP 3 peers only.
 """
 
 from __future__ import annotations
@@ -23,6 +37,18 @@ from fwd.errors import PublishError
 
 DEFAULT_ENDPOINT = "tcp://127.0.0.1:5556"
 CACHED_KINDS = ("device", "performance", "skeleton")
+#: every fwd topic starts so; a subscription is a prefix of it or starts with it
+TOPIC_ROOT = f"fwd.v{wire.MAJOR}.".encode()
+#: the longest subscription prefix accepted (a topic is the root, a kind and a device name)
+MAX_PREFIX_BYTES = 256
+#: distinct subscription prefixes held at once, over all subscribers (ZeroMQ's XPUB does not
+#: say which connection a subscription came from, so the bound is the socket's)
+MAX_SUBSCRIPTIONS = 1024
+#: ZeroMQ drops a connection sending a longer message (a subscription command carries the
+#: prefix and a few bytes of framing)
+MAX_INBOUND_BYTES = MAX_PREFIX_BYTES + 32
+ZAP_DOMAIN = b"fwd"
+SNAPSHOT_TOPIC = wire.topic("snapshot", "fwd")
 #: (kind, device) topics kept encoded; past this many they are encoded per message
 MAX_TOPICS = 4096
 
@@ -44,7 +70,9 @@ class Publisher:
         self.heartbeat_s = heartbeat_s  # [publish] heartbeat_s: a heartbeat this often, however busy
         self._context = context or zmq.Context.instance()
         self._socket = self._context.socket(zmq.XPUB)
-        self._socket.setsockopt(zmq.XPUB_VERBOSE, 1)  # see every subscription, even repeated ones
+        self._socket.setsockopt(zmq.XPUB_MANUAL, 1)  # every (un)subscription comes here to be applied
+        self._socket.setsockopt(zmq.MAXMSGSIZE, MAX_INBOUND_BYTES)
+        self._socket.setsockopt(zmq.ZAP_DOMAIN, ZAP_DOMAIN)
         self._socket.setsockopt(zmq.SNDHWM, high_water_mark)
         self._socket.setsockopt(zmq.LINGER, 200)
         if curve_secret_key is not None:
@@ -58,9 +86,13 @@ class Publisher:
             raise PublishError(f"cannot publish on {endpoint}: {exc.strerror}") from None
         self.sent: Counter[str] = Counter()
         self.dropped: Counter[str] = Counter()
-        self.subscriptions = 0
+        self.subscriptions = 0  # accepted so far
+        self.refused: Counter[str] = Counter()  # by reason: foreign, too_long, too_many
+        # prefix -> subscriptions minus unsubscriptions seen: a connection's repeated
+        # subscription is one entry for ZeroMQ, so a count may stay above the truth, never below
+        self._held: Counter[bytes] = Counter()
         self._seq: Counter[bytes] = Counter()
-        self._cache: dict[bytes, bytes] = {}
+        self._cache: dict[bytes, tuple[dict[str, Any], bytes]] = {}  # topic -> (message, payload), oldest first
         self._topics: dict[tuple[str, str], bytes] = {}
         self._started = clock()
         self._last_heartbeat = clock()
@@ -81,7 +113,8 @@ class Publisher:
         message = {"v": wire.MINOR, "seq": self._seq[topic], "device": device, **body}
         payload = wire.encode(message)
         if kind in CACHED_KINDS:
-            self._cache[topic] = payload
+            self._cache.pop(topic, None)  # re-inserted last: the cache stays in update order
+            self._cache[topic] = (message, payload)
         return self._send(kind, topic, payload)
 
     def heartbeat(self, devices: int, stats: dict[str, dict[str, Any]] | None = None) -> bool:
@@ -98,7 +131,7 @@ class Publisher:
         return self.clock() - self._last_heartbeat >= self.heartbeat_s
 
     def pump(self, timeout: float = 0.0) -> None:
-        """Handle pending subscriptions: replay cached last values to the new subscriber.
+        """Handle pending (un)subscriptions: apply or refuse each; a new one gets the cache.
 
         ``timeout`` waits that long for a first one (the daemon never waits; tests do)."""
         if timeout > 0:
@@ -108,13 +141,64 @@ class Publisher:
                 event = self._socket.recv(zmq.NOBLOCK)
             except zmq.Again:
                 return
-            if event[:1] != b"\x01":
-                continue
-            self.subscriptions += 1
-            prefix = event[1:]
-            for topic, payload in list(self._cache.items()):
-                if topic.startswith(prefix):
-                    self._send("cache", topic, payload)
+            if event[:1] == b"\x01":
+                self._subscribe(event[1:])
+            elif event[:1] == b"\x00":
+                self._unsubscribe(event[1:])
+
+    def _subscribe(self, prefix: bytes) -> None:
+        """Apply one subscription (it is the last one received, so ZeroMQ knows whose)."""
+        reason = self._refusal(prefix)
+        if reason:
+            self.refused[reason] += 1
+            return
+        self._socket.setsockopt(zmq.SUBSCRIBE, prefix)
+        self._held[prefix] += 1
+        self.subscriptions += 1
+        cached = self._last_values(prefix)
+        if cached is not None:
+            self._send_to_newest("cache", *cached)
+
+    def _refusal(self, prefix: bytes) -> str:
+        if len(prefix) > MAX_PREFIX_BYTES:
+            return "too_long"
+        if not (TOPIC_ROOT.startswith(prefix) or prefix.startswith(TOPIC_ROOT)):
+            return "foreign"
+        if prefix not in self._held and len(self._held) >= MAX_SUBSCRIPTIONS:
+            return "too_many"
+        return ""
+
+    def _unsubscribe(self, prefix: bytes) -> None:
+        # a subscriber's own unsubscription is applied to it; one whose connection ended is
+        # already gone from the socket and only leaves the count
+        self._socket.setsockopt(zmq.UNSUBSCRIBE, prefix)
+        if prefix in self._held:
+            self._held[prefix] -= 1
+            if self._held[prefix] <= 0:
+                del self._held[prefix]
+
+    def _last_values(self, prefix: bytes) -> tuple[bytes, bytes] | None:
+        """The one message that brings a subscriber of ``prefix`` up to date, if any."""
+        matching = [(topic, entry) for topic, entry in self._cache.items() if topic.startswith(prefix)]
+        if not matching:
+            return None
+        if len(matching) == 1 or not SNAPSHOT_TOPIC.startswith(prefix):
+            topic, (_, payload) = matching[-1]  # the most recent
+            return topic, payload
+        self._seq[SNAPSHOT_TOPIC] += 1
+        now = self.clock()
+        snapshot = {"v": wire.MINOR, "seq": self._seq[SNAPSHOT_TOPIC], "device": "fwd", "t": now,
+                    "messages": [{"topic": topic.decode(), "body": message} for topic, (message, _) in matching]}
+        return SNAPSHOT_TOPIC, wire.encode(snapshot)
+
+    def _send_to_newest(self, kind: str, topic: bytes, payload: bytes) -> None:
+        """Send to the subscriber whose subscription was applied last, and to nobody else."""
+        self._socket.setsockopt(zmq.XPUB_MANUAL_LAST_VALUE, 1)
+        try:
+            self._send(kind, topic, payload)
+        finally:  # back to sending to every matching subscriber
+            self._socket.setsockopt(zmq.XPUB_MANUAL_LAST_VALUE, 0)
+            self._socket.setsockopt(zmq.XPUB_MANUAL, 1)
 
     def _send(self, kind: str, topic: bytes, payload: bytes) -> bool:
         try:
@@ -126,7 +210,8 @@ class Publisher:
         return True
 
     def stats(self) -> dict[str, Any]:
-        return {"sent": dict(self.sent), "dropped": dict(self.dropped), "subscriptions": self.subscriptions}
+        return {"sent": dict(self.sent), "dropped": dict(self.dropped), "subscriptions": self.subscriptions,
+                "refused": dict(self.refused)}
 
     def close(self) -> None:
         if not self._socket.closed:

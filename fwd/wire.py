@@ -18,7 +18,8 @@ from fwd.model import Contact, DeviceInfo, Footprint, Performance, TouchEvent, j
 
 MAJOR = 1
 MINOR = 1
-KINDS = ("contact", "footprint", "performance", "class", "path", "animation", "pose", "skeleton", "device", "hb")
+KINDS = ("contact", "footprint", "performance", "class", "path", "animation", "pose", "skeleton", "device", "hb",
+         "snapshot")
 
 NUMBER = (int, float)
 NULLABLE_NUMBER = (int, float, type(None))
@@ -48,6 +49,8 @@ SCHEMAS: dict[str, dict[str, tuple[type, ...]]] = {
     },
     "device": {"state": (str,), "info": (dict,), "stats": (dict,)},
     "hb": {"uptime": NUMBER, "devices": (int,)},
+    # a late subscriber's first message: the cached messages it missed, each {topic, body}
+    "snapshot": {"messages": (list,)},
 }
 CONTACT_KEYS: dict[str, tuple[type, ...]] = {
     "event": (str,), "id": (int,), "x": NUMBER, "y": NUMBER, "major": NULLABLE_NUMBER,
@@ -71,6 +74,12 @@ def parse_topic(raw: bytes) -> tuple[str, str]:
     if len(parts) < 5 or parts[0] != "fwd" or parts[1] != f"v{MAJOR}" or parts[-1] != "":
         raise ValueError(f"not an fwd v{MAJOR} topic: {raw!r}")
     return parts[2], ".".join(parts[3:-1])
+
+
+def unpack_snapshot(body: dict[str, Any]) -> list[tuple[bytes, dict[str, Any]]]:
+    """The (topic, body) messages a ``snapshot`` carries, as if each had come on its own."""
+    return [(item["topic"].encode(), item["body"]) for item in body.get("messages", [])
+            if isinstance(item, dict) and isinstance(item.get("topic"), str) and isinstance(item.get("body"), dict)]
 
 
 def encode(body: dict[str, Any]) -> bytes:
@@ -105,6 +114,10 @@ def validate(kind: str, body: dict[str, Any]) -> list[str]:
         problems.append(f"performance: state {body.get('state')!r} not in {PERFORMANCE_STATES}")
     if kind == "device" and body.get("state") not in DEVICE_STATES:
         problems.append(f"device: state {body.get('state')!r} not in {DEVICE_STATES}")
+    if kind == "snapshot":
+        for i, item in enumerate(body.get("messages", [])):
+            if not (isinstance(item, dict) and isinstance(item.get("topic"), str) and isinstance(item.get("body"), dict)):
+                problems.append(f"snapshot: messages[{i}] is not {{topic, body}}")
     if kind == "pose":
         problems += _pose_problems(body)
     if kind == "skeleton":

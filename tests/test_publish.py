@@ -16,7 +16,7 @@ import zmq
 from fwd import wire
 from fwd.daemon import Daemon
 from fwd.errors import PublishError
-from fwd.publish import Publisher
+from fwd.publish import MAX_SUBSCRIPTIONS, Publisher
 
 FOUNDATION_KINDS = {"contact", "footprint", "performance", "device", "hb"}
 
@@ -36,12 +36,21 @@ def await_subscription(publisher: Publisher) -> None:
         publisher.pump(timeout=0.1)  # waits on the socket, not on a clock
 
 
-def drain(sub: zmq.Socket, wait_ms: int = 200) -> list[tuple[str, dict]]:
+def drain(sub: zmq.Socket, wait_ms: int = 200, snapshots: list[dict] | None = None) -> list[tuple[str, dict]]:
+    """Every message that arrives until the socket is quiet; a snapshot's as if each came alone
+    (the snapshots themselves go to ``snapshots``)."""
     messages = []
     while sub.poll(wait_ms):
         topic, payload = sub.recv_multipart()
         kind, _ = wire.parse_topic(topic)
-        messages.append((kind, json.loads(payload)))
+        body = json.loads(payload)
+        if kind == "snapshot":
+            assert wire.validate(kind, body) == []
+            if snapshots is not None:
+                snapshots.append(body)
+            messages += [(wire.parse_topic(inner)[0], message) for inner, message in wire.unpack_snapshot(body)]
+        else:
+            messages.append((kind, body))
         wait_ms = 50
     return messages
 
@@ -175,3 +184,101 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def test_the_cache_goes_to_a_new_subscriber_alone_even_under_a_subscribe_flood() -> None:
+    context = zmq.Context()
+    publisher = Publisher("inproc://cache-alone", context=context)
+    early = subscriber(context, publisher.bound_endpoint)
+    await_subscription(publisher)
+    daemon = Daemon(["sim:?type=walk&count=1&seed=3"], publisher)
+    daemon.start()
+    daemon.run(seconds=20)
+    seen = drain(early)
+    assert {"device", "performance"} <= {k for k, _ in seen}
+    flooder = context.socket(zmq.XSUB)  # sends subscriptions as raw frames, as a hostile local process could
+    flooder.connect(publisher.bound_endpoint)
+    flooder.setsockopt(zmq.SNDHWM, 0)
+    for _ in range(2000):
+        flooder.send(b"\x01fwd.v1.")
+    late_snapshots: list[dict] = []
+    late = [subscriber(context, publisher.bound_endpoint) for _ in range(5)]
+    deadline = time.monotonic() + 10
+    while publisher.subscriptions < 1 + 2000 + 5 and time.monotonic() < deadline:
+        publisher.pump(timeout=0.1)
+    assert publisher.subscriptions == 1 + 2000 + 5
+    for sub in late:
+        got = drain(sub, 500, late_snapshots)
+        assert {k for k, _ in got} == {"device", "performance"}  # the whole cache, once
+    assert len(late_snapshots) == 5
+    publisher.pump(timeout=0.2)
+    publisher.heartbeat(1)
+    after = drain(early)
+    assert [k for k, _ in after] == ["hb"]  # no repeat of anything it had, however many subscribed
+    keys = [(k, b["device"], b["seq"]) for k, b in seen + after]
+    assert len(keys) == len(set(keys))
+    for sock in (early, flooder, *late):
+        sock.close(0)
+    publisher.close(); context.term()
+
+
+def test_a_subscription_on_one_topic_gets_that_topic_s_last_value() -> None:
+    context = zmq.Context()
+    publisher = Publisher("inproc://one-topic", context=context)
+    publisher.publish("device", "a", {"t": 1.0, "state": "open", "info": {}, "stats": {}})
+    publisher.publish("device", "b", {"t": 2.0, "state": "open", "info": {}, "stats": {}})
+    sub = context.socket(zmq.SUB)
+    sub.setsockopt(zmq.SUBSCRIBE, b"fwd.v1.device.a.")
+    sub.connect(publisher.bound_endpoint)
+    await_subscription(publisher)
+    assert [(k, b["device"]) for k, b in drain(sub)] == [("device", "a")]
+    sub.close(0); publisher.close(); context.term()
+
+
+def test_subscriptions_are_bounded_and_what_was_refused_is_counted() -> None:
+    context = zmq.Context()
+    publisher = Publisher("inproc://bounded", context=context)
+    hostile = context.socket(zmq.XSUB)
+    hostile.setsockopt(zmq.SNDHWM, 0)
+    hostile.connect(publisher.bound_endpoint)
+    hostile.send(b"\x01not-fwd")  # can never match an fwd topic
+    hostile.send(b"\x01fwd.v1.device." + b"x" * 65536)  # longer than any topic
+    for n in range(MAX_SUBSCRIPTIONS + 100):
+        hostile.send(b"\x01fwd.v1.device.d%d." % n)
+    deadline = time.monotonic() + 10
+    while sum(publisher.refused.values()) + publisher.subscriptions < MAX_SUBSCRIPTIONS + 102 and time.monotonic() < deadline:
+        publisher.pump(timeout=0.1)
+    assert publisher.refused == {"foreign": 1, "too_long": 1, "too_many": 100}
+    assert publisher.subscriptions == MAX_SUBSCRIPTIONS
+    assert publisher.stats()["refused"] == {"foreign": 1, "too_long": 1, "too_many": 100}
+    hostile.close(0)
+    # its connection gone, its subscriptions are released: a newcomer is accepted again
+    deadline = time.monotonic() + 10
+    while publisher.subscriptions == MAX_SUBSCRIPTIONS and time.monotonic() < deadline:
+        newcomer = subscriber(context, publisher.bound_endpoint)
+        publisher.pump(timeout=0.2)
+        newcomer.close(0)
+    assert publisher.subscriptions == MAX_SUBSCRIPTIONS + 1
+    publisher.close(); context.term()
+
+
+def test_raw_tcp_junk_is_no_subscriber() -> None:
+    import socket
+
+    context = zmq.Context()
+    publisher = Publisher("tcp://127.0.0.1:*", context=context)
+    host, port = publisher.bound_endpoint.removeprefix("tcp://").rsplit(":", 1)
+    junk = [socket.create_connection((host, int(port))) for _ in range(3)]
+    for raw, data in zip(junk, (b"GET / HTTP/1.0\r\n\r\n", b"\x01\x00" * 64, bytes(range(256)))):
+        raw.sendall(data)
+    publisher.pump(timeout=0.5)
+    publisher.pump(timeout=0.2)
+    assert publisher.subscriptions == 0  # an old-protocol peer would count as subscribed to everything
+    real = subscriber(context, publisher.bound_endpoint)
+    await_subscription(publisher)
+    assert publisher.subscriptions == 1
+    publisher.heartbeat(0)
+    assert [k for k, _ in drain(real)] == ["hb"]
+    for raw in junk:
+        raw.close()
+    real.close(0); publisher.close(); context.term()

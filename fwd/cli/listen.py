@@ -108,6 +108,8 @@ def show(topic: bytes, payload: bytes, args: argparse.Namespace, last_seq: dict[
     except (ValueError, UnicodeDecodeError) as exc:
         print(f"malformed message on {topic!r}: {exc}", file=sys.stderr)
         return 1
+    if kind == "snapshot":  # a late joiner's catch-up: the messages it carries, one by one
+        return sum(show(inner, wire.encode(message), args, last_seq) for inner, message in wire.unpack_snapshot(body))
     problems = 0
     if args.check:
         for problem in wire.validate(kind, body):
