@@ -421,6 +421,7 @@ def test_curve_publisher_from_the_configuration(tmp_path: Path) -> None:
     try:
         received = None
         for _ in range(int(RECV_TIMEOUT / 0.2)):  # PUB drops until the subscription arrives
+            publisher.pump()  # subscriptions take effect when the publisher handles them
             publisher.publish("hb", "fwd", {"t": 0.0, "uptime": 0.0, "devices": 0})
             try:
                 received = subscriber.recv_multipart()
