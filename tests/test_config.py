@@ -317,3 +317,10 @@ def test_run_once_fails_when_its_device_never_opened(capsys: pytest.CaptureFixtu
                    "--publish", "tcp://127.0.0.1:*", "--seconds", "20"])
     assert status == 1
     assert "device table: failed (/nonexistent/table.fwdrec: no such file)" in capsys.readouterr().out
+
+
+def test_segmentation_defaults_are_the_segmenters() -> None:
+    from fwd.segment import SegmenterOptions
+    from fwd.service.supervisor import segmenter_options
+
+    assert segmenter_options(Settings()) == SegmenterOptions()

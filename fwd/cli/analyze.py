@@ -30,7 +30,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--user", metavar="NAME",
                         help="take the finger length from this user's profile (made by `fwd calibrate --user NAME`)")
     parser.add_argument("--profile-dir", metavar="DIR", help="where profiles live (default ~/.config/fwd/profiles)")
-    parser.add_argument("--idle-gap", type=option_type(SegmentationSettings, "idle_gap_s"), default=0.8, metavar="S",
+    parser.add_argument("--idle-gap", type=option_type(SegmentationSettings, "idle_gap_s"),
+                        default=SegmentationSettings().idle_gap_s, metavar="S",
                         help="seconds without contact that end a performance (default 0.8)")
     parser.add_argument("--animate", action="store_true", help="also edit a full-body animation per performance")
     add_model_argument(parser)

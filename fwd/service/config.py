@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any, Literal, Union, get_args, get_origin, get_type_hints
 
 from fwd.errors import ConfigError, InvalidURI
+from fwd.segment import SegmenterOptions
 from fwd.service.tomlpos import KeyLocator, KeyPath, format_path
 
 DEFAULT_CONFIG = Path("/etc/fwd/fwd.toml")
@@ -244,22 +245,25 @@ class DeviceSettings:
     enabled: bool = True
 
 
+_SEGMENTER = SegmenterOptions()  # the segmenter owns its defaults; the file only checks them
+
+
 @dataclass(frozen=True, slots=True)
 class SegmentationSettings:
     #: a performance ends after this long with no contact (the paper's idle period)
-    idle_gap_s: float = setting(0.8, positive)
+    idle_gap_s: float = setting(_SEGMENTER.idle_gap, positive)
     #: two contacts overlapping by this fraction of either's duration merge into one footprint
-    merge_overlap: float = setting(0.5, between(0.01, 1.0))
+    merge_overlap: float = setting(_SEGMENTER.merge_overlap, between(0.01, 1.0))
     #: contacts farther than this from a performer's hand belong to another performer
-    hand_radius_mm: float = setting(200.0, positive)
+    hand_radius_mm: float = setting(_SEGMENTER.hand_radius_mm, positive)
     #: shorter touches are bounces, excluded as strays
-    min_touch_s: float = setting(0.02, between(0.0, 1.0))
+    min_touch_s: float = setting(_SEGMENTER.min_touch_s, between(0.0, 1.0))
     #: fingers of one walking hand (index and middle); more are excluded
-    max_fingers: int = setting(2, between(1, 10))
+    max_fingers: int = setting(_SEGMENTER.max_fingers, between(1, 10))
     #: a performance with fewer footprints is a stray tap, discarded and counted
-    min_footprints: int = setting(2, between(1, 100))
+    min_footprints: int = setting(_SEGMENTER.min_footprints, between(1, 100))
     #: contacts this far outside the active area are excluded
-    area_margin_mm: float = setting(10.0, between(0.0, 1000.0))
+    area_margin_mm: float = setting(_SEGMENTER.area_margin_mm, between(0.0, 1000.0))
 
 
 @dataclass(frozen=True, slots=True)
