@@ -158,7 +158,7 @@ ATOMS = st.one_of(
     st.integers(-(2**63), 2**63 - 1).map(lambda v: ("h", v)),
     st.floats(width=32).map(lambda v: ("f", v)),
     st.floats().map(lambda v: ("d", v)),
-    st.text(st.characters(blacklist_characters="\x00"), max_size=12).map(lambda v: ("s", v)),
+    st.text(st.characters(blacklist_categories=("Cs",), blacklist_characters="\x00"), max_size=12).map(lambda v: ("s", v)),
     st.binary(min_size=1, max_size=12).map(lambda v: ("b", v)),
     st.integers(0, 2**32 - 1).map(lambda v: ("r", v)),
     st.tuples(*[st.integers(0, 255)] * 4).map(lambda v: ("m", v)),

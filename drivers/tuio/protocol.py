@@ -73,8 +73,15 @@ def updates_from(datagram: OscDatagram) -> tuple[list[FrameUpdate], list[TuioDat
     seen_tuio = False
     tuio1: FrameUpdate | None = None
     for item in datagram.messages:
-        address = item.address
-        if address.startswith(TUIO1_PREFIX):
+        address, args = item
+        if address == CURSOR_ADDRESS and tuio1 is not None and _is_plain_cursor_set(args):
+            # what _tuio1_message does for a well-formed 2Dcur set inside the unit square,
+            # without its calls: ten of these a frame on a busy table
+            samples, session = tuio1.samples["cursor"], args[1]
+            if session in samples:
+                tuio1.duplicate_ids += 1
+            samples[session] = Sample(args[2], args[3])
+        elif address.startswith(TUIO1_PREFIX):
             seen_tuio = True
             if tuio1 is None:
                 tuio1 = FrameUpdate("tuio")
@@ -98,6 +105,18 @@ def updates_from(datagram: OscDatagram) -> tuple[list[FrameUpdate], list[TuioDat
 
 
 # -- TUIO 1.1 -----------------------------------------------------------------------------
+CURSOR_ADDRESS = TUIO1_PREFIX + "2Dcur"
+
+
+def _is_plain_cursor_set(args: tuple[Any, ...]) -> bool:
+    """``set s x y ...`` with an int32 session and float x, y in 0..1."""
+    return (
+        len(args) >= 4 and args[0] == "set" and type(args[1]) is int
+        and type(args[2]) is float and type(args[3]) is float
+        and 0.0 <= args[2] <= 1.0 and 0.0 <= args[3] <= 1.0
+    )
+
+
 def _tuio1_message(update: FrameUpdate, item: OscItem, issues: list[TuioDatagramError]) -> bool:
     """Apply one /tuio/ message; True when it was the frame's closing fseq."""
     args = item.args

@@ -82,11 +82,16 @@ class UdpTransport:
         self._sock = sock
         self._ancillary = 0  # room for the drop count, once the kernel agreed to send it
         self.kernel_drops = 0
+        self._bound: tuple[str, int] | None = None
 
     @property
     def address(self) -> tuple[str, int]:
+        if self._bound is not None:
+            return self._bound
         if self._sock is not None:
             name = self._sock.getsockname()
+            if name[1]:  # bound to its port: that never changes, and device ids ask per frame
+                self._bound = (name[0], name[1])
             return name[0], name[1]
         return self._host, self._port
 

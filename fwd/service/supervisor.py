@@ -14,6 +14,7 @@ recordings closed, subscribers told, ``STOPPING=1``).
 from __future__ import annotations
 
 import itertools
+import gc
 import logging
 import os
 import random
@@ -217,6 +218,10 @@ class Service:
             hook = self._make_hook(self.settings)
             if hook is not None and not self.stop_event.is_set():
                 warm_up(hook)
+            # what is loaded by now lives as long as the process: keep it out of the cyclic
+            # collector, whose full passes would walk the whole analysis stack (70 ms on this
+            # machine) in the middle of a stream of frames
+            gc.freeze()
             self.daemon = self._start_daemon(self.settings, hook)
             log.info("publishing on %s; %d device(s)", self.publisher.bound_endpoint, len(self.daemon.slots))
             self.notifier.ready(self.status_text())
