@@ -2,7 +2,9 @@
 
 Each device is read by its own thread (a blocking or slow driver never stalls the others);
 frames arrive on one queue and the main thread runs the pure pipeline and publishes, so
-the ZeroMQ socket is used from one thread only. Time for idle detection is the device's
+the ZeroMQ socket is used from one thread only. A device alone in the daemon whose driver
+reads from a kernel buffer (a TUIO socket) is read by the main thread itself once opened:
+there the thread would only add a hop to every frame. Time for idle detection is the device's
 stream time advanced by host time since its last frame (for a source read faster than real
 time, a recording or an unpaced simulation, only its frames advance its time).
 
