@@ -141,3 +141,34 @@ def test_listen_check_prints_a_summary_when_all_is_valid(capsys) -> None:
     assert status == 0
     summary = capsys.readouterr().err.strip().splitlines()[-1]
     assert re.fullmatch(r"check: \d+ message\(s\), all valid, no seq gaps", summary), summary
+
+
+def test_the_preview_keeps_its_labels_and_titles_clear() -> None:
+    pytest.importorskip("matplotlib")
+    import numpy as np
+
+    from fwd.analysis.path import estimate_path
+    from fwd.motion.edit import animate_along_path
+    from fwd.motion.preview import _pyplot, preview_figure
+    from fwd.pipeline import performances_from_source
+
+    (perf,) = [p for p in performances_from_source("sim:?type=walk&path=turn180&count=1&seed=3") if p.footprints]
+    path = np.asarray(estimate_path(perf.footprints).points, dtype=float)
+    animation = animate_along_path(path, "walk", 75.0, perf.footprints)
+    fig = preview_figure(animation, path, perf.footprints, title="a title long enough to span the figure")
+    try:
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        page = fig.bbox
+        labels = [fig._suptitle] + [t for ax in fig.axes for t in (ax.xaxis.label, ax.yaxis.label, ax.title) if t.get_text()]
+        for text in labels:  # inside the image: nothing clipped at its edges
+            box = text.get_window_extent(renderer)
+            assert page.x0 <= box.x0 and box.x1 <= page.x1 and page.y0 <= box.y0 and box.y1 <= page.y1, text.get_text()
+        top = fig.axes[0]
+        numbers = [t for t in top.texts if t.get_text().isdigit()]
+        assert len(numbers) == len(perf.footprints)
+        # a number by a footprint at the edge is clipped to the plot, never drawn over a title
+        assert all(t.get_clip_on() and t.get_clip_box() is not None for t in numbers)
+        assert all(t.get_clip_box().bounds == top.bbox.bounds for t in numbers)
+    finally:
+        _pyplot().close(fig)

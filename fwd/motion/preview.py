@@ -68,6 +68,19 @@ def render_preview(
 ) -> Path:
     """Write the preview PNG and return its path."""
     plt = _pyplot()
+    fig = preview_figure(animation, path_xy_mm, footprints, title)
+    out_png = Path(out_png)
+    out_png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out_png, dpi=72)
+    plt.close(fig)
+    return out_png
+
+
+def preview_figure(
+    animation: Animation, path_xy_mm: np.ndarray | None, footprints: Sequence[Footprint] | None, title: str = "",
+) -> Any:
+    """The preview as a matplotlib figure (closed by the caller)."""
+    plt = _pyplot()
     clip = animation.clip
     if clip.frame_count == 0:
         raise MotionError("cannot preview an animation without frames")
@@ -76,7 +89,10 @@ def render_preview(
     path = np.asarray(path_xy_mm if path_xy_mm is not None else animation.path_xy_mm, dtype=float).reshape(-1, 2)
     prints = list(footprints if footprints is not None else animation.footprints)
 
-    fig, (top, side) = plt.subplots(1, 2, figsize=(10, 4.4), gridspec_kw={"width_ratios": [1, 1.5]})
+    # the constrained layout makes room for the two-line title and every axis label (a tight
+    # layout computed before the title was set clipped the x label of wide top views)
+    fig, (top, side) = plt.subplots(1, 2, figsize=(10, 4.4), gridspec_kw={"width_ratios": [1, 1.5]},
+                                    layout="constrained")
     _draw_top_view(top, positions, geometry, path, prints)
     _draw_strobe(side, clip, positions, geometry)
     summary = animation.summary()
@@ -86,12 +102,7 @@ def render_preview(
         f"foot skate {summary['foot_skate']['max_cm_human']:.1f} cm (human scale)"
     )
     fig.suptitle(f"{title}\n{caption}" if title else caption, fontsize=10)
-    fig.tight_layout()
-    out_png = Path(out_png)
-    out_png.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out_png, dpi=72)
-    plt.close(fig)
-    return out_png
+    return fig
 
 
 def _draw_top_view(
@@ -104,7 +115,8 @@ def _draw_top_view(
         xy = np.array([[f.x, f.y] for f in prints])
         ax.scatter(xy[:, 0], xy[:, 1], s=60, facecolors="none", edgecolors="#222222", lw=1.2, label="footprints", zorder=4)
         for i, (x, y) in enumerate(xy):
-            ax.annotate(str(i + 1), (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7)
+            # clipped to the plot: a number by a footprint at the edge never covers a title
+            ax.annotate(str(i + 1), (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7, clip_on=True)
     ax.plot(positions[:, 0, 0], positions[:, 0, 2], color=CENTRE, lw=1.2, label="character root")
     for side, colour in (("left", LEFT), ("right", RIGHT)):
         ankle = positions[:, geometry.legs[side].ankle]
