@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fwd.analysis.types import CYCLIC_TYPES, LOCOMOTION_TYPES
+from fwd.model import CYCLIC_TYPES, LOCOMOTION_TYPES
 from fwd.cli import main as fwd_main
 from fwd.cli._common import progress_line
 

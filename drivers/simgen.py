@@ -26,8 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fwd.analysis.types import CYCLIC_TYPES, LOCOMOTION_TYPES
-from fwd.model import Contact
+from fwd.model import CYCLIC_TYPES, LOCOMOTION_TYPES, Contact
 
 PATH_SHAPES = ("straight", "turn45", "turn90", "turn180", "curve")
 

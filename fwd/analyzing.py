@@ -1,17 +1,16 @@
 """Glue between the pipeline and the analysis / motion stages.
 
 A performance's JSON form is what ``fwd analyze --json`` prints and what the demo writes;
-the stages that exist fill ``Performance.analysis`` (path, features, type, animation).
+the stages fill ``Performance.analysis`` (path, features, type, animation), called directly:
+they are part of fwd, and a broken import is an error, not "no analysis".
 """
 
 from __future__ import annotations
 
-import importlib
 import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
-from fwd import wire
 from fwd.model import Performance, json_value
 
 if TYPE_CHECKING:
@@ -32,16 +31,8 @@ def performance_json(perf: Performance) -> dict[str, Any]:
     }
     if perf.discarded:
         body["discarded"] = perf.discarded
-    body.update(wire.public_analysis(perf.analysis))
+    body.update(perf.analysis.to_json())
     return json_value(body)
-
-
-def _stage(module: str, name: str) -> Callable[..., Any] | None:
-    """A stage function if that capability is installed in this build of fwd."""
-    try:
-        return getattr(importlib.import_module(module), name, None)
-    except ImportError:
-        return None
 
 
 def make_analyzer(
@@ -49,15 +40,15 @@ def make_analyzer(
 ) -> Callable[[Performance], None]:
     """A hook that analyses one performance in place (``perf.analysis``); the animation's
     JSON clip is in ``world`` (human scale by default)."""
-    analyze = _stage("fwd.analysis", "analyze_performance")
+    from fwd.analysis.analyze import analyse  # the analysis stack, imported by the commands that analyse
 
     def run(perf: Performance) -> None:
         finger = finger_mm if finger_mm and math.isfinite(finger_mm) else perf.finger_mm
         if not finger or not math.isfinite(finger):
             finger = DEFAULT_FINGER_MM
         perf.finger_mm = finger
-        if analyze is not None and perf.footprints:
-            perf.analysis.update(analyze(perf, finger, model))
+        if perf.footprints:
+            perf.analysis = analyse(perf, finger, model)
         if animate:
             _animate(perf, finger, world)
 
@@ -65,19 +56,16 @@ def make_analyzer(
 
 
 def _animate(perf: Performance, finger_mm: float, world: WorldScale | None) -> None:
-    animate = _stage("fwd.motion.edit", "animate_along_path")
-    path = perf.analysis.get("path")
-    if animate is None or not path or len(path.get("points", [])) < 2 or "type" not in perf.analysis:
+    analysis = perf.analysis
+    if analysis.path is None or len(analysis.path.points) < 2 or analysis.type is None:
         return
-    import numpy as np
-
     from fwd.errors import MotionError
+    from fwd.motion.edit import animate_along_path
 
     try:
-        animation = animate(np.asarray(path["points"], float), perf.analysis["type"], finger_mm, perf.footprints)
+        animation = animate_along_path(analysis.path.points, analysis.type, finger_mm, perf.footprints)
     except MotionError as exc:  # e.g. a path shorter than one step: the performance stands, unanimated
-        perf.analysis["animation"] = {"error": str(exc)}
+        analysis.animation_error = str(exc)
         return
-    perf.analysis["animation"] = animation.summary()
-    perf.analysis["animation_clip"] = animation.to_json() if world is None else animation.to_json(world)
-    perf.analysis["_animation"] = animation
+    analysis.animation = animation
+    analysis.animation_clip = animation.to_json() if world is None else animation.to_json(world)

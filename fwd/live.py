@@ -139,13 +139,13 @@ class LiveStage:
         performer = self._performers.pop(perf.index, None)
         if performer is None:
             return []
-        kind = perf.analysis.get("type")
+        kind = perf.analysis.type
         t = performer.t0 + performer.frame * self.period
-        if isinstance(kind, str) and kind != performer.character.locomotion_type:
-            probability = float(perf.analysis.get("probabilities", {}).get(kind, 0.0))
+        if kind is not None and kind != performer.character.locomotion_type:
+            probability = float(perf.analysis.probabilities.get(kind, 0.0))
             performer.character.set_type(kind, probability, t)
-        elif isinstance(kind, str):
-            performer.character.confidence = float(perf.analysis.get("probabilities", {}).get(kind, 0.0))
+        elif kind is not None:
+            performer.character.confidence = float(perf.analysis.probabilities.get(kind, 0.0))
         return [self._pose_message(performer, t, False)]
 
     def drop(self, perf: Performance) -> None:

@@ -21,9 +21,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
+
+if TYPE_CHECKING:  # only for the annotations: the model imports no stage
+    from fwd.analysis.path import PathEstimate
+    from fwd.motion.animation import Animation
 
 NAN = math.nan
+
+#: the eight locomotion types fwd classifies and animates (section 5.1 of the paper)
+LOCOMOTION_TYPES = ("walk", "jog", "run", "sneak", "march", "jump_up", "jump_short", "jump_long")
+CYCLIC_TYPES = LOCOMOTION_TYPES[:5]
+JUMP_TYPES = LOCOMOTION_TYPES[5:]
 
 ContactKind = Literal["finger", "pen", "mouse"]
 TouchEventKind = Literal["down", "move", "up"]
@@ -213,6 +222,39 @@ class Footprint:
 
 
 @dataclass(slots=True)
+class Analysis:
+    """What the analysis and motion stages made of one performance (empty until analysed).
+
+    In-process results keep their own types (the path its numpy points, the animation its
+    clip object); :meth:`to_json` is the public view that goes on the wire and into
+    ``fwd analyze --json``. The animation's clip has its own ``animation`` topic and files.
+    """
+
+    path: PathEstimate | None = None
+    features: dict[str, list[float]] = field(default_factory=dict)
+    type: str | None = None
+    probabilities: dict[str, float] = field(default_factory=dict)
+    animation: Animation | None = None
+    animation_clip: dict[str, Any] | None = None  # the clip as JSON, in the configured world scale
+    animation_error: str = ""  # why there is no animation (e.g. a path shorter than one step)
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        if self.path is not None:
+            out["path"] = self.path.to_json()
+        if self.features:
+            out["features"] = self.features
+        if self.type is not None:
+            out["type"] = self.type
+            out["probabilities"] = self.probabilities
+        if self.animation is not None:
+            out["animation"] = self.animation.summary()
+        elif self.animation_error:
+            out["animation"] = {"error": self.animation_error}
+        return out
+
+
+@dataclass(slots=True)
 class Performance:
     """The touches between idle periods, with what analysis made of them."""
 
@@ -224,7 +266,7 @@ class Performance:
     footprints: list[Footprint] = field(default_factory=list)
     excluded: dict[str, int] = field(default_factory=dict)
     finger_mm: float = NAN
-    analysis: dict[str, Any] = field(default_factory=dict)
+    analysis: Analysis = field(default_factory=Analysis)
     #: why the segmenter set it aside instead of ending it (e.g. "stray"); "" when it ended
     discarded: str = ""
 

@@ -187,12 +187,6 @@ def footprint_body(performance: Performance, footprint: Footprint, final: bool, 
     return body
 
 
-def public_analysis(analysis: dict[str, Any]) -> dict[str, Any]:
-    """What of a performance's analysis goes on the wire and into JSON output: not the clip
-    (it has its own ``animation`` topic and files) nor in-process objects (keys ``_...``)."""
-    return {k: v for k, v in analysis.items() if k != "animation_clip" and not k.startswith("_")}
-
-
 def performance_body(
     performance: Performance, state: str, t: float | None = None, ended_by: str = ""
 ) -> dict[str, Any]:
@@ -213,7 +207,7 @@ def performance_body(
             body["ended_by"] = ended_by
         if performance.discarded:
             body["discarded"] = performance.discarded
-    body.update(json_value(public_analysis(performance.analysis)))
+    body.update(json_value(performance.analysis.to_json()))
     return body
 
 
@@ -236,21 +230,21 @@ def skeleton_body(t: float, performance: int, skeleton: dict[str, Any], scale: s
 
 def class_body(performance: Performance, t: float) -> dict[str, Any] | None:
     analysis = performance.analysis
-    if "type" not in analysis:
+    if analysis.type is None:
         return None
-    return {"t": t, "performance": performance.index, "type": analysis["type"],
-            "probabilities": json_value(analysis.get("probabilities", {}))}
+    return {"t": t, "performance": performance.index, "type": analysis.type,
+            "probabilities": json_value(analysis.probabilities)}
 
 
 def path_body(performance: Performance, t: float) -> dict[str, Any] | None:
-    path = performance.analysis.get("path")
+    path = performance.analysis.path
     if path is None:
         return None
-    return {"t": t, "performance": performance.index, **json_value(path)}
+    return {"t": t, "performance": performance.index, **json_value(path.to_json())}
 
 
 def animation_body(performance: Performance, t: float) -> dict[str, Any] | None:
-    clip = performance.analysis.get("animation_clip")
+    clip = performance.analysis.animation_clip
     if clip is None:
         return None
     return {"t": t, "performance": performance.index, "format": "fwd-clip-json", "clip": clip}

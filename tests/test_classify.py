@@ -13,7 +13,7 @@ from fwd.analysis.dataset import Dataset
 from fwd.analysis.evaluation import leave_one_subject_out
 from fwd.analysis.features import VARIANTS
 from fwd.analysis.model import MODEL_FORMAT_VERSION, LocomotionModel, load_default_model
-from fwd.analysis.types import LOCOMOTION_TYPES
+from fwd.model import LOCOMOTION_TYPES
 from fwd.errors import AnalysisError, ModelError
 
 CENTRES = {

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from fwd.analysis.types import LOCOMOTION_TYPES
+from fwd.model import LOCOMOTION_TYPES
 
 if TYPE_CHECKING:
     from fwd.analysis.model import LocomotionModel

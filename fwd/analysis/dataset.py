@@ -16,7 +16,7 @@ import numpy as np
 
 from fwd.analysis.features import FEATURE_PATH_METHOD, VARIANTS, compute_features
 from fwd.analysis.path import estimate_path
-from fwd.analysis.types import LOCOMOTION_TYPES
+from fwd.model import LOCOMOTION_TYPES
 from fwd.errors import AnalysisError
 from fwd.model import Performance
 

@@ -11,7 +11,7 @@ import numpy as np
 from fwd.analysis.classify import CLASSIFIERS, fit_classifier
 from fwd.analysis.dataset import Dataset
 from fwd.analysis.features import VARIANTS
-from fwd.analysis.types import LOCOMOTION_TYPES
+from fwd.model import LOCOMOTION_TYPES
 from fwd.errors import AnalysisError
 
 Progress = Callable[[int, int, str], None]

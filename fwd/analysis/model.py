@@ -19,7 +19,7 @@ import numpy as np
 
 from fwd.analysis.classify import CLASSIFIERS, fit_classifier
 from fwd.analysis.features import FEATURE_NAMES, VARIANTS
-from fwd.analysis.types import LOCOMOTION_TYPES
+from fwd.model import LOCOMOTION_TYPES
 from fwd.errors import ModelError
 
 MODEL_FORMAT_VERSION = 1

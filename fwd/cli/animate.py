@@ -13,7 +13,7 @@ from pathlib import Path
 from fwd.cli._common import LazyChoices, print_json, source_uri
 from fwd.errors import ConfigError, FwdError, MotionError
 from fwd.model import Performance, json_value
-from fwd.motion.types import LOCOMOTION_TYPES
+from fwd.model import LOCOMOTION_TYPES
 from fwd.service.config import MotionSettings, ProfileSettings, option_type
 
 if TYPE_CHECKING:

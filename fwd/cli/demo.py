@@ -79,8 +79,7 @@ def record(uri: str, path: Path) -> None:
 
 def write_outputs(perf: Performance, out: Path, name: str) -> dict[str, str]:
     outputs: dict[str, str] = {"recording": f"{name}.fwdrec", "json": f"{name}.json"}
-    animation = perf.analysis.pop("_animation", None)
-    perf.analysis.pop("animation_clip", None)
+    animation = perf.analysis.animation
     if animation is None:
         return outputs
     (out / f"{name}.bvh").write_text(animation.to_bvh())
@@ -88,10 +87,8 @@ def write_outputs(perf: Performance, out: Path, name: str) -> dict[str, str]:
     try:
         from fwd.motion.preview import render_preview
 
-        import numpy as np
-
-        points = np.asarray(perf.analysis["path"]["points"], float)
-        render_preview(animation, points, perf.footprints, out / f"{name}.png", title=name)
+        assert perf.analysis.path is not None  # an animation follows a path
+        render_preview(animation, perf.analysis.path.points, perf.footprints, out / f"{name}.png", title=name)
         outputs["preview"] = f"{name}.png"
     except ImportError as exc:
         print(f"  (no preview: {exc})", file=sys.stderr)

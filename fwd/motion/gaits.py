@@ -21,7 +21,7 @@ from fwd.errors import MotionError
 from fwd.motion import quat
 from fwd.motion.ik import solve_leg
 from fwd.motion.skeleton import Clip, Skeleton, find_legs, forward_kinematics
-from fwd.motion.types import CYCLIC_TYPES, JUMP_TYPES, LOCOMOTION_TYPES
+from fwd.model import CYCLIC_TYPES, JUMP_TYPES, LOCOMOTION_TYPES
 
 __all__ = ["CYCLIC_TYPES", "JUMP_TYPES", "LOCOMOTION_TYPES", "canonical_clip", "standard_skeleton"]
 
