@@ -167,7 +167,7 @@ def test_path_on_a_binary_file_names_file_and_line(tmp_path: Path, capsys) -> No
     path.write_bytes(b'{"footprints": [\n\xff\xfe]}')
     assert main(["path", str(path)]) == 1
     err = capsys.readouterr().err.strip()
-    assert err == f"fwd path: error: {path}:2: not JSON text (byte 0xff is not UTF-8)"
+    assert err == f"fwd path: error: {path}:2: not a footprints JSON file (byte 0xff is not UTF-8 text)"
 
 
 def test_path_on_a_directory_says_so(tmp_path: Path, capsys) -> None:
@@ -208,3 +208,26 @@ def test_the_readme_wrong_header_message_is_what_fwd_says(tmp_path: Path, capsys
     assert main(["diag", str(path)]) == 1
     assert capsys.readouterr().err.strip() == f"fwd diag: error: {tmp_path}/{shown}"
     assert "__init__" not in shown
+
+
+@pytest.mark.parametrize(("argv", "expected"), [
+    (["describe", "{dir}"], "{dir}: is a directory, not a descriptor, a .hid file or a hidraw node"),
+    (["animate", "{binary}", "-o", "{dir}/out.bvh"], "{binary}:1: not a footprints JSON file (byte 0xff is not UTF-8 text)"),
+    (["train", "{binary}", "-o", "{dir}/model.json"], "{binary}: not a folder: a dataset is a folder of .fwdrec recordings"),
+])
+def test_other_commands_name_a_directory_or_a_binary_file(argv: list[str], expected: str, tmp_path: Path,
+                                                          capsys) -> None:
+    binary = tmp_path / "steps.json"
+    binary.write_bytes(b"\xff\xfe{}")
+    names = {"dir": str(tmp_path), "binary": str(binary)}
+    assert main([arg.format(**names) for arg in argv]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err == f"fwd {argv[0]}: error: {expected.format(**names)}"
+
+
+def test_record_of_a_bad_source_leaves_no_empty_recording(tmp_path: Path, capsys) -> None:
+    bad = make_case(tmp_path, "width_a_word.fwdrec")
+    out = tmp_path / "copy.fwdrec"
+    assert main(["record", str(bad), "-o", str(out)]) == 1
+    assert not out.exists()
+    assert "device.width_mm" in capsys.readouterr().err

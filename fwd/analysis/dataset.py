@@ -75,7 +75,8 @@ def load_dataset(folder: Path, progress: Progress | None = None) -> Dataset:
     from fwd.pipeline import performances_from_source
 
     if not folder.is_dir():
-        raise AnalysisError(f"{folder}: dataset folder not found")
+        raise AnalysisError(f"{folder}: " + ("not a folder: a dataset is a folder of .fwdrec recordings"
+                                             if folder.exists() else "dataset folder not found"))
     files = sorted(folder.rglob("*.fwdrec"))
     if not files:
         raise AnalysisError(f"{folder}: no .fwdrec recordings in the dataset folder")

@@ -165,6 +165,23 @@ def chosen_model(args: argparse.Namespace) -> Any:
     return LocomotionModel.load(args.model)
 
 
+def read_text_argument(file: str, what: str) -> str:
+    """The text of a file named on the command line (``-``: standard input); a directory,
+    a missing file or bytes that are not UTF-8 are one line naming the file (and line)."""
+    source = "<stdin>" if file == "-" else file
+    if file != "-" and Path(file).is_dir():
+        raise ConfigError(f"{source}: is a directory, not {what}")
+    try:
+        data = sys.stdin.buffer.read() if file == "-" else Path(file).read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"{source}: cannot read ({(exc.strerror or str(exc)).lower()})") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise ConfigError(f"{source}:{line}: not {what} (byte 0x{data[exc.start]:02x} is not UTF-8 text)") from None
+
+
 def print_json(obj: Any) -> None:
     sys.stdout.write(json.dumps(obj, separators=(", ", ": "), allow_nan=False) + "\n")
     sys.stdout.flush()

@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from fwd.cli._common import LazyChoices, print_json, source_uri
+from fwd.cli._common import LazyChoices, print_json, read_text_argument, source_uri
 from fwd.errors import ConfigError, FwdError, MotionError
 from fwd.model import Performance, json_value
 from fwd.model import LOCOMOTION_TYPES
@@ -119,9 +119,7 @@ def _performances(source: str) -> list[Performance]:
         from fwd.analysis.footprints import footprints_from_json
 
         try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise ConfigError(f"{path}: cannot read: {exc.strerror or exc}") from None
+            data = json.loads(read_text_argument(source, "a footprints JSON file"))
         except json.JSONDecodeError as exc:
             raise ConfigError(f"{path}:{exc.lineno}: not valid JSON: {exc.msg}") from None
         footprints = footprints_from_json(data, str(path))

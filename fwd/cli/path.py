@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
-from pathlib import Path
 
-from fwd.cli._common import LazyChoices
+from fwd.cli._common import LazyChoices, read_text_argument
 from fwd.errors import AnalysisError
 
 
@@ -34,28 +32,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def _read(file: str, source: str) -> str:
-    """The text of ``file`` (``-``: standard input); a directory, a missing file or bytes
-    that are not UTF-8 are one line naming the file."""
-    if file != "-" and Path(file).is_dir():
-        raise AnalysisError(f"{source}: is a directory, not a footprints JSON file")
-    try:
-        data = sys.stdin.buffer.read() if file == "-" else Path(file).read_bytes()
-    except OSError as exc:
-        raise AnalysisError(f"{source}: cannot read ({(exc.strerror or str(exc)).lower()})") from None
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = data.count(b"\n", 0, exc.start) + 1
-        raise AnalysisError(f"{source}:{line}: not JSON text (byte 0x{data[exc.start]:02x} is not UTF-8)") from None
-
-
 def run(args: argparse.Namespace) -> int:
     from fwd.analysis.footprints import footprints_from_json, merge_double_stances
     from fwd.analysis.path import estimate_path
 
     source = "<stdin>" if args.file == "-" else args.file
-    text = _read(args.file, source)
+    text = read_text_argument(args.file, "a footprints JSON file")
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:

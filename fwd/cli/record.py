@@ -63,6 +63,7 @@ def record_fwdrec(driver: Driver, path: Path, labels: dict, stop: StopFlag, seco
             writer.write_raw(t, kind, data)
 
     driver.raw_sink = on_raw
+    ended = False
     try:
         for frame in frames(driver, stop, seconds):
             if writer is None:
@@ -71,13 +72,17 @@ def record_fwdrec(driver: Driver, path: Path, labels: dict, stop: StopFlag, seco
                     writer.write_raw(*record)
             if not raw_seen:
                 writer.write_frame(frame)
+        ended = True
     finally:
-        if writer is None:
+        # a source that failed before giving anything leaves no empty recording behind;
+        # one that ended without frames, or failed after raw records, is written
+        if writer is None and (ended or backlog):
             writer = RecordingWriter(path, header_of(driver, labels))
             for record in backlog:
                 writer.write_raw(*record)
-        writer.close()
-    return writer.records - 1
+        if writer is not None:
+            writer.close()
+    return writer.records - 1 if writer is not None else 0
 
 
 def header_of(driver: Driver, labels: dict) -> RecordingHeader:
