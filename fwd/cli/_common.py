@@ -29,9 +29,16 @@ def source_uri(text: str) -> str:
     if text.startswith("replay:"):
         return text
     path = Path(text)
-    if path.suffix.lower() in RECORDING_KINDS or (":" not in text and path.exists() and not path.is_char_device()):
+    if path.suffix.lower() in RECORDING_KINDS or (":" not in text and _exists(path) and not path.is_char_device()):
         return f"replay:{text}"
     return text
+
+
+def _exists(path: Path) -> bool:
+    try:
+        return path.exists()
+    except OSError:  # e.g. a name too long to be a file: then it is not one
+        return False
 
 
 def add_source_argument(parser: argparse.ArgumentParser) -> None:

@@ -43,9 +43,9 @@ def _sources(text: str) -> list[dict[str, Any]]:
             return [{"descriptor": driver.hid_descriptor or b"", "name": info.name, "bus": bus_number(info.bus),
                      "vendor_id": info.vendor_id, "product_id": info.product_id}]
     path = Path(text)
-    if path.is_dir():
-        raise DescriptorError(f"{text}: is a directory, not a descriptor, a .hid file or a hidraw node")
     looks_like_hex = all(c in "0123456789abcdefABCDEFxX, \n\t" for c in text)
+    if not looks_like_hex and path.is_dir():
+        raise DescriptorError(f"{text}: is a directory, not a descriptor, a .hid file or a hidraw node")
     if not looks_like_hex and path.is_file():
         if path.suffix == ".hid":
             return [
