@@ -133,7 +133,7 @@ class Daemon:
         self.loop_iterations = 0
         #: steps that ended on their bound with messages still waiting (the loop is overloaded)
         self.busy_steps = 0
-        #: frames of sources that can wait still queued when the daemon stopped, left unprocessed
+        #: frames read from sources that can wait but left unprocessed because the daemon stopped
         self.left_unread = 0
 
     # -- lifecycle ---------------------------------------------------------------------
@@ -342,6 +342,7 @@ class Daemon:
             return False
         while not backlog.acquire(timeout=0.1):
             if self.stop_event.is_set() or stop.is_set():
+                self.left_unread += 1  # read, but stopped before there was room for it
                 return False
         return True
 
