@@ -7,6 +7,7 @@ from __future__ import annotations
 import errno
 import json
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -454,7 +455,8 @@ def test_a_tcp_tuio_server_sending_junk_is_reconnected_with_backoff_and_said_so(
                       on_event=lambda k, d, b: events.append(b) if k == "device" else None)
     thread = start(service)
     try:
-        wait_for(sock, lambda m: "tcp retrying (4)" in m)
+        # STATUS is sampled: it may skip an attempt, so wait for four or more
+        wait_for(sock, lambda m: (found := re.search(r"tcp retrying \((\d+)\)", m)) is not None and int(found[1]) >= 4)
     finally:
         service.stop()
         thread.join(RECV_TIMEOUT)
