@@ -2,7 +2,8 @@
 
 ``sim:?type=run&path=turn90&finger_mm=80&seed=7&count=3`` — see :mod:`fwd.drivers.simgen`
 for what it models. ``count=0`` repeats performances without end; ``realtime=1`` paces
-frames on the clock (otherwise as fast as they are read).
+frames on the clock (otherwise as fast as they are read); ``performers=2`` has two hands
+walking at once, one on each side of the table (two performers, each its own performance).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from fwd.drivers.simgen import (
     SimSettings,
     frame_contacts,
     simulate_performance,
+    simulate_side_by_side,
 )
 from fwd.drivers.uri import DeviceURI, boolean, choice, positive, take_params
 from fwd.model import Contact, DeviceInfo, Frame
@@ -54,8 +56,9 @@ PARAMS: dict[str, Callable[[str], Any]] = {
     "steps": _non_negative_int,
     "realtime": boolean,
     "name": str,
+    "performers": choice("1", "2"),
 }
-DEFAULTS: dict[str, Any] = {"count": 1, "gap": 1.5, "realtime": False, "name": "sim"}
+DEFAULTS: dict[str, Any] = {"count": 1, "gap": 1.5, "realtime": False, "name": "sim", "performers": "1"}
 
 
 class SimDriver(Driver):
@@ -75,6 +78,7 @@ class SimDriver(Driver):
         self.gap: float = values.pop("gap")
         self.realtime: bool = values.pop("realtime")
         self.name: str = values.pop("name")
+        self.performers: int = int(values.pop("performers"))
         self.settings = SimSettings(**values)
         self.performances: list[SimPerformance] = []  # ground truth of what was generated
         self._pacer = Pacer(clock, sleep) if self.realtime else None
@@ -117,11 +121,14 @@ class SimDriver(Driver):
         counter = itertools.count() if self.count == 0 else range(self.count)
         t = 0.5
         for _ in counter:
-            perf = simulate_performance(self.settings, t, rng)
-            self.performances.append(perf)
-            for ft, contacts in frame_contacts([perf], self.settings.hz):
+            if self.performers == 2:
+                performances = simulate_side_by_side(self.settings, t, rng)
+            else:
+                performances = [simulate_performance(self.settings, t, rng)]
+            self.performances += performances
+            for ft, contacts in frame_contacts(performances, self.settings.hz):
                 yield Frame(self._origin + ft, self.device_id, self._shift(contacts))
-            t = perf.t_end + self.gap
+            t = max(perf.t_end for perf in performances) + self.gap
             t = math.ceil(t * self.settings.hz) / self.settings.hz
 
     def _shift(self, contacts: list[Contact]) -> tuple[Contact, ...]:

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -346,6 +346,30 @@ def simulate_performance(settings: SimSettings, t0: float, rng: np.random.Genera
     t_end = max(t.t_up for t in touches)
     touches += extra_touches(settings, line, touches, rng)
     return SimPerformance(settings.type, shape, t0, t_end, line, sorted(touches, key=lambda t: t.t_down))
+
+
+SIDE_BY_SIDE_BAND = 0.38  # of the table's width each of two walkers keeps to
+SIDE_BY_SIDE_LAG_S = 0.3  # the second hand starts this much later
+
+
+def simulate_side_by_side(settings: SimSettings, t0: float, rng: np.random.Generator) -> list[SimPerformance]:
+    """Two performers at once: two hands walking in bands at the left and right of the
+    table, far enough apart (a quarter of its width) for the segmenter to keep them apart.
+    The second has its own subject style and starts a little later."""
+    band = settings.width_mm * SIDE_BY_SIDE_BAND
+    narrow = replace(settings, width_mm=band)
+    left = simulate_performance(narrow, t0, rng)
+    right = simulate_performance(replace(narrow, subject=settings.subject + "-2"), t0 + SIDE_BY_SIDE_LAG_S, rng)
+    return [left, _shifted(right, settings.width_mm - band)]
+
+
+def _shifted(perf: SimPerformance, dx: float) -> SimPerformance:
+    touches = [
+        SimTouch(t.t_down, t.t_up, [(s[0], s[1] + dx, *s[2:]) for s in t.samples], t.confidence, t.role)
+        for t in perf.touches
+    ]
+    return SimPerformance(perf.type, perf.path_shape, perf.t_begin, perf.t_end,
+                          perf.true_path + np.array([dx, 0.0]), touches)
 
 
 def simulate(settings: SimSettings, count: int, gap: float, t0: float = 0.5) -> list[SimPerformance]:

@@ -192,3 +192,27 @@ def test_the_daemon_streams_poses_for_each_performance_at_the_rate() -> None:
     for kind, device, body in seen:
         assert wire.validate(kind, {"v": wire.MINOR, "seq": 1, "device": device, **body}) == []
     assert kinds.count("skeleton") == 2
+
+
+def test_two_performers_at_once_have_a_character_each() -> None:
+    from fwd.analyzing import make_analyzer
+
+    seen: list[tuple[str, str, dict]] = []
+    daemon = Daemon(["sim:?type=walk&count=1&seed=4&performers=2"], None, live=LiveStage(RATE),
+                    on_performance=make_analyzer(animate=False), clock=lambda: 0.0,
+                    on_event=lambda kind, device, body: seen.append((kind, device, body)))
+    daemon.run()
+    poses: dict[int, list[dict]] = {}
+    for kind, _, body in seen:
+        if kind == "pose":
+            poses.setdefault(body["performance"], []).append(body)
+    assert len(poses) == 2
+    (a, first), (b, second) = sorted(poses.items())
+    assert a != b
+    for stream in (first, second):
+        assert [p["frame"] for p in stream] == list(range(len(stream)))
+    # both walk at the same time, each on its own side of the table
+    overlap = {round(p["t"], 3) for p in first} & {round(p["t"], 3) for p in second}
+    assert len(overlap) > 60
+    xs = [np.mean([p["root"][0] for p in stream]) for stream in (first, second)]
+    assert abs(xs[0] - xs[1]) > 300

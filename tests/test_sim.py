@@ -135,3 +135,14 @@ def test_palm_and_stray_contacts_are_excluded() -> None:
             for key, value in perf.excluded.items():
                 excluded[key] = excluded.get(key, 0) + value
     assert excluded.get("palm", 0) >= 5
+
+
+def test_two_performers_walk_at_once_far_apart() -> None:
+    from fwd.pipeline import performances_from_source
+
+    performances = performances_from_source("sim:?type=walk&performers=2&seed=3")
+    assert len(performances) == 2
+    a, b = sorted(performances, key=lambda p: p.footprints[0].x)
+    assert a.t_begin < b.t_end and b.t_begin < a.t_end  # at the same time
+    assert max(f.x for f in a.footprints) + 200 < min(f.x for f in b.footprints)
+    assert len(a.footprints) >= 8 and len(b.footprints) >= 8
