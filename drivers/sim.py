@@ -114,6 +114,10 @@ class SimDriver(Driver):
 
     def _open(self) -> None:
         self._origin = self.clock() if self.realtime else 0.0
+        if self._pacer is not None:
+            # stream time 0 is now, as the frames are stamped (the pacer would otherwise
+            # start its clock at the first frame, 0.5 s in, and frames would run early)
+            self._pacer.host_time(0.0)
         self._frames = self._generate()
 
     def _generate(self) -> Iterator[Frame]:

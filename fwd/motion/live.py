@@ -37,15 +37,18 @@ from fwd.motion.blend import RotationOffset, VectorOffset
 from fwd.motion.contacts import ClipGeometry, flights, foot_contacts
 from fwd.motion.gaits import CYCLIC_TYPES, LOCOMOTION_TYPES, canonical_clip
 from fwd.motion.ik import MAX_REACH
-from fwd.motion.live_steps import SIDES, StepModel, left_of
+from fwd.motion.live_steps import SIDES, FootState, StepModel, left_of
 from fwd.motion.skeleton import Clip, Skeleton
 
 ROOT_BLEND_S = 0.3  # path revisions fade out over this
-BODY_BLEND_S = 0.3  # gait type changes and phase corrections
+BODY_BLEND_S = 0.3  # gait type changes
+FOOT_TURN_S = 0.08  # a foot's rotation settles this fast on landing and frees itself after lift-off
+PHASE_LOCK_S = 0.15  # the gait phase closes on the landings' phase with this time constant
 FOOT_CORRECTION_FL_S = 0.75  # a landing correction moves the foot this fast (finger lengths/s) ...
 FOOT_BLEND_MIN_S, FOOT_BLEND_MAX_S = 0.05, 0.2  # ... within these bounds
 HEADING_SPAN_FL = 0.3  # the heading is the path's direction over +- this (rounds corners)
 DROP_RELEASE_S = 0.25  # the root comes back up this slowly after a reach drop
+MAX_DROP_FL = 0.25  # deeper than this the character does not crouch: the foot falls short
 
 
 @dataclass(frozen=True)
@@ -60,6 +63,7 @@ class GaitSampler:
     ankle_height: float  # metres above the floor of a planted ankle
     swing_height_fl: float  # how high a foot rises in swing, leg (= finger) lengths
     flight: tuple[int, int]  # jumps: take-off and landing frames
+    stance_rotations: np.ndarray  # (2, 4) each ankle's global rotation when its foot strikes
 
     @classmethod
     def of(cls, locomotion_type: str) -> GaitSampler:
@@ -97,8 +101,10 @@ def _sampler(locomotion_type: str) -> GaitSampler:
     cycle = int(clip.meta["loop"][1]) if locomotion_type in CYCLIC_TYPES else clip.frame_count - 1
     found = flights(foot_contacts(geometry), clip.fps)
     flight = found[0] if found else (clip.frame_count // 3, 2 * clip.frame_count // 3)
+    strikes = [0, cycle // 2] if locomotion_type in CYCLIC_TYPES else [flight[1], flight[1]]
+    stance = np.stack([ankles[strikes[i], i] for i in range(2)])
     return GaitSampler(locomotion_type, clip, ankles, cycle, geometry.leg, floor,
-                       float((heights.max() - floor) / geometry.leg), flight)
+                       float((heights.max() - floor) / geometry.leg), flight, stance)
 
 
 @dataclass(frozen=True)
@@ -122,7 +128,8 @@ class _Raw:
     yaw: float
     feet: dict[str, np.ndarray]
     planted: dict[str, bool]
-    body: np.ndarray  # (J + 2, 4)
+    body: np.ndarray  # (J, 4) local rotations
+    foot_rotations: np.ndarray  # (2, 4) left and right ankle, relative to the character's facing
 
 
 @dataclass
@@ -151,7 +158,10 @@ class LiveCharacter:
         self._root_offset = VectorOffset(3)
         self._yaw_offset = VectorOffset(1)
         self._foot_offsets = {side: VectorOffset(3) for side in SIDES}
-        self._body_offset = RotationOffset(skeleton.joint_count + 2)
+        self._body_offset = RotationOffset(skeleton.joint_count)
+        self._foot_rotation_offset = RotationOffset(2)
+        self._phase = 0.0
+        self._phase_t: float | None = None
         self._last_t = -math.inf
         self._drop = 0.0
         self._legs = ClipGeometry.of(self._sampler().clip).legs
@@ -211,6 +221,9 @@ class LiveCharacter:
     def pose(self, t: float) -> LivePose:
         """The pose at ``t`` (times must not decrease; an earlier one is taken as the last)."""
         t = max(float(t), self._last_t)
+        if self.steps.should_stop(t):
+            at = t
+            self._revise(t, lambda: self._stop(at))
         raw = self._raw(t)
         root = raw.root + self._root_offset.at(t)
         yaw = raw.yaw + float(self._yaw_offset.at(t)[0])
@@ -218,7 +231,9 @@ class LiveCharacter:
         for side in SIDES:
             feet[side][2] = max(feet[side][2], 0.0)
         body = self._body_offset.apply(t, raw.body)
-        joints, root, feet = self._solve(t, root, yaw, feet, body)
+        foot_rotations = self._foot_rotation_offset.apply(t, raw.foot_rotations)
+        joints, root, feet = self._solve(t, root, yaw, feet, body, foot_rotations)
+        self._advance_phase(t)
         self._last_t = t
         return LivePose(t, self.locomotion_type, self.confidence, root, feet, joints, raw.planted)
 
@@ -245,20 +260,56 @@ class LiveCharacter:
             size = float(np.linalg.norm(delta)) / (FOOT_CORRECTION_FL_S * self.finger_mm)
             self._foot_offsets[side].fold(at, delta, min(max(size, FOOT_BLEND_MIN_S), FOOT_BLEND_MAX_S))
         self._body_offset.fold(at, before.body, after.body, BODY_BLEND_S)
+        self._foot_rotation_offset.fold(at, before.foot_rotations, after.foot_rotations, FOOT_TURN_S)
+
+    def _phase_at(self, t: float) -> float:
+        """The gait phase at ``t``: it runs on at the cadence from the last pose's."""
+        if self._phase_t is None or len(self.steps.plants) < 2:
+            return self.steps.phase(t)
+        return (self._phase + (t - self._phase_t) * 0.5 / self.steps.period()) % 1.0
+
+    def _advance_phase(self, t: float) -> None:
+        """Lock the phase onto the landings' (a landing early or late steers it, never
+        makes it jump) and never let it run backwards."""
+        if self._phase_t is None or len(self.steps.plants) < 2:
+            self._phase, self._phase_t = self.steps.phase(t), t
+            return
+        predicted = self._phase + (t - self._phase_t) * 0.5 / self.steps.period()
+        error = (self.steps.phase(t) - predicted + 0.5) % 1.0 - 0.5
+        steered = predicted + error * min(1.0, (t - self._phase_t) / PHASE_LOCK_S)
+        self._phase, self._phase_t = max(steered, self._phase), t
 
     def _raw(self, t: float) -> _Raw:
         sampler = self._sampler()
-        frame = self.steps.phase(t) * sampler.cycle if sampler.cyclic else self._jump_frame(t, sampler)
-        body, root_local = sampler.at(frame)
+        frame = self._phase_at(t) * sampler.cycle if sampler.cyclic else self._jump_frame(t, sampler)
+        rotations, root_local = sampler.at(frame)
+        joints = self.skeleton.joint_count
+        body, clip_feet = rotations[:joints], rotations[joints:]
         mm_per_clip_m = self.finger_mm / sampler.leg
         point, heading = self._path_at(self._root_arc(t))
         xy = point + left_of(heading) * root_local[0] * mm_per_clip_m  # the clip's +X is its left
         root = np.array([xy[0], xy[1], root_local[1] * mm_per_clip_m])
-        feet, planted = {}, {}
-        for side in SIDES:
+        yaw = math.atan2(heading[0], heading[1])
+        feet, planted, foot_rotations = {}, {}, []
+        for i, side in enumerate(SIDES):
             state = self.steps.foot(side, t, sampler.swing_height_fl)
             feet[side], planted[side] = state.position, state.planted
-        return _Raw(root, math.atan2(heading[0], heading[1]), feet, planted, body)
+            foot_rotations.append(self._foot_rotation(sampler, i, state, t, yaw, clip_feet[i]))
+        return _Raw(root, yaw, feet, planted, body, np.array(foot_rotations))
+
+    def _foot_rotation(self, sampler: GaitSampler, index: int, state: FootState, t: float, yaw: float,
+                       clip_rotation: np.ndarray) -> np.ndarray:
+        """A planted foot keeps the heading it landed with and the clip's flat stance
+        rotation (a turning or pitching foot would slide its toe); a swinging one takes
+        the clip's rotation, turning over ``FOOT_TURN_S`` after lift-off."""
+        plant = state.plant
+        if plant is None:
+            return clip_rotation
+        flat = quat.multiply(quat.yaw(np.array(plant.yaw - yaw)), sampler.stance_rotations[index])
+        if state.planted or plant.t_up is None:
+            return flat
+        w = min(max((t - plant.t_up) / FOOT_TURN_S, 0.0), 1.0)
+        return quat.slerp(flat, clip_rotation, np.array(w * w * (3.0 - 2.0 * w)))
 
     def _jump_frame(self, t: float, sampler: GaitSampler) -> float:
         """Jumps: the clip's crouch while the fingers are down before take-off, its flight
@@ -318,6 +369,33 @@ class LiveCharacter:
         points = centre + np.outer(np.linspace(along.min(), along.max(), 2), heading)
         return points, along - along.min()
 
+    def _stop(self, t: float) -> None:
+        """The walk stopped: the root comes to rest between the feet's final places."""
+        s_now = self._root_arc(t)
+        self.steps.stop(t)
+        centre = self.steps.resting_centre()
+        if centre is None or len(self._path.knot_t) == 0:
+            return
+        s_rest = self._arc_of(centre)
+        path = self._path
+        keep = path.knot_t < t
+        self._path = _Path(path.points, path.cumulative, np.concatenate([path.knot_t[keep], [t, t + self.steps.period()]]),
+                           np.concatenate([path.knot_s[keep], [s_now, s_rest]]))
+
+    def _arc_of(self, xy: np.ndarray) -> float:
+        """Arc length of the point of the root path nearest ``xy`` (beyond an end: along
+        the end's direction)."""
+        path = self._path
+        if len(path.points) < 2 or path.cumulative[-1] < 1e-6:
+            origin = path.points[0] if len(path.points) else xy
+            return float(np.dot(xy - origin, self.steps.heading()))
+        end = _end_direction(path.points, path.cumulative, start=False)
+        beyond = float(np.dot(xy - path.points[-1], end))
+        if beyond > 0.0:
+            return float(path.cumulative[-1]) + beyond
+        nearest = int(np.argmin(np.sum((path.points - xy) ** 2, axis=1)))
+        return float(path.cumulative[nearest])
+
     def _root_arc(self, t: float) -> float:
         path = self._path
         if len(path.knot_t) == 0:
@@ -348,8 +426,8 @@ class LiveCharacter:
             return path.points[-1] + _end_direction(path.points, cum, start=False) * (s - cum[-1])
         return np.array([np.interp(s, cum, path.points[:, 0]), np.interp(s, cum, path.points[:, 1])])
 
-    def _solve(self, t: float, root: np.ndarray, yaw: float, feet: dict[str, np.ndarray],
-               body: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    def _solve(self, t: float, root: np.ndarray, yaw: float, feet: dict[str, np.ndarray], body: np.ndarray,
+               foot_rotations: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         """Joint rotations for the root and feet: FK, a smooth root drop where a foot is out
         of reach, two-bone IK per leg; returns (joints, root, feet) as reached."""
         sampler = self._sampler()
@@ -369,7 +447,7 @@ class LiveCharacter:
             global_pos = [(p[0], p[1] - drop, p[2]) for p in global_pos]
         for i, side in enumerate(SIDES):
             leg = self._legs[side]
-            foot = pose1.qmul(facing, tuple(body[count + i].tolist()))
+            foot = pose1.qmul(facing, tuple(foot_rotations[i].tolist()))
             pose1.solve_leg(rotations, sk.parents, leg.hip, leg.knee, leg.ankle, global_rot, global_pos,
                             targets[side], foot)
         _, reached = pose1.forward(sk.parents, offsets, rotations, root_world)
@@ -393,6 +471,7 @@ class LiveCharacter:
             allowed = math.sqrt(max(reach * reach - horizontal * horizontal, 0.0))
             need = max(need, (hip[1] - target[1]) - allowed)
         dt = t - self._last_t if math.isfinite(self._last_t) else 0.0
+        need = min(need, MAX_DROP_FL * self.finger_mm / 1000.0)
         self._drop = max(need, self._drop * math.exp(-dt / DROP_RELEASE_S))
         return self._drop
 

@@ -25,6 +25,9 @@ TOGETHER_S = 0.06  # landings closer than this come down together (a jump, a mer
 MIN_SWING_S = 0.08
 DEFAULT_HEADING = (0.0, -1.0)  # with one footprint: away from the user, up the table
 RECENT = 4  # landings that set cadence and stride
+SIDE_CLEAR_FL = 0.5  # a landing this far (in half foot spacings) off the centre line tells its side
+STOP_PERIODS = 1.5  # no landing for this many step periods: the walk has stopped
+AIRBORNE_GRACE_PERIODS = 0.25  # ... in the air, this long after a landing was due
 
 
 @dataclass(slots=True)
@@ -35,6 +38,7 @@ class Plant:
     t_down: float
     side: str
     t_up: float | None = None  # None while the finger is down
+    yaw: float = 0.0  # heading when it landed (radians, 0 = +y, toward +x positive)
 
     @property
     def xy(self) -> np.ndarray:
@@ -45,7 +49,7 @@ class Plant:
 class FootState:
     position: np.ndarray  # (3,) table mm, z up
     planted: bool
-    plant: Plant | None  # the plant it stands on, when planted
+    plant: Plant | None  # its latest plant (it stands on it when planted)
 
 
 def left_of(heading: np.ndarray) -> np.ndarray:
@@ -66,14 +70,23 @@ class StepModel:
         self.finger_mm = finger_mm
         self.plants: list[Plant] = []
         self._by_touch: dict[int, Plant] = {}
+        #: when the walk stopped (no landing came when due), and where each foot comes to rest
+        self.stopped_at: float | None = None
+        self._rest: dict[str, tuple[np.ndarray, float]] = {}
 
     # -- events ------------------------------------------------------------------------
     def land(self, touch: int, x: float, y: float, t: float) -> Plant:
-        plant = Plant(touch, float(x), float(y), float(t), self._side_for_landing())
+        plant = Plant(touch, float(x), float(y), float(t), self._side_for_landing(np.array([x, y], dtype=float)))
+        self.stopped_at = None  # a landing: walking (again)
+        self._rest = {}
         self.plants.append(plant)
         self._by_touch[touch] = plant
         if len(self.plants) == 3:
             self._check_sides()
+        heading = self.heading()
+        plant.yaw = math.atan2(heading[0], heading[1])
+        if len(self.plants) == 2:  # the first foot landed before any direction was known
+            self.plants[0].yaw = plant.yaw
         return plant
 
     def _check_sides(self) -> None:
@@ -96,16 +109,62 @@ class StepModel:
             plant.t_up = max(float(t), plant.t_down)
         return plant
 
+    def should_stop(self, t: float) -> bool:
+        """No landing for ``STOP_PERIODS`` step periods (and not stopped yet)."""
+        if self.stopped_at is not None or len(self.plants) < 2:
+            return False
+        period = self.period()
+        if any(p.t_up is None or p.t_up > t for p in self._latest_by_side().values()):
+            return t > self.plants[-1].t_down + STOP_PERIODS * period
+        # in the air: the landing that did not come is soon overdue (the swing foot
+        # would otherwise stride on out of reach)
+        due = min(self.predict(side)[1] for side in SIDES)
+        return t > due + AIRBORNE_GRACE_PERIODS * period
+
+    def stop(self, t: float) -> None:
+        """The walk has stopped: one foot (one that is down, else the one due to land
+        first) comes to rest where it is or was going, the other closes beside it (feet a
+        stride apart would be out of reach)."""
+        latest = self._latest_by_side()
+        down = [side for side in SIDES if side in latest and (latest[side].t_up is None or latest[side].t_up > t)]
+        if down:
+            anchor = down[0] if len(down) == 1 else max(down, key=lambda side: latest[side].t_down)
+            place, when = latest[anchor].xy, t
+        else:
+            anchor = min(SIDES, key=lambda side: self.predict(side)[1])
+            place, when = self.predict(anchor)
+        other = "right" if anchor == "left" else "left"
+        sign = 1.0 if other == "left" else -1.0
+        beside = place + left_of(self.heading()) * sign * 2 * LATERAL_FL * self.finger_mm
+        self._rest = {anchor: (place, when), other: (beside, max(t, when) + 0.5 * self.period())}
+        self.stopped_at = t
+
+    def resting_centre(self) -> np.ndarray | None:
+        """Where the character comes to rest once stopped: between its feet's final places."""
+        if self.stopped_at is None:
+            return None
+        return 0.5 * (self._rest["left"][0] + self._rest["right"][0])
+
     def owns(self, touch: int) -> bool:
         return touch in self._by_touch
 
-    def _side_for_landing(self) -> str:
+    def _side_for_landing(self, xy: np.ndarray) -> str:
+        """The foot that is not down; with both free, the side of the walk's centre line
+        the landing is on (a missed step lands the same foot twice), else the foot that
+        did not land last."""
         down = {p.side for p in self._latest_by_side().values() if p.t_up is None}
         if len(down) == 1:
             return "right" if "left" in down else "left"
         if not self.plants:
             return "left"
-        return "right" if self.plants[-1].side == "left" else "left"
+        alternate = "right" if self.plants[-1].side == "left" else "left"
+        if len(self.plants) >= 3 and not down:
+            a, b = self.plants[-2], self.plants[-1]
+            if a.side != b.side:
+                lateral = float(np.dot(xy - 0.5 * (a.xy + b.xy), left_of(self.heading())))
+                if abs(lateral) > SIDE_CLEAR_FL * LATERAL_FL * self.finger_mm:
+                    return "left" if lateral > 0 else "right"
+        return alternate
 
     # -- what the plants say ---------------------------------------------------------------
     def _latest_by_side(self) -> dict[str, Plant]:
@@ -158,6 +217,8 @@ class StepModel:
     def predict(self, side: str) -> tuple[np.ndarray, float]:
         """Where and when ``side`` lands next (table xy mm, stream seconds)."""
         period = self.period()
+        if side in self._rest:
+            return self._rest[side]
         if not self.plants:
             return np.zeros(2), period
         last = self.plants[-1]
@@ -189,11 +250,13 @@ class StepModel:
             return FootState(np.array([own.x, own.y, 0.0]), True, own)
         start, t_lift = own.xy, float(own.t_up)
         target, t_land = self.predict(side)
+        if self.stopped_at is not None:  # a closing step lifted late still takes its time
+            t_land = max(t_land, t_lift + 0.5 * self.period())
         duration = max(t_land - t_lift, MIN_SWING_S)
         u = (t - t_lift) / duration
         xy = start + (target - start) * smoothstep5(u)
         lift = swing_height_fl * self.finger_mm * math.sin(math.pi * min(max(u, 0.0), 1.0))
-        return FootState(np.array([xy[0], xy[1], lift]), False, None)
+        return FootState(np.array([xy[0], xy[1], lift]), False, own)
 
     def phase(self, t: float) -> float:
         """Gait-cycle phase in [0, 1): 0 when the left foot lands, 0.5 the right; between

@@ -1,0 +1,287 @@
+"""Live motion through the daemon: how soon the character's foot is down, and how well it moves.
+
+    python bench/live_latency.py [--types walk run ...] [--count 2] [--corpus ../shared/corpus]
+
+For each type, ``fwd run`` serves the simulator in real time (``realtime=1``) and this
+process subscribes to everything it publishes. Per footprint (every finger landing, the
+``footprint`` message's ``t_down``): the time to the first pose with a foot planted on it —
+within 0.25 finger lengths, lower than 0.05 finger lengths and slower than the corpus contact
+rule's 1.22 leg lengths/s — in stream time and as received (the pose's own delay added).
+Per pose: its wall-clock delay (received minus stream time; the simulator's clock is this
+machine's monotonic clock), the live root's distance to the final path (finger lengths).
+Per stance: foot skate, the horizontal slide of planted markers, at human scale, the measure
+``bench/motion_quality.py`` reports, beside the corpus motion capture of the same type. Per
+frame: the largest joint angular speed, beside the canonical clip's own maximum. The last
+rows repeat a walk with two performers at once (``performers=2``): pose rate and delay each.
+For comparison, "clip after lift" is when the whole-clip ``animation`` message arrived after
+the last finger lifted (the only motion before live poses; the paper's is offline).
+Medians and 95th percentiles; one run on a shared machine, so timings are noisy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import zmq
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from fwd import wire  # noqa: E402
+from fwd.motion import quat  # noqa: E402
+from fwd.motion.bvh import read_bvh  # noqa: E402
+from fwd.motion.contacts import CONTACT_SPEED_LEG, ClipGeometry  # noqa: E402
+from fwd.motion.gaits import LOCOMOTION_TYPES, canonical_clip  # noqa: E402
+from fwd.motion.metrics import distance_to_polyline, stance_slides  # noqa: E402
+from fwd.motion.skeleton import Clip, Skeleton  # noqa: E402
+
+FINGER_MM = 75.0
+PLANTED_DISTANCE_FL = 0.25
+PLANTED_HEIGHT_FL = 0.05
+WAIT_S = 1.0  # a footprint without a planted foot this long after it landed counts as missed
+HUMAN_LEG_M = 0.82
+
+
+@dataclass
+class Capture:
+    """Everything one daemon run published, with arrival times."""
+
+    landings: list[dict] = field(default_factory=list)
+    poses: dict[int, list[tuple[float, dict]]] = field(default_factory=dict)
+    skeletons: dict[int, dict] = field(default_factory=dict)
+    paths: dict[int, np.ndarray] = field(default_factory=dict)
+    lifts: dict[int, float] = field(default_factory=dict)
+    clip_after_lift: list[float] = field(default_factory=list)
+    problems: int = 0
+
+
+def free_endpoint() -> str:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp://127.0.0.1:{s.getsockname()[1]}"
+
+
+def capture(uri: str) -> Capture:
+    endpoint = free_endpoint()
+    context = zmq.Context.instance()
+    sub = context.socket(zmq.SUB)
+    sub.setsockopt(zmq.SUBSCRIBE, b"fwd.v1.")
+    sub.setsockopt(zmq.RCVHWM, 0)
+    sub.connect(endpoint)
+    daemon = subprocess.Popen([sys.executable, "-m", "fwd", "run", "--device", uri, "--publish", endpoint,
+                               "--once", "--quiet", "--finger-mm", str(FINGER_MM)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT)
+    got = Capture()
+    try:
+        while True:
+            if sub.poll(200):
+                topic, payload = sub.recv_multipart()
+                record(got, time.monotonic(), topic, payload)
+            elif daemon.poll() is not None:
+                break
+    finally:
+        if daemon.poll() is None:
+            daemon.terminate()
+            daemon.wait(10)
+        sub.close(0)
+    return got
+
+
+def record(got: Capture, received: float, topic: bytes, payload: bytes) -> None:
+    import json
+
+    kind, _ = wire.parse_topic(topic)
+    body = json.loads(payload)
+    got.problems += len(wire.validate(kind, body))
+    perf = body.get("performance")
+    if kind == "footprint" and not body["final"] and not body["merged"]:
+        got.landings.append(body)
+    elif kind == "pose":
+        got.poses.setdefault(perf, []).append((received, body))
+    elif kind == "skeleton":
+        got.skeletons[perf] = body
+    elif kind == "path":
+        got.paths[perf] = np.asarray(body["points"], dtype=float).reshape(-1, 2)
+    elif kind == "performance" and body["state"] == "end" and body["footprints"]:
+        got.lifts[perf] = max(f["t_up"] for f in body["footprints"])
+    elif kind == "animation" and perf in got.lifts:
+        got.clip_after_lift.append(received - got.lifts[perf])
+
+
+def pose_arrays(stream: list[tuple[float, dict]]) -> dict[str, np.ndarray]:
+    stream = [(r, b) for r, b in stream if b["provisional"]]
+    return {
+        "received": np.array([r for r, _ in stream]),
+        "t": np.array([b["t"] for _, b in stream]),
+        "frame": np.array([b["frame"] for _, b in stream]),
+        "feet": np.array([[b["feet"]["left"], b["feet"]["right"]] for _, b in stream]).reshape(-1, 2, 3),
+        "root": np.array([b["root"] for _, b in stream]).reshape(-1, 3),
+        "joints": np.array([b["joints"] for _, b in stream]),
+    }
+
+
+def planted_latencies(got: Capture) -> tuple[list[float], list[float], int]:
+    """(stream-time latencies, as-received latencies, footprints never planted)."""
+    stream_lat, wall_lat, missed = [], [], 0
+    arrays = {perf: pose_arrays(s) for perf, s in got.poses.items()}
+    for landing in got.landings:
+        a = arrays.get(landing["performance"])
+        if a is None or len(a["t"]) < 2:
+            missed += 1
+            continue
+        dt = np.diff(a["t"], prepend=a["t"][0] - 1.0)
+        speed = np.r_[np.zeros((1, 2)), np.linalg.norm(np.diff(a["feet"], axis=0), axis=2) / dt[1:, None]]
+        consecutive = np.r_[False, np.diff(a["frame"]) == 1]
+        near = np.hypot(a["feet"][..., 0] - landing["x"], a["feet"][..., 1] - landing["y"]) < PLANTED_DISTANCE_FL * FINGER_MM
+        low = a["feet"][..., 2] < PLANTED_HEIGHT_FL * FINGER_MM
+        still = (speed < CONTACT_SPEED_LEG * FINGER_MM) & consecutive[:, None]
+        window = (a["t"] >= landing["t_down"] - 1e-6) & (a["t"] <= landing["t_down"] + WAIT_S)
+        hits = np.flatnonzero(np.any(near & low & still, axis=1) & window)
+        if len(hits) == 0:
+            missed += 1
+            continue
+        k = hits[0]
+        stream_lat.append(a["t"][k] - landing["t_down"])
+        wall_lat.append(a["received"][k] - landing["t_down"])
+    return stream_lat, wall_lat, missed
+
+
+def live_clip(skeleton: dict, a: dict[str, np.ndarray]) -> Clip:
+    names = tuple(skeleton["joints"])
+    parents = tuple(skeleton["parents"])
+    ends = tuple(skeleton["end_sites"])
+    channels = tuple(("xposition", "yposition", "zposition", "zrotation", "xrotation", "yrotation") if p < 0
+                     else (() if e else ("zrotation", "xrotation", "yrotation")) for p, e in zip(parents, ends))
+    offsets = np.asarray(skeleton["offsets"], dtype=float) / 1000.0
+    sk = Skeleton(names, parents, offsets, channels, ends)
+    frames = len(a["t"])
+    positions = np.broadcast_to(offsets, (frames, len(names), 3)).copy()
+    positions[:, 0] = a["root"][:, [0, 2, 1]] / 1000.0  # table mm, z up -> world m, Y up
+    return Clip(sk, 60.0, quat.normalize(a["joints"]), positions)
+
+
+def live_skate_cm(got: Capture) -> list[float]:
+    slides: list[float] = []
+    for perf, stream in got.poses.items():
+        a = pose_arrays(stream)
+        skeleton = got.skeletons.get(perf)
+        if skeleton is None or len(a["t"]) < 10:
+            continue
+        clip = live_clip(skeleton, a)
+        slides += list(stance_slides(ClipGeometry.of(clip)) / skeleton["scale_factor"] * 100.0)
+    return slides
+
+
+def angular_speeds(rotations: np.ndarray, fps: float, joints: np.ndarray) -> np.ndarray:
+    """(F-1,) the fastest joint's angular speed per frame step, degrees per second."""
+    rel = quat.multiply(quat.conjugate(rotations[:-1, joints]), rotations[1:, joints])
+    return np.degrees(quat.angle(rel)).max(axis=1) * fps
+
+
+def live_angular_speeds(got: Capture) -> np.ndarray:
+    out = []
+    for perf, stream in got.poses.items():
+        a = pose_arrays(stream)
+        skeleton = got.skeletons.get(perf)
+        if skeleton is None or len(a["t"]) < 3:
+            continue
+        joints = np.flatnonzero(~np.asarray(skeleton["end_sites"]))
+        speeds = angular_speeds(a["joints"], 60.0, joints)
+        out += list(speeds[np.diff(a["frame"]) == 1])
+    return np.asarray(out)
+
+
+def canonical_max_speed(kind: str) -> float:
+    clip = canonical_clip(kind)
+    joints = np.flatnonzero(~np.asarray(clip.skeleton.end_sites))
+    return float(angular_speeds(clip.rotations, clip.fps, joints).max())
+
+
+def mocap_skate_cm(corpus: Path, kind: str) -> float | None:
+    files = sorted((corpus / "mocap" / "bvh").glob(f"{kind}__*.bvh"))
+    slides: list[float] = []
+    for path in files:
+        slides += list(stance_slides(ClipGeometry.of(read_bvh(path))) * 100.0)
+    return float(np.mean(slides)) if slides else None
+
+
+def root_path_fl(got: Capture) -> list[float]:
+    out: list[float] = []
+    for perf, stream in got.poses.items():
+        path = got.paths.get(perf)
+        if path is None or len(path) < 2:
+            continue
+        a = pose_arrays(stream)
+        out += list(distance_to_polyline(a["root"][:, :2], path) / FINGER_MM)
+    return out
+
+
+def pose_rate(got: Capture) -> tuple[list[float], list[float]]:
+    """Per performance: poses received per second of its stream; every pose's delay (s)."""
+    rates, delays = [], []
+    for stream in got.poses.values():
+        a = pose_arrays(stream)
+        if len(a["t"]) > 2:
+            rates.append((len(a["t"]) - 1) / (a["t"][-1] - a["t"][0]))
+            delays += list(a["received"] - a["t"])
+    return rates, delays
+
+
+def mp(values: list[float] | np.ndarray, scale: float = 1.0, digits: int = 0) -> str:
+    if len(values) == 0:
+        return "-"
+    v = np.asarray(values) * scale
+    return f"{np.median(v):.{digits}f} / {np.percentile(v, 95):.{digits}f}"
+
+
+def type_row(kind: str, got: Capture, corpus: Path) -> str:
+    stream_lat, wall_lat, missed = planted_latencies(got)
+    total = len(got.landings)
+    rates, delays = pose_rate(got)
+    skate = live_skate_cm(got)
+    mocap = mocap_skate_cm(corpus, kind) if corpus.exists() else None
+    speeds = live_angular_speeds(got)
+    canonical = canonical_max_speed(kind)
+    ratio = float(speeds.max()) / canonical if len(speeds) else float("nan")
+    clip = np.median(got.clip_after_lift) if got.clip_after_lift else float("nan")
+    return (f"{kind:<11}{total:>4} {100.0 * (total - missed) / max(total, 1):>6.0f}% {mp(stream_lat, 1000):>11} "
+            f"{mp(wall_lat, 1000):>11} {mp(delays, 1000, 1):>11} {np.median(rates) if rates else 0:>6.1f} "
+            f"{mp(root_path_fl(got), 1, 3):>13} {np.mean(skate) if skate else float('nan'):>7.2f} "
+            f"{mocap if mocap is not None else float('nan'):>6.2f} {mp(speeds):>11} {canonical:>6.0f} {ratio:>5.2f} "
+            f"{clip:>6.2f} {got.problems:>4}")
+
+
+HEADER = (f"{'type':<11}{'fps':>4} {'planted':>7} {'down->plant':>11} {'as recvd':>11} {'pose delay':>11} "
+          f"{'rate':>6} {'root-path fl':>13} {'skate':>7} {'mocap':>6} {'joint deg/s':>11} {'canon':>6} "
+          f"{'ratio':>5} {'clip s':>6} {'bad':>4}\n"
+          f"{'':<11}{'':>4} {'':>7} {'ms med/p95':>11} {'ms med/p95':>11} {'ms med/p95':>11} {'Hz':>6} "
+          f"{'med / p95':>13} {'cm':>7} {'cm':>6} {'med / p95':>11} {'max':>6} {'max':>5} {'lift':>6} {'msgs':>4}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--types", nargs="*", default=list(LOCOMOTION_TYPES), choices=LOCOMOTION_TYPES)
+    parser.add_argument("--count", type=int, default=2, help="performances per type (default 2)")
+    parser.add_argument("--corpus", type=Path, default=ROOT.parent / "shared" / "corpus")
+    args = parser.parse_args(argv)
+    print(HEADER, flush=True)
+    for number, kind in enumerate(args.types):
+        uri = f"sim:?type={kind}&count={args.count}&realtime=1&seed={11 + number}&finger_mm={FINGER_MM:g}"
+        print(type_row(kind, capture(uri), args.corpus), flush=True)
+    two = capture(f"sim:?type=walk&count={args.count}&realtime=1&seed=5&performers=2&finger_mm={FINGER_MM:g}")
+    rates, delays = pose_rate(two)
+    print(f"\ntwo performers (walk): {len(two.poses)} performances; pose rate per performance "
+          f"{', '.join(f'{r:.1f}' for r in rates)} Hz; pose delay med/p95 {mp(delays, 1000, 1)} ms; "
+          f"planted {mp(planted_latencies(two)[0], 1000)} ms")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
