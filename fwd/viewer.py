@@ -23,8 +23,8 @@ import zmq
 
 from fwd import wire
 
-RELAYED_KINDS = ("device", "contact", "footprint", "performance", "path", "class")
-REPLAYED_KINDS = ("device", "performance", "path", "class")  # a page that opens late gets the latest
+RELAYED_KINDS = ("device", "contact", "footprint", "performance", "path", "class", "skeleton", "pose")
+REPLAYED_KINDS = ("device", "performance", "path", "class", "skeleton")  # a page that opens late gets the latest
 
 
 class Relay:

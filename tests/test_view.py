@@ -11,7 +11,7 @@ import urllib.request
 import zmq
 
 from fwd.publish import Publisher
-from fwd.viewer import Relay, allowed_hosts, host_allowed, serve
+from fwd.viewer import RELAYED_KINDS, Relay, allowed_hosts, host_allowed, serve
 
 
 def test_page_and_event_stream_relay_published_messages() -> None:
@@ -28,9 +28,9 @@ def test_page_and_event_stream_relay_published_messages() -> None:
         assert stream.readline().startswith(b": fwd live view")
         body = {"t": 1.0, "performance": 0, "x": 10.0, "y": 20.0, "t_down": 1.0, "t_up": None,
                 "touches": [1], "merged": False, "final": False}
-        # the relay subscribes to six kinds: wait on the socket until all six have arrived
+        # the relay subscribes to each relayed kind: wait on the socket until all have arrived
         deadline = time.monotonic() + 10
-        while publisher.subscriptions < 6 and time.monotonic() < deadline:
+        while publisher.subscriptions < len(RELAYED_KINDS) and time.monotonic() < deadline:
             publisher.pump(timeout=0.1)
         publisher.publish("hb", "fwd", {"t": 1.0, "uptime": 1.0, "devices": 1})  # not relayed
         publisher.publish("footprint", "sim", body)

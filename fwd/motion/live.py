@@ -46,6 +46,7 @@ FOOT_TURN_S = 0.08  # a foot's rotation settles this fast on landing and frees i
 PHASE_LOCK_S = 0.15  # the gait phase closes on the landings' phase with this time constant
 FOOT_CORRECTION_FL_S = 0.75  # a landing correction moves the foot this fast (finger lengths/s) ...
 FOOT_BLEND_MIN_S, FOOT_BLEND_MAX_S = 0.05, 0.2  # ... within these bounds
+FOOT_DROP_FL_S = 2.0  # a foot in the air when its finger lands comes down this fast (within half those bounds)
 HEADING_SPAN_FL = 0.3  # the heading is the path's direction over +- this (rounds corners)
 DROP_RELEASE_S = 0.25  # the root comes back up this slowly after a reach drop
 MAX_DROP_FL = 0.25  # deeper than this the character does not crouch: the foot falls short
@@ -157,7 +158,8 @@ class LiveCharacter:
         self._path = _Path()
         self._root_offset = VectorOffset(3)
         self._yaw_offset = VectorOffset(1)
-        self._foot_offsets = {side: VectorOffset(3) for side in SIDES}
+        self._foot_offsets = {side: VectorOffset(3) for side in SIDES}  # horizontal corrections
+        self._foot_drops = {side: VectorOffset(3) for side in SIDES}  # vertical ones, faster
         self._body_offset = RotationOffset(skeleton.joint_count)
         self._foot_rotation_offset = RotationOffset(2)
         self._phase = 0.0
@@ -227,7 +229,7 @@ class LiveCharacter:
         raw = self._raw(t)
         root = raw.root + self._root_offset.at(t)
         yaw = raw.yaw + float(self._yaw_offset.at(t)[0])
-        feet = {side: raw.feet[side] + self._foot_offsets[side].at(t) for side in SIDES}
+        feet = {side: raw.feet[side] + self._foot_offsets[side].at(t) + self._foot_drops[side].at(t) for side in SIDES}
         for side in SIDES:
             feet[side][2] = max(feet[side][2], 0.0)
         body = self._body_offset.apply(t, raw.body)
@@ -254,13 +256,24 @@ class LiveCharacter:
         jump = (before.yaw - after.yaw + math.pi) % (2 * math.pi) - math.pi
         self._yaw_offset.fold(at, np.array([jump]), ROOT_BLEND_S)
         for side in SIDES:
-            delta = before.feet[side] - after.feet[side]
-            if not np.any(delta):
-                continue
-            size = float(np.linalg.norm(delta)) / (FOOT_CORRECTION_FL_S * self.finger_mm)
-            self._foot_offsets[side].fold(at, delta, min(max(size, FOOT_BLEND_MIN_S), FOOT_BLEND_MAX_S))
+            self._correct_foot(side, at, before.feet[side] - after.feet[side], after.planted[side])
         self._body_offset.fold(at, before.body, after.body, BODY_BLEND_S)
         self._foot_rotation_offset.fold(at, before.foot_rotations, after.foot_rotations, FOOT_TURN_S)
+
+    def _correct_foot(self, side: str, t: float, delta: np.ndarray, planted: bool) -> None:
+        """Fade a foot's jump: sideways at ``FOOT_CORRECTION_FL_S``, down faster (a foot
+        still in the air when its finger lands comes straight down)."""
+        if not np.any(delta):
+            return
+        finger = self.finger_mm
+        across = np.array([delta[0], delta[1], 0.0])
+        distance = float(np.linalg.norm(across))
+        if distance > 0.0:
+            duration = min(max(distance / (FOOT_CORRECTION_FL_S * finger), FOOT_BLEND_MIN_S), FOOT_BLEND_MAX_S)
+            self._foot_offsets[side].fold(t, across, duration)
+        if delta[2] != 0.0:
+            duration = min(max(abs(delta[2]) / (FOOT_DROP_FL_S * finger), FOOT_BLEND_MIN_S / 2), FOOT_BLEND_MAX_S / 2)
+            self._foot_drops[side].fold(t, np.array([0.0, 0.0, delta[2]]), duration)
 
     def _phase_at(self, t: float) -> float:
         """The gait phase at ``t``: it runs on at the cadence from the last pose's."""

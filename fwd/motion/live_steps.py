@@ -23,6 +23,7 @@ DEFAULT_STEP_FL = 0.5  # contact-to-contact distance, finger lengths, until two 
 LATERAL_FL = 0.11  # half the distance between the two fingers' lines, finger lengths
 TOGETHER_S = 0.06  # landings closer than this come down together (a jump, a merged stance)
 MIN_SWING_S = 0.08
+SWING_DONE = 0.85  # of the predicted swing time
 DEFAULT_HEADING = (0.0, -1.0)  # with one footprint: away from the user, up the table
 RECENT = 4  # landings that set cadence and stride
 SIDE_CLEAR_FL = 0.5  # a landing this far (in half foot spacings) off the centre line tells its side
@@ -178,7 +179,11 @@ class StepModel:
         came down together count as one)."""
         times = [p.t_down for p in self.plants[-(RECENT + 1):]]
         gaps = [b - a for a, b in zip(times, times[1:]) if b - a >= TOGETHER_S]
-        return float(np.median(gaps)) if gaps else DEFAULT_PERIOD_S
+        if not gaps:
+            return DEFAULT_PERIOD_S
+        # a step the fingers left out makes a gap of two periods: count it as two
+        base = min(gaps)
+        return float(np.median([g / max(1.0, round(g / base)) for g in gaps]))
 
     def heading(self) -> np.ndarray:
         """Unit direction of travel (table xy) from the recent plants."""
@@ -195,10 +200,17 @@ class StepModel:
         return direction / norm if norm > 1e-9 else np.array(DEFAULT_HEADING)
 
     def _strides(self) -> np.ndarray:
-        """Recent same-foot displacements (p[i] - p[i-2] when they alternate)."""
-        recent = self.plants[-(RECENT + 2):]
-        out = [b.xy - a.xy for a, b in zip(recent, recent[2:]) if a.side == b.side]
-        return np.array(out).reshape(-1, 2)
+        """Recent displacements of a foot from one plant to its next, scaled to a stride of
+        two step periods (a step left out in between makes the foot's move longer)."""
+        period = self.period()
+        out = []
+        for side in SIDES:
+            own = [p for p in self.plants[-(RECENT + 2):] if p.side == side]
+            for a, b in zip(own, own[1:]):
+                periods = max(1.0, round((b.t_down - a.t_down) / period))
+                out.append((b.t_down, (b.xy - a.xy) * 2.0 / periods))
+        out.sort(key=lambda item: item[0])
+        return np.array([v for _, v in out]).reshape(-1, 2)
 
     def stride(self) -> np.ndarray:
         """Predicted displacement of a foot from one plant to its next (table mm)."""
@@ -226,7 +238,8 @@ class StepModel:
         stride = self.stride()
         when = last.t_down + (period if last.side != side else 2.0 * period)
         if own is not None:
-            return own.xy + stride, when
+            periods = max(1.0, round((when - own.t_down) / period))
+            return own.xy + stride * periods / 2.0, when
         # the foot that never landed: a step ahead of the first plant, on the other side
         sign = -1.0 if side == "right" else 1.0
         beside = left_of(self.heading()) * sign * 2 * LATERAL_FL * self.finger_mm
@@ -253,9 +266,11 @@ class StepModel:
         if self.stopped_at is not None:  # a closing step lifted late still takes its time
             t_land = max(t_land, t_lift + 0.5 * self.period())
         duration = max(t_land - t_lift, MIN_SWING_S)
-        u = (t - t_lift) / duration
+        # the swing is done a little before the landing is due and the foot waits just
+        # above the ground: a finger that lands early then finds the foot nearly down
+        u = min(max((t - t_lift) / (SWING_DONE * duration), 0.0), 1.0)
         xy = start + (target - start) * smoothstep5(u)
-        lift = swing_height_fl * self.finger_mm * math.sin(math.pi * min(max(u, 0.0), 1.0))
+        lift = swing_height_fl * self.finger_mm * math.sin(math.pi * u) ** 1.5
         return FootState(np.array([xy[0], xy[1], lift]), False, own)
 
     def phase(self, t: float) -> float:
