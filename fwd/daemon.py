@@ -394,7 +394,7 @@ class Daemon:
         now = self.clock()
         for name, slot in self.slots.items():
             due, stream_now = self.live.next_due(name), self._stream_now(slot, now)
-            if due is not None and stream_now is not None:
+            if due is not None and stream_now is not None and slot.paced:
                 timeout = min(timeout, max(due - stream_now, 0.0))
         return timeout
 
@@ -404,7 +404,8 @@ class Daemon:
         now = self.clock()
         for name, slot in self.slots.items():
             stream_now = self._stream_now(slot, now)
-            if stream_now is not None:
+            # a source read faster than real time: its poses come with its frames alone
+            if stream_now is not None and slot.paced:
                 for kind, device, body in self.live.due(name, stream_now, catch_up=False):
                     self._emit(kind, device, body)
 

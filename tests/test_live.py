@@ -147,6 +147,20 @@ def test_provisional_type_is_walk_with_no_confidence_until_three_footprints() ->
     assert (guess.locomotion_type, guess.confidence) == ("walk", 0.0)
 
 
+def test_provisional_type_reads_footprints_whose_fingers_are_still_down() -> None:
+    from fwd.pipeline import performances_from_source
+
+    whole = performances_from_source("sim:?type=run&seed=3")[0]
+    now = whole.footprints[5].t_down + 0.05
+    so_far = Performance(whole.index, whole.device, whole.t_begin, now,
+                         touches=[t for t in whole.touches if t.t_down <= now])
+    landed = list(whole.footprints[:6])
+    landed[-1] = Footprint(landed[-1].x, landed[-1].y, landed[-1].t_down, math.nan, landed[-1].touches)
+    guess = provisional_type(so_far, landed, now, FINGER)
+    assert guess.probability > 0.0 and guess.confidence > 0.0  # not the default for want of t_up
+    assert guess.locomotion_type in ("run", "jog")
+
+
 def test_pose_and_skeleton_bodies_follow_their_schemas() -> None:
     character = LiveCharacter(FINGER)
     character.land(0, 100.0, 300.0, 1.0)

@@ -1,7 +1,8 @@
 """A small PNG reader (stdlib zlib + numpy) for hand intensity images; no imaging library.
 
 Reads non-interlaced PNGs of bit depth 8 or 16 in grey, grey+alpha, RGB, RGBA and 8-bit
-palette colour, and returns intensity in [0, 1] (luma for colour, alpha ignored).
+palette colour, and returns intensity in [0, 1] (luma for colour, alpha ignored), or the
+samples themselves (the browser test reads colours off screenshots).
 """
 
 from __future__ import annotations
@@ -28,6 +29,16 @@ def read_png_intensity(path: str | Path) -> np.ndarray:
 
 
 def decode_png(data: bytes, origin: str = "image") -> np.ndarray:
+    """Intensity in [0, 1] (rows, cols): luma for colour images."""
+    samples = decode_png_samples(data, origin)
+    if samples.shape[2] >= 3:
+        return samples[..., 0] * 0.299 + samples[..., 1] * 0.587 + samples[..., 2] * 0.114
+    return samples[..., 0]
+
+
+def decode_png_samples(data: bytes, origin: str = "image") -> np.ndarray:
+    """Samples in [0, 1] (rows, cols, channels): grey, grey+alpha, RGB or RGBA (a palette
+    image comes as RGB)."""
     if not data.startswith(SIGNATURE):
         raise AnalysisError(f"{origin}: not a PNG file")
     header, palette, compressed = _chunks(data, origin)
@@ -48,17 +59,12 @@ def decode_png(data: bytes, origin: str = "image") -> np.ndarray:
     pixels = _unfilter(np.frombuffer(raw, dtype=np.uint8).reshape(height, stride + 1), bytes_per_pixel, origin)
     if depth == 16:
         values = pixels.reshape(height, width * channels, 2).astype(np.uint16)
-        samples = ((values[..., 0] << 8) | values[..., 1]).reshape(height, width, channels) / 65535.0
-    else:
-        samples = pixels.reshape(height, width, channels) / 255.0
+        return ((values[..., 0] << 8) | values[..., 1]).reshape(height, width, channels) / 65535.0
     if colour == 3:
         if palette is None:
             raise AnalysisError(f"{origin}: palette PNG without a PLTE chunk")
-        samples = palette[pixels.reshape(height, width)] / 255.0
-        channels = 3
-    if channels >= 3:
-        return samples[..., 0] * 0.299 + samples[..., 1] * 0.587 + samples[..., 2] * 0.114
-    return samples[..., 0]
+        return palette[pixels.reshape(height, width)] / 255.0
+    return pixels.reshape(height, width, channels) / 255.0
 
 
 def _chunks(data: bytes, origin: str) -> tuple[tuple[int, int, int, int, int], np.ndarray | None, bytes]:

@@ -10,8 +10,9 @@ footprints). The final classification, at the end, is the paper's and is not thi
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from fwd.analysis.features import compute_features
 from fwd.analysis.model import LocomotionModel, load_default_model
@@ -44,8 +45,10 @@ def provisional_type(performance: Performance, footprints: Sequence[Footprint], 
     count = len(footprints)
     if count < MIN_FOOTPRINTS:
         return Guess(DEFAULT_TYPE, 0.0, 0.0, count, {}, 0.0)
+    # a footprint whose finger is still down lasts until now, as far as anyone knows
+    known = [f if math.isfinite(f.t_up) else replace(f, t_up=max(now, f.t_down)) for f in footprints]
     snapshot = Performance(performance.index, performance.device, performance.t_begin, max(now, performance.t_end),
-                           touches=list(performance.touches), footprints=list(footprints))
+                           touches=list(performance.touches), footprints=known)
     try:
         path = estimate_path(snapshot.footprints)
         features = compute_features(snapshot, path, finger_mm)

@@ -24,6 +24,7 @@ LATERAL_FL = 0.11  # half the distance between the two fingers' lines, finger le
 TOGETHER_S = 0.06  # landings closer than this come down together (a jump, a merged stance)
 MIN_SWING_S = 0.08
 SWING_DONE = 0.85  # of the predicted swing time
+MAX_TURN_RAD = 0.5  # a predicted stride turns on by at most this per step period
 DEFAULT_HEADING = (0.0, -1.0)  # with one footprint: away from the user, up the table
 RECENT = 4  # landings that set cadence and stride
 SIDE_CLEAR_FL = 0.5  # a landing this far (in half foot spacings) off the centre line tells its side
@@ -215,6 +216,12 @@ class StepModel:
     def stride(self) -> np.ndarray:
         """Predicted displacement of a foot from one plant to its next (table mm)."""
         strides = self._strides()
+        if len(strides) >= 3:
+            # on a curve the next stride turns on as the last ones did (one period further)
+            angles = np.unwrap(np.arctan2(strides[-4:, 1], strides[-4:, 0]))
+            turn = float(np.clip(np.mean(np.diff(angles)), -MAX_TURN_RAD, MAX_TURN_RAD))
+            length = float(np.linalg.norm(strides[-2:], axis=1).mean())
+            return length * np.array([math.cos(angles[-1] + turn), math.sin(angles[-1] + turn)])
         if len(strides):
             return strides[-2:].mean(axis=0)
         heading = self.heading()
