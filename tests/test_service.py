@@ -169,7 +169,8 @@ def test_a_device_that_cannot_open_is_retried_while_the_other_runs(notify_socket
     service = Service(parse_settings(text, "t.toml"), env={"NOTIFY_SOCKET": path},
                       on_event=lambda k, d, b: events.append((d, b)) if k in ("device", "contact") else None)
     thread = start(service)
-    wait_for(sock, lambda m: "gone retrying (3)" in m)
+    # the status is a sample: it may show any attempt from the third on
+    wait_for(sock, lambda m: any(f"gone retrying ({n})" in m for n in range(3, 1000)))
     service.stop()
     thread.join(RECV_TIMEOUT)
     gone = [b for d, b in events if d == "gone"]
