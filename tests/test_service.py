@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 import queue
+import re
 import signal
 import socket
 import subprocess
@@ -169,8 +170,14 @@ def test_a_device_that_cannot_open_is_retried_while_the_other_runs(notify_socket
     service = Service(parse_settings(text, "t.toml"), env={"NOTIFY_SOCKET": path},
                       on_event=lambda k, d, b: events.append((d, b)) if k in ("device", "contact") else None)
     thread = start(service)
-    # the status is a sample: it may show any attempt from the third on
-    wait_for(sock, lambda m: any(f"gone retrying ({n})" in m for n in range(3, 1000)))
+    # the status is a sample: it may show any attempt from the third on; and the walker has
+    # to have walked meanwhile (its frames counted in the same line)
+    def retried_while_walking(message: str) -> bool:
+        attempt = re.search(r"gone retrying \((\d+)\)", message)
+        frames = re.search(r"(\d+) frames", message)
+        return bool(attempt and frames and int(attempt.group(1)) >= 3 and int(frames.group(1)) >= 30)
+
+    wait_for(sock, retried_while_walking)
     service.stop()
     thread.join(RECV_TIMEOUT)
     gone = [b for d, b in events if d == "gone"]
