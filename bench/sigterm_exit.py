@@ -3,8 +3,8 @@
 Each run starts `fwd run` on the simulated walker with session recording enabled, as a
 service manager would (NOTIFY_SOCKET): it waits for READY=1 and a few watchdog pings so
 frames are flowing, sends SIGTERM, and times the exit. It checks the exit status and that
-the session recording is complete (every line parses, nothing torn). Issue 7 asks for an
-exit within a second; the tests check the clean exit, this measures the time.
+the session recording is complete (every line parses, nothing torn). A service manager
+expects an exit within a second; the tests check the clean exit, this measures the time.
 Run: python bench/sigterm_exit.py [RUNS]
 """
 

@@ -1,4 +1,4 @@
-"""Device drivers: each turns one source into timestamped ``Frame``s (DESIGN §4).
+"""Device drivers: each turns one source into timestamped ``Frame``s.
 
 Use :func:`fwd.drivers.registry.open_driver` with a URI such as ``sim:?type=walk``.
 """

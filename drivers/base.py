@@ -1,4 +1,4 @@
-"""The driver contract (DESIGN §4).
+"""The driver contract.
 
 As in python-can, the public :meth:`Driver.read` owns the timeout on a monotonic clock and
 the statistics; a backend implements :meth:`Driver._read_internal`, which may return early

@@ -1,4 +1,4 @@
-"""URI scheme -> driver class, imported lazily (DESIGN §2).
+"""URI scheme -> driver class, imported lazily.
 
 Built-in schemes live in a table of (module, class) strings so that importing fwd never
 imports optional dependencies; third-party drivers register in the entry-point group

@@ -337,7 +337,7 @@ def simulate_performance(settings: SimSettings, t0: float, rng: np.random.Genera
         shape = settings.path
     else:
         length = 3.5 * JUMPS[settings.type].travel * finger + finger
-        shape = "straight"  # jumps go straight (DESIGN §4)
+        shape = "straight"  # jumps go straight
     sign = 1.0 if rng.random() < 0.5 else -1.0
     line = centre_line(shape, length, sign, radius=rng.uniform(1.0, 1.6) * finger)
     line = place_on_table(line, settings.width_mm, settings.height_mm, rng)

@@ -1,4 +1,4 @@
-"""ZeroMQ publishing (DESIGN §8): an XPUB socket with a last-value cache.
+"""ZeroMQ publishing: an XPUB socket with a last-value cache.
 
 The pipeline never waits on subscribers: sends are non-blocking, and ZeroMQ drops a message
 for a subscriber whose queue is past the high-water mark (that subscriber alone loses it and

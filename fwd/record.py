@@ -1,4 +1,4 @@
-"""``.fwdrec`` recordings (DESIGN §10): JSON lines, a header then one record per line.
+"""``.fwdrec`` recordings: JSON lines, a header then one record per line.
 
 Header: ``{"fwdrec": 1, "driver": ..., "device": {DeviceInfo}, "labels": {...},
 "hid_descriptor": "hex"}``; records: ``{"t", "contacts": [...]}`` (a whole frame),

@@ -1,4 +1,4 @@
-"""The online segmenter: touch events -> footprints and performances (DESIGN §5).
+"""The online segmenter: touch events -> footprints and performances.
 
 Rules from the paper: a footprint is a touch's first point of contact; two consecutive
 touches whose overlap in time is at least 50% of the duration of either are one footprint

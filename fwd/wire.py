@@ -1,4 +1,4 @@
-"""The wire format (DESIGN §8): topics, message bodies and their schemas.
+"""The wire format: topics, message bodies and their schemas.
 
 Every message is two ZeroMQ frames: the topic ``fwd.v1.<kind>.<device>.`` and a UTF-8 JSON
 body ``{"v": 1, "seq": n, "t": seconds, ...}``. ``seq`` counts per topic, so a gap in it

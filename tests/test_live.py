@@ -181,14 +181,19 @@ def test_pose_and_skeleton_bodies_follow_their_schemas() -> None:
     assert any("parent" in p for p in wire.validate("skeleton", broken))
 
 
-def test_the_daemon_streams_poses_for_each_performance_at_the_rate() -> None:
+def _stream(uri: str) -> list[tuple[str, str, dict]]:
+    """Everything a daemon with the live stage publishes for ``uri``, on a clock that never moves."""
     from fwd.analyzing import make_analyzer
 
     seen: list[tuple[str, str, dict]] = []
-    daemon = Daemon(["sim:?type=jog&count=2&seed=4"], None, live=LiveStage(RATE),
-                    on_performance=make_analyzer(animate=False), clock=lambda: 0.0,
-                    on_event=lambda kind, device, body: seen.append((kind, device, body)))
+    daemon = Daemon([uri], None, live=LiveStage(RATE), on_performance=make_analyzer(animate=False),
+                    clock=lambda: 0.0, on_event=lambda kind, device, body: seen.append((kind, device, body)))
     daemon.run()
+    return seen
+
+
+def test_the_daemon_streams_poses_for_each_performance_at_the_rate() -> None:
+    seen = _stream("sim:?type=jog&count=2&seed=4")
     kinds = [k for k, _, _ in seen]
     classes = {b["performance"]: b["type"] for k, _, b in seen if k == "class"}
     assert len(classes) == 2
@@ -209,13 +214,7 @@ def test_the_daemon_streams_poses_for_each_performance_at_the_rate() -> None:
 
 
 def test_two_performers_at_once_have_a_character_each() -> None:
-    from fwd.analyzing import make_analyzer
-
-    seen: list[tuple[str, str, dict]] = []
-    daemon = Daemon(["sim:?type=walk&count=1&seed=4&performers=2"], None, live=LiveStage(RATE),
-                    on_performance=make_analyzer(animate=False), clock=lambda: 0.0,
-                    on_event=lambda kind, device, body: seen.append((kind, device, body)))
-    daemon.run()
+    seen = _stream("sim:?type=walk&count=1&seed=4&performers=2")
     poses: dict[int, list[dict]] = {}
     for kind, _, body in seen:
         if kind == "pose":

@@ -1,4 +1,4 @@
-"""HID input reports to frames of contacts (pure; DESIGN §4).
+"""HID input reports to frames of contacts (pure).
 
 One :class:`HidDecoder` per device. It routes each report by its report id to a finger or
 pen layout, reads every slot with one compiled reader call (``extract.py``: one
@@ -525,7 +525,7 @@ class HidDecoder:
     def _emit(self, t: float) -> Frame | None:
         """The frame at ``t`` of every live contact. A contact that this frame did not report
         (serial devices report one or a few per frame) is carried as it was last sampled,
-        its ``t`` the time of that sample: the frame holds every live contact (DESIGN §3), and
+        its ``t`` the time of that sample: the frame holds every live contact, and
         copying an unchanged contact to restamp it cost serial devices most of their decode
         time; the tracker stamps every sample with its frame's time anyway."""
         live = self._live

@@ -1,4 +1,4 @@
-"""Typed settings of the service, read from ``fwd.toml`` (DESIGN §9).
+"""Typed settings of the service, read from ``fwd.toml``.
 
 The schema is the dataclasses below: each field's type says what TOML value it takes and
 its ``check`` metadata what values are allowed. Unknown keys, wrong types, bad values and

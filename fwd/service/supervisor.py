@@ -1,4 +1,4 @@
-"""The service around the daemon loop: what ``fwd run`` does under systemd (DESIGN §9).
+"""The service around the daemon loop: what ``fwd run`` does under systemd.
 
 :class:`Service` builds a :class:`fwd.daemon.Daemon` from :class:`Settings`, drives its
 work loop, and around each pass: pings the watchdog (only a loop that still works pings),
