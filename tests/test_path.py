@@ -363,3 +363,66 @@ def test_a_new_footprint_barely_moves_the_path_behind_it() -> None:
         after = estimate_path(walk[:count + 1]).projected
         moved = np.linalg.norm(before - after[:count], axis=1)
         assert moved[:-4].max() < 2.0, count  # mm, against 40 mm steps
+
+
+# Pinned outputs of the default estimator (mm), computed once by the implementation this
+# test was written against. Restructuring the computation for speed must keep them: path
+# points (every ``step``-th sample and the last), each footprint's projection and arc length.
+PINNED_PATHS = {
+    "walk": dict(
+        footprints=[(42.8, -6.7, 0.0, 0.6, False), (76.8, 22.5, 0.5, 1.1, False), (118.7, 19.7, 1.0, 1.6, False),
+                    (145.3, 54.6, 1.5, 2.1, False), (188.7, 65.3, 2.0, 2.6, False), (208.9, 102.2, 2.5, 3.1, False),
+                    (247.7, 118.9, 3.0, 3.6, False), (255.8, 163.1, 3.5, 4.1, False), (291.5, 189.2, 4.0, 4.6, False),
+                    (290.1, 234.0, 4.5, 5.1, False), (316.2, 269.0, 5.0, 5.6, False), (304.3, 310.0, 5.5, 6.1, False)],
+        count=262, iterations=2, length=456.0547, step=21,
+        points=[(32.7408, -1.4543), (66.9189, 11.6594), (102.1881, 23.1518), (134.0358, 40.0134),
+                (165.1257, 59.3481), (194.2443, 79.9014), (220.1546, 105.725), (245.7948, 131.7064),
+                (264.0097, 164.0916), (284.0946, 194.8112), (294.39, 230.6942), (307.009, 265.3152),
+                (310.2041, 302.0571), (311.2302, 316.8662)],
+        projected=[(40.6375, 0.5994), (78.5099, 16.4264), (115.1729, 27.9088), (148.3419, 50.1593),
+                   (184.2135, 70.7691), (212.0935, 98.7104), (240.799, 124.6601), (261.1053, 159.631),
+                   (283.3754, 193.2237), (294.9225, 232.4101), (308.2227, 270.3401), (310.5288, 309.1553)],
+        arcs=[8.1604, 49.2379, 87.7016, 127.6954, 169.111, 208.6236, 247.375, 287.8737, 328.2294, 369.1397,
+              409.3798, 448.3115],
+    ),
+    "run": dict(  # contacts a third of the time between landings: capped width, no smoothing
+        footprints=[(57.8, 16.1, 0.0, 0.1, False), (106.7, 53.1, 0.3, 0.4, False), (145.6, 97.9, 0.6, 0.7, False),
+                    (163.6, 155.1, 0.9, 1.0, False), (172.6, 214.5, 1.2, 1.3, False), (154.6, 272.7, 1.5, 1.6, False)],
+        count=175, iterations=2, length=305.8734, step=14,
+        points=[(36.2743, 27.9336), (58.1882, 37.753), (79.2185, 51.1368), (98.5684, 67.0339), (115.8971, 84.6424),
+                (130.5122, 104.3179), (141.5046, 126.0867), (149.0615, 149.4452), (153.592, 173.9318),
+                (154.9252, 198.868), (152.7211, 223.5357), (147.1239, 247.5045), (138.6882, 270.4844),
+                (134.7013, 279.4117)],
+        projected=[(47.0242, 32.2991), (95.9327, 64.6694), (131.4245, 105.8104), (151.0043, 158.018),
+                   (154.1032, 213.0943), (139.3298, 268.9846)],
+        arcs=[11.6033, 70.4925, 125.0377, 181.0658, 236.4382, 294.4648],
+    ),
+    "pivot": dict(  # a double stance where the walk turns by 118 degrees: two stretches
+        footprints=[(37.2, -8.0, 0.0, 0.6, False), (79.0, 7.3, 0.5, 1.1, False), (120.3, -8.3, 1.0, 1.6, False),
+                    (159.6, 7.9, 1.5, 2.1, False), (200.0, -9.1, 2.0, 2.6, False), (230.0, -9.1, 2.5, 3.4, True),
+                    (220.0, 9.9, 3.0, 3.6, False), (192.0, 55.9, 3.5, 4.1, False), (164.0, 65.9, 4.0, 4.6, False),
+                    (136.0, 111.9, 4.5, 5.1, False)],
+        count=211, iterations=2, length=364.5909, step=17,
+        points=[(28.8558, -2.0948), (58.1257, -0.3015), (87.5764, 0.7899), (116.7614, -1.7125), (146.2361, 0.2535),
+                (175.4237, -0.819), (204.3754, -6.1674), (228.1733, -6.044), (212.5287, 19.7622), (195.272, 43.9493),
+                (173.8029, 64.623), (153.418, 86.2116), (134.6542, 109.2438), (128.1717, 116.2759)],
+        projected=[(37.2135, -2.0685), (79.0037, 1.1421), (120.2006, -1.7551), (160.0625, 0.788),
+                   (199.2669, -5.3467), (230.0, -9.1), (217.1303, 12.2957), (190.6012, 49.1074),
+                   (166.1138, 71.8503), (134.6542, 109.2438)],
+        arcs=[8.3581, 50.2907, 91.6097, 131.5764, 171.3036, 202.2726, 227.2408, 272.7104, 306.1379, 355.0264],
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(PINNED_PATHS))
+def test_default_path_keeps_its_pinned_values(name: str) -> None:
+    case = PINNED_PATHS[name]
+    footprints = [Footprint(x, y, down, up, (i, 100 + i) if merged else (i,), merged)
+                  for i, (x, y, down, up, merged) in enumerate(case["footprints"])]
+    path = estimate_path(footprints)
+    assert len(path.points) == case["count"] and path.iterations == case["iterations"] and path.converged
+    rows = [*range(0, case["count"], case["step"]), case["count"] - 1]
+    assert path.points[rows] == pytest.approx(np.array(case["points"]), abs=0.01)
+    assert path.projected == pytest.approx(np.array(case["projected"]), abs=0.01)
+    assert path.arc_lengths == pytest.approx(np.array(case["arcs"]), abs=0.01)
+    assert path.length_mm == pytest.approx(case["length"], abs=0.01)

@@ -12,12 +12,19 @@ Three facts of human locomotion shape it (each measured on the motion-capture co
   Only time is kept when a body is scaled to a finger, so h/g is the same for both.
 - **Sway and ends.** The pelvis sways toward the stance foot, and at the last footprint's
   mid-stance it is already past it.
+
+Points in the plane are complex numbers here (x + iy): a left normal is 1j·t, a length
+|t|, a cross product Im(conj(a)·b). A live performance calls this at every footprint, and
+with a few dozen points each numpy call costs more than its arithmetic; complex arrays
+halve the calls that an (n, 2) layout needs.
 """
 
 from __future__ import annotations
 
+import cmath
 import math
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 from scipy.linalg.lapack import dpbtrf, dpbtrs
@@ -29,6 +36,8 @@ RUN_DUTY_FACTOR = 0.9
 CONVERGENCE_DEG = 1.0
 # The lean never moves a point more than this fraction of the local turn radius.
 MAX_LEAN_OF_RADIUS = 0.5
+# Points closer than this (mm) are one point: the chord between them has no direction.
+SAME_POINT_MM = 1e-6
 
 
 @dataclass(frozen=True)
@@ -50,14 +59,80 @@ class BodyModel:
         return replace(self, sway=0.0, end_steps=0.0)
 
 
+def as_complex(points: np.ndarray) -> np.ndarray:
+    """(n, 2) float points as n complex numbers x + iy (a view when the rows are contiguous)."""
+    return np.ascontiguousarray(points, dtype=float).view(complex).reshape(-1)
+
+
+def as_xy(points: np.ndarray) -> np.ndarray:
+    """n complex points as an (n, 2) float array (a view)."""
+    return np.ascontiguousarray(points).view(float).reshape(-1, 2)
+
+
+@dataclass(frozen=True, eq=False)
+class Polyline:
+    """Consecutive points' chords and neighbour spans, computed once for every use."""
+
+    points: np.ndarray  # (n,) complex, n >= 2
+    chords: np.ndarray  # (n-1,) points[i+1] - points[i]
+    lengths: np.ndarray  # (n-1,) |chords|
+    spans: np.ndarray  # (n,) points[i+1] - points[i-1]; the end chord at each end
+    span_lengths: np.ndarray  # (n,) |spans|
+
+    @classmethod
+    def of(cls, points: np.ndarray) -> Polyline:
+        chords = points[1:] - points[:-1]
+        spans = np.empty_like(points)
+        spans[1:-1] = chords[1:] + chords[:-1]
+        spans[0], spans[-1] = chords[0], chords[-1]
+        return cls(points, chords, np.abs(chords), spans, np.abs(spans))
+
+    def normals(self, fallback: np.ndarray) -> np.ndarray:
+        """Unit left normals of each point's span; where a span has no length, ``fallback``'s."""
+        good = self.span_lengths > 1e-9
+        if good.all():
+            return 1j * self.spans / self.span_lengths
+        return np.where(good, 1j * self.spans / np.where(good, self.span_lengths, 1.0), fallback)
+
+    def curvature(self) -> np.ndarray:
+        """Signed curvature (+ turns left) of the circle through each point and its
+        neighbours; the ends take their neighbour's (zero with fewer than three points)."""
+        curvature = np.zeros(len(self.points))
+        if len(self.points) < 3:
+            return curvature
+        a, b = self.chords[:-1], self.chords[1:]
+        cross = (a.conjugate() * b).imag
+        denominator = self.lengths[:-1] * self.lengths[1:] * self.span_lengths[1:-1]
+        curvature[1:-1] = np.where(denominator > 1e-12, 2.0 * cross / np.maximum(denominator, 1e-12), 0.0)
+        curvature[0], curvature[-1] = curvature[1], curvature[-2]
+        return curvature
+
+    def local_speed(self, times: np.ndarray) -> np.ndarray:
+        """Speed at each point over its neighbours: a stride over its time where there are two."""
+        distance = _neighbour_sums(self.lengths)
+        elapsed = _neighbour_sums(times[1:] - times[:-1])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            speed = distance / elapsed
+        return np.where((elapsed > 0.0) & np.isfinite(speed), speed, 0.0)
+
+
+def _neighbour_sums(values: np.ndarray) -> np.ndarray:
+    """values[i-1] + values[i] for each of len(values) + 1 points (one term at the ends)."""
+    sums = np.zeros(len(values) + 1)
+    sums[:-1] = values
+    sums[1:] += values
+    return sums
+
+
 @dataclass
 class CentreFit:
-    centre: np.ndarray  # (n, 2) centre-curve points, one per footprint
-    normals: np.ndarray  # (n, 2) unit left normals of the centre curve there
+    centre: np.ndarray  # (n,) complex centre-curve points, one per footprint
+    normals: np.ndarray  # (n,) complex unit left normals of the centre curve there
     width: float  # fitted half step width w (signed by parity)
     iterations: int
     converged: bool
     change_deg: float
+    line: Polyline | None  # the centre's chords (None for a single point)
 
 
 def foot_parity(touch_counts: np.ndarray) -> np.ndarray:
@@ -74,7 +149,7 @@ def duty_factor(t_down: np.ndarray, t_up: np.ndarray, fixed: np.ndarray) -> floa
     """
     durations = t_up - t_down
     contacts = durations[~fixed & (durations > 0.0)]
-    gaps = np.diff(t_down)
+    gaps = t_down[1:] - t_down[:-1]
     if len(contacts) == 0 or len(gaps) == 0 or median(gaps) <= 0.0:
         return math.inf
     return median(contacts) / median(gaps)
@@ -87,30 +162,38 @@ def median(values: np.ndarray) -> float:
     return float(ordered[middle] if len(ordered) % 2 else 0.5 * (ordered[middle - 1] + ordered[middle]))
 
 
-def fit_centre(positions: np.ndarray, parity: np.ndarray, fixed: np.ndarray, width_cap: float,
-               smoothing: float, max_iterations: int) -> CentreFit:
+def fit_centre(points: np.ndarray, parity: np.ndarray, fixed: np.ndarray, width_cap: float,
+               smoothing: float, max_iterations: int, line: Polyline | None = None) -> CentreFit:
     """Fit the smooth centre curve c and half step width w, re-deriving normals until they settle.
 
     c and w minimise Σ|p_i − w·s_i·n_i − c_i|² + smoothing·Σ|c_{i−1} − 2c_i + c_{i+1}|²
     (a Whittaker smoother along the footprints, fixed points weighted so that c passes
     through them); n_i are the centre's normals from the previous pass, and |w| ≤ ``width_cap``.
+    ``points`` are complex; ``line``, when given, is ``Polyline.of(points)``.
     """
-    count = len(positions)
-    side = np.where(fixed, 0.0, parity)
-    normals = _initial_normals(positions)
+    count = len(points)
+    if count < 2:
+        return CentreFit(points.copy(), np.zeros(count, dtype=complex), 0.0, 1, True, 0.0, None)
+    line = Polyline.of(points) if line is None else line
+    normals = _initial_normals(line)
     if count < 3:
-        return CentreFit(positions.copy(), normals, 0.0, 1, True, 0.0)
-    smoother = _Smoother(positions, fixed, smoothing) if smoothing > 0.0 else _Unsmoothed(positions)
-    change, iterations = math.inf, 0
+        return CentreFit(points.copy(), normals, 0.0, 1, True, 0.0, line)
+    side = np.where(fixed, 0.0, parity)
+    smoother = _Smoother(points, fixed, smoothing) if smoothing > 0.0 else _Unsmoothed(line)
+    pin = fixed.any()
+    iterations = 0
     while True:
         iterations += 1
-        centre, width = smoother.centre(side[:, None] * normals, width_cap)
-        centre[fixed] = positions[fixed]  # exactly: the weight only brings it within rounding
-        new_normals = chord_normals(centre, normals)
-        change = _max_change_deg(normals, new_normals)
+        centre, width = smoother.centre(side * normals, width_cap)
+        if pin:
+            centre[fixed] = points[fixed]  # exactly: the weight only brings it within rounding
+        centre_line = Polyline.of(centre)
+        new_normals = centre_line.normals(normals)
+        cosine = float((new_normals * normals.conjugate()).real.min())
+        change = math.degrees(math.acos(min(max(cosine, -1.0), 1.0)))
         normals = new_normals
         if change < CONVERGENCE_DEG or iterations >= max_iterations:
-            return CentreFit(centre, normals, width, iterations, change < CONVERGENCE_DEG, change)
+            return CentreFit(centre, normals, width, iterations, change < CONVERGENCE_DEG, change, centre_line)
 
 
 # Weight of a fixed point (merged double stance) against 1 for the others: c passes through it.
@@ -121,37 +204,46 @@ FIXED_WEIGHT = 1e6
 SECOND_DIFFERENCE = np.array([1.0, -2.0, 1.0])
 
 
+@lru_cache(maxsize=256)
+def _bending_band(count: int, smoothing: float) -> np.ndarray:
+    """smoothing·DᵀD (D: second differences of ``count`` points) in LAPACK's upper banded
+    storage; it depends on the count alone, so it is built once per count."""
+    stencil = SECOND_DIFFERENCE
+    rows = count - len(stencil) + 1
+    bands = len(stencil) - 1
+    band = np.zeros((bands + 1, count))
+    for a, ca in enumerate(stencil):
+        for b in range(a, len(stencil)):
+            # row k of D touches columns k + a and k + b: entry (k + a, k + b) gains ca·cb
+            band[bands - (b - a), b:b + rows] += smoothing * ca * stencil[b]
+    band.flags.writeable = False
+    return band
+
+
 class _Smoother:
     """Solves (W + λ·DᵀD)·x = W·y for one stretch's footprints (D: second differences).
 
     The banded Cholesky factor is computed once; each pass solves for new offsets only.
     """
 
-    def __init__(self, positions: np.ndarray, fixed: np.ndarray, smoothing: float) -> None:
+    def __init__(self, points: np.ndarray, fixed: np.ndarray, smoothing: float) -> None:
         if smoothing <= 0.0:
             raise ValueError("the smoother needs a positive smoothing weight")
-        count = len(positions)
-        stencil = SECOND_DIFFERENCE
-        rows = count - len(stencil) + 1
         self.weight = np.where(fixed, FIXED_WEIGHT, 1.0)
-        bands = len(stencil) - 1
-        band = np.zeros((bands + 1, count))  # LAPACK's upper banded storage of the symmetric matrix
-        band[bands] = self.weight
-        for a, ca in enumerate(stencil):
-            for b in range(a, len(stencil)):
-                # row k of D touches columns k + a and k + b: entry (k + a, k + b) gains ca·cb
-                band[bands - (b - a), b:b + rows] += smoothing * ca * stencil[b]
+        band = _bending_band(len(points), smoothing).copy()
+        band[-1] += self.weight
         self.factor, info = dpbtrf(band)
         if info != 0:
             raise ValueError(f"centre smoothing system is not positive definite (LAPACK dpbtrf info {info})")
-        self.positions = positions
-        self.smooth_positions = self._solve(positions)
+        self.smooth_points = self._solve(self.weight * points)
+        # W·(p − S·p): the part of the fit that does not depend on w
+        self.weighted_residual = self.weight * (points - self.smooth_points)
 
-    def _solve(self, values: np.ndarray) -> np.ndarray:
-        solution, info = dpbtrs(self.factor, self.weight[:, None] * values)
+    def _solve(self, weighted: np.ndarray) -> np.ndarray:
+        solution, info = dpbtrs(self.factor, as_xy(weighted))
         if info != 0:
             raise ValueError(f"centre smoothing solve failed (LAPACK dpbtrs info {info})")
-        return solution
+        return as_complex(solution)
 
     def centre(self, offsets: np.ndarray, cap: float) -> tuple[np.ndarray, float]:
         """The smoothed centre S(p − w·a) and the w in [−cap, cap] that fits best.
@@ -159,113 +251,83 @@ class _Smoother:
         For a given w the fit's minimum over c is (p − w·a)ᵀ W (I − S)(p − w·a), a
         quadratic in w: minimised in closed form.
         """
-        smooth_offsets = self._solve(offsets)
-        weighted = self.weight[:, None] * offsets
-        numerator = float((weighted * (self.positions - self.smooth_positions)).sum())
-        denominator = float((weighted * (offsets - smooth_offsets)).sum())
+        weighted = self.weight * offsets
+        smooth_offsets = self._solve(weighted)
+        numerator = float(np.vdot(offsets, self.weighted_residual).real)
+        denominator = float(np.vdot(weighted, offsets - smooth_offsets).real)
         width = numerator / denominator if denominator > 1e-12 else 0.0
         width = min(max(width, -cap), cap)
-        return self.smooth_positions - width * smooth_offsets, width
+        return self.smooth_points - width * smooth_offsets, width
 
 
 class _Unsmoothed:
     """The limit of no smoothing: c = p − w·a, with w minimising c's second differences."""
 
-    def __init__(self, positions: np.ndarray) -> None:
-        self.positions = positions
-        self.bend = np.diff(positions, n=2, axis=0)
+    def __init__(self, line: Polyline) -> None:
+        self.points = line.points
+        self.bend = line.chords[1:] - line.chords[:-1]
 
     def centre(self, offsets: np.ndarray, cap: float) -> tuple[np.ndarray, float]:
-        pattern = np.diff(offsets, n=2, axis=0)
-        energy = float((pattern * pattern).sum())
-        width = float((self.bend * pattern).sum()) / energy if energy > 1e-12 else 0.0
+        steps = offsets[1:] - offsets[:-1]
+        pattern = steps[1:] - steps[:-1]
+        energy = float(np.vdot(pattern, pattern).real)
+        width = float(np.vdot(self.bend, pattern).real) / energy if energy > 1e-12 else 0.0
         width = min(max(width, -cap), cap)
-        return self.positions - width * offsets, width
+        return self.points - width * offsets, width
 
 
-def _initial_normals(positions: np.ndarray) -> np.ndarray:
+def _initial_normals(line: Polyline) -> np.ndarray:
     """Normals of the same-foot chords p[i+1] − p[i−1], which step width does not tilt."""
-    count = len(positions)
-    if count < 3:
-        tangent = np.repeat((positions[-1] - positions[0])[None, :], count, axis=0)
+    if len(line.points) < 3:
+        tangent = np.full(len(line.points), line.points[-1] - line.points[0])
+        length = np.abs(tangent)
     else:
-        tangent = np.empty_like(positions)
-        tangent[1:-1] = positions[2:] - positions[:-2]
+        tangent, length = line.spans.copy(), line.span_lengths.copy()
         tangent[0], tangent[-1] = tangent[1], tangent[-2]
-    return left_normals(tangent)
+        length[0], length[-1] = length[1], length[-2]
+    return 1j * tangent / np.where(length > 0.0, length, 1.0)
 
 
-def chord_normals(points: np.ndarray, fallback: np.ndarray) -> np.ndarray:
-    """Unit left normals of the chords between each point's neighbours (one-sided at the
-    ends); where a chord has no length, ``fallback``'s normal is kept."""
-    tangent = np.empty_like(points)
-    tangent[1:-1] = points[2:] - points[:-2]
-    tangent[0] = points[1] - points[0]
-    tangent[-1] = points[-1] - points[-2]
-    length = np.hypot(tangent[:, 0], tangent[:, 1])
-    good = length > 1e-9
-    normals = np.stack((-tangent[:, 1], tangent[:, 0]), axis=1) / np.where(good, length, 1.0)[:, None]
-    return np.where(good[:, None], normals, fallback)
-
-
-def discrete_curvature(points: np.ndarray) -> np.ndarray:
-    """Signed curvature (+ turns left) of the circle through each point and its neighbours;
-    the ends take their neighbour's."""
-    curvature = np.zeros(len(points))
-    if len(points) < 3:
-        return curvature
-    a = points[1:-1] - points[:-2]
-    b = points[2:] - points[1:-1]
-    c = points[2:] - points[:-2]
-    cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    denominator = np.hypot(a[:, 0], a[:, 1]) * np.hypot(b[:, 0], b[:, 1]) * np.hypot(c[:, 0], c[:, 1])
-    curvature[1:-1] = np.where(denominator > 1e-12, 2.0 * cross / np.maximum(denominator, 1e-12), 0.0)
-    curvature[0], curvature[-1] = curvature[1], curvature[-2]
-    return curvature
-
-
-def end_tangents(points: np.ndarray, curvature: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unit tangents at the first and last of 2+ distinct points: the end chord turned by
-    half the heading change the end curvature gives it (as on a circle)."""
-    tangents = []
-    for chord, kappa, sign in ((points[1] - points[0], curvature[0], -1.0),
-                               (points[-1] - points[-2], curvature[-1], 1.0)):
-        length = math.hypot(chord[0], chord[1])
-        angle = math.atan2(chord[1], chord[0]) + sign * 0.5 * kappa * length
-        tangents.append(np.array([math.cos(angle), math.sin(angle)]))
-    return tangents[0], tangents[1]
-
-
-def lean_offsets(centre: np.ndarray, times: np.ndarray, curvature: np.ndarray, time_s2: float) -> np.ndarray:
+def lean_offsets(speed: np.ndarray, curvature: np.ndarray, time_s2: float) -> np.ndarray:
     """Signed move along the left normal toward each turn's centre: (h/g)·v²·κ, capped."""
-    offset = time_s2 * local_speed(centre, times) ** 2 * curvature
+    offset = time_s2 * speed**2 * curvature
     limit = MAX_LEAN_OF_RADIUS / np.maximum(np.abs(curvature), 1e-12)
     return np.clip(offset, -limit, limit)
 
 
-def local_speed(points: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """Speed at each footprint over its neighbours: a stride over its time where there are two."""
-    count = len(points)
-    if count < 2:
-        return np.zeros(count)
-    chords = np.diff(points, axis=0)
-    steps = np.hypot(chords[:, 0], chords[:, 1])
-    gaps = np.diff(times)
-    distance = np.concatenate(([0.0], steps)) + np.concatenate((steps, [0.0]))
-    elapsed = np.concatenate(([0.0], gaps)) + np.concatenate((gaps, [0.0]))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        speed = distance / elapsed
-    return np.where((elapsed > 0.0) & np.isfinite(speed), speed, 0.0)
+def continued_end(points: list[complex], at_start: bool, end: complex, end_steps: float) -> complex | None:
+    """The point ``end_steps`` of the end step beyond ``end`` (before it at the start).
+
+    It follows the circle through the end's three ``points`` (the path's first or last
+    three), leaving as the end chord turned by half the heading change that circle gives
+    it; None when the points hold fewer than two distinct ones. Plain Python numbers: for
+    three points they cost less than arrays.
+    """
+    distinct = [points[0]]
+    for point in points[1:]:
+        if abs(point - distinct[-1]) > SAME_POINT_MM:
+            distinct.append(point)
+    if len(distinct) < 2:
+        return None
+    curvature = 0.0
+    if len(distinct) == 3:
+        a, b = distinct[1] - distinct[0], distinct[2] - distinct[1]
+        denominator = abs(a) * abs(b) * abs(a + b)
+        curvature = 2.0 * (a.conjugate() * b).imag / denominator if denominator > 1e-12 else 0.0
+    chord = distinct[1] - distinct[0] if at_start else distinct[-1] - distinct[-2]
+    step = abs(chord)
+    sign = -1.0 if at_start else 1.0
+    heading = cmath.exp(1j * (cmath.phase(chord) + sign * 0.5 * curvature * step))
+    return along_circle(end, heading, curvature, sign * end_steps * step)
 
 
-def along_circle(start: np.ndarray, tangent: np.ndarray, curvature: float, arc: float) -> np.ndarray:
+def along_circle(start: complex, tangent: complex, curvature: float, arc: float) -> complex:
     """The point ``arc`` along (negative: back along) the circle of ``curvature`` leaving
     ``start`` in the unit direction ``tangent`` (+ curvature bends left)."""
-    normal = np.array([-tangent[1], tangent[0]])
     bend = curvature * arc
     forward = arc * _sinc(bend)  # sin(bend) / curvature, exact as the curvature goes to 0
     sideways = arc * math.sin(0.5 * bend) * _sinc(0.5 * bend)  # (1 - cos(bend)) / curvature
-    return start + forward * tangent + sideways * normal
+    return start + tangent * complex(forward, sideways)
 
 
 def _sinc(x: float) -> float:
@@ -273,12 +335,7 @@ def _sinc(x: float) -> float:
 
 
 def left_normals(tangent: np.ndarray) -> np.ndarray:
-    """Unit normals turned +90 degrees from each tangent (zero for a zero tangent)."""
+    """Unit normals turned +90 degrees from each (n, 2) tangent (zero for a zero tangent)."""
     length = np.linalg.norm(tangent, axis=1, keepdims=True)
     unit = tangent / np.where(length > 0.0, length, 1.0)
     return np.stack((-unit[:, 1], unit[:, 0]), axis=1)
-
-
-def _max_change_deg(old: np.ndarray, new: np.ndarray) -> float:
-    cosine = np.einsum("ij,ij->i", old, new)
-    return float(np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0))).max())

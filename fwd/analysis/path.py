@@ -51,10 +51,11 @@ from fwd.analysis.body import (
     RUN_DUTY_FACTOR,
     BodyModel,
     CentreFit,
-    along_circle,
-    discrete_curvature,
+    Polyline,
+    as_complex,
+    as_xy,
+    continued_end,
     duty_factor,
-    end_tangents,
     fit_centre,
     foot_parity,
     lean_offsets,
@@ -66,6 +67,7 @@ from fwd.analysis.nearest import nearest_parameters, unit_normals
 from fwd.analysis.spline import (
     NaturalSpline,
     collapse_coincident,
+    fit_distinct_spline,
     fit_natural_spline,
     polyline_arc_lengths,
     sample_spline,
@@ -128,7 +130,8 @@ def estimate_path(
         raise AnalysisError(f"unknown path method {method!r}; known: {', '.join(METHODS)}")
     if max_iterations < 1:
         raise AnalysisError(f"max_iterations must be at least 1, not {max_iterations}")
-    positions = footprint_array(footprints)
+    table = footprint_table(footprints)
+    positions = np.ascontiguousarray(table[:, :2])
     if len(positions) == 0:
         empty = np.zeros((0, 2))
         return PathEstimate(empty, 0, 0.0, empty, np.zeros(0), method, footprint_positions=empty)
@@ -138,7 +141,7 @@ def estimate_path(
         return _spline_through(positions, positions, method)
     if method == "midpoint_spline":
         return _midpoint_path(positions, method)
-    steps = _Steps.of(footprints, positions)
+    steps = _Steps.of(table, positions)
     if method in ("default", "body_centre"):
         model = body if method == "default" else body.centre()
         return _on_distinct(steps, lambda s: _body_path(s, method, max_iterations, model))
@@ -157,14 +160,11 @@ class _Steps:
     feet: np.ndarray
 
     @classmethod
-    def of(cls, footprints: Sequence[Footprint], positions: np.ndarray) -> _Steps:
-        return cls(
-            positions,
-            np.array([fp.merged for fp in footprints], dtype=bool),
-            np.array([fp.t_down for fp in footprints], dtype=float),
-            np.array([fp.t_up for fp in footprints], dtype=float),
-            np.array([max(len(fp.touches), 2 if fp.merged else 1) for fp in footprints], dtype=int),
-        )
+    def of(cls, table: np.ndarray, positions: np.ndarray) -> _Steps:
+        """From ``footprint_table``'s rows; a merged double stance is at least two feet."""
+        fixed = table[:, 4] > 0.0
+        return cls(positions, fixed, table[:, 2], table[:, 3],
+                   np.maximum(table[:, 5], 1.0 + fixed).astype(int))
 
     def distinct(self) -> tuple[_Steps, np.ndarray]:
         """Consecutive footprints on one spot as one plant; and each footprint's plant."""
@@ -180,20 +180,21 @@ class _Steps:
         return _Steps(distinct, fixed, self.t_down[first], self.t_up[last], feet), owner
 
 
-def footprint_array(footprints: Sequence[Footprint]) -> np.ndarray:
-    """Footprint positions as an (F, 2) array; NaN or infinite coordinates are an error."""
-    positions = np.array([[fp.x, fp.y] for fp in footprints], dtype=float).reshape(-1, 2)
-    bad = ~np.isfinite(positions).all(axis=1)
+def footprint_table(footprints: Sequence[Footprint]) -> np.ndarray:
+    """Footprints as (F, 6) rows x, y, t_down, t_up, merged (0/1), touch count, in one pass.
+
+    NaN or infinite coordinates or times are an error.
+    """
+    table = np.array([(fp.x, fp.y, fp.t_down, fp.t_up, fp.merged, len(fp.touches)) for fp in footprints],
+                     dtype=float).reshape(-1, 6)
+    if np.isfinite(table[:, :4]).all():
+        return table
+    bad = ~np.isfinite(table[:, :2]).all(axis=1)
     if bad.any():
         index = int(np.flatnonzero(bad)[0])
-        raise AnalysisError(
-            f"footprint {index} has a non-finite position ({positions[index, 0]}, {positions[index, 1]})"
-        )
-    times = np.array([[fp.t_down, fp.t_up] for fp in footprints], dtype=float).reshape(-1, 2)
-    if not np.isfinite(times).all():
-        index = int(np.flatnonzero(~np.isfinite(times).all(axis=1))[0])
-        raise AnalysisError(f"footprint {index} has a non-finite time")
-    return positions
+        raise AnalysisError(f"footprint {index} has a non-finite position ({table[index, 0]}, {table[index, 1]})")
+    index = int(np.flatnonzero(~np.isfinite(table[:, 2:4]).all(axis=1))[0])
+    raise AnalysisError(f"footprint {index} has a non-finite time")
 
 
 def project_onto_path(path: PathEstimate, xy: Any) -> float | np.ndarray:
@@ -281,12 +282,11 @@ def _single_point(positions: np.ndarray, method: str) -> PathEstimate:
 
 def _spline_through(knots: np.ndarray, positions: np.ndarray, method: str,
                     windows: np.ndarray | None = None) -> PathEstimate:
-    distinct, _ = collapse_coincident(knots)
-    spline = fit_natural_spline(distinct)
+    spline, _ = fit_distinct_spline(knots)
     points, knot_index = sample_spline(spline, MAX_SAMPLE_STEP_MM)
     cumulative = polyline_arc_lengths(points)
     if spline.segments == 0:
-        projected = np.repeat(distinct, len(positions), axis=0)
+        projected = np.repeat(spline.knots, len(positions), axis=0)
         arcs = np.zeros(len(positions))
     else:
         seg, u = nearest_parameters(spline, positions, windows)
@@ -337,42 +337,43 @@ def _on_distinct(steps: _Steps, solve: Any) -> PathEstimate:
 def _body_path(steps: _Steps, method: str, max_iterations: int, model: BodyModel) -> PathEstimate:
     """Centre curve with alternating step width, lean into turns, sway and end continuation,
     estimated per stretch between corners (which it passes through)."""
-    positions = steps.positions
-    pieces = _split_at_corners(positions, steps.fixed)
+    points = as_complex(steps.positions)
+    line = Polyline.of(points)
+    pieces = _split_at_corners(line, steps.fixed)
     parity = foot_parity(steps.feet)
     running = duty_factor(steps.t_down, steps.t_up, steps.fixed) < RUN_DUTY_FACTOR
-    cap = model.run_width_cap * _median_step(positions) if running else math.inf
+    cap = model.run_width_cap * median(line.lengths) if running else math.inf
     smoothing = model.run_smoothing if running else model.smoothing
-    projected = np.empty_like(positions)
+    whole = len(pieces) == 1
+    projected = np.empty_like(points)
     clean: list[np.ndarray] = []
     fits: list[CentreFit] = []
     for piece in pieces:
         pinned = steps.fixed[piece].copy()
-        if len(pieces) > 1:
-            pinned[[0, -1]] |= [piece[0] > 0, piece[-1] < len(positions) - 1]
-        fit = fit_centre(positions[piece], parity[piece], pinned, cap, smoothing, max_iterations)
+        if not whole:  # a corner between stretches is passed exactly
+            pinned[0] |= piece.start > 0
+            pinned[-1] |= piece.stop < len(points)
+        fit = fit_centre(points[piece], parity[piece], pinned, cap, smoothing, max_iterations,
+                         line if whole else None)
         leaned = _lean_knots(fit, pinned, steps.t_down[piece], model)
-        projected[piece] = leaned + model.sway * ~pinned[:, None] * (positions[piece] - leaned)
+        projected[piece] = leaned + model.sway * ~pinned * (points[piece] - leaned)
         clean.append(leaned)
         fits.append(fit)
     knots, lead, trail = _continue_ends([projected[piece] for piece in pieces], clean, steps.fixed,
                                         model.end_steps)
-    points, knot_arcs = _sample_pieces(knots)
+    sampled, knot_arcs, length = _sample_pieces([as_xy(k) for k in knots])
     knot_arcs[0] = knot_arcs[0][lead:]
     knot_arcs[-1] = knot_arcs[-1][:len(knot_arcs[-1]) - trail]
-    return _joined_estimate(points, knot_arcs, pieces, projected, positions, method, fits)
-
-
-def _median_step(positions: np.ndarray) -> float:
-    chords = np.diff(positions, axis=0)
-    return median(np.hypot(chords[:, 0], chords[:, 1]))
+    return _joined_estimate(sampled, length, knot_arcs, pieces, as_xy(projected), steps.positions, method, fits)
 
 
 def _lean_knots(fit: CentreFit, pinned: np.ndarray, times: np.ndarray, model: BodyModel) -> np.ndarray:
     """The centre moved toward each turn's centre by gain·(h/g)·v²·κ (fixed points stay)."""
-    offset = lean_offsets(fit.centre, times, discrete_curvature(fit.centre), model.lean_gain * model.pelvis_time_s2)
+    if fit.line is None:
+        return fit.centre.copy()
+    offset = lean_offsets(fit.line.local_speed(times), fit.line.curvature(), model.lean_gain * model.pelvis_time_s2)
     offset[pinned] = 0.0
-    return fit.centre + offset[:, None] * fit.normals
+    return fit.centre + offset * fit.normals
 
 
 def _continue_ends(pieces: list[np.ndarray], clean: list[np.ndarray], fixed: np.ndarray,
@@ -380,26 +381,24 @@ def _continue_ends(pieces: list[np.ndarray], clean: list[np.ndarray], fixed: np.
     """Add a knot ``end_steps`` of the end step beyond each free end of the path.
 
     It follows the circle of the end's curvature, heading as the end heads; both are read
-    from the path before sway (``clean``), whose zigzag is no turn. Returns the pieces and
-    how many knots were added before the first and after the last.
+    from the path before sway (``clean``), whose zigzag is no turn. Pieces are complex.
+    Returns the pieces and how many knots were added before the first and after the last.
     """
     result = list(pieces)
-    added = [0, 0]
     if end_steps <= 0.0:
         return result, 0, 0
-    for at_start, index in ((True, 0), (False, len(pieces) - 1)):
-        distinct, _ = collapse_coincident(clean[index][:3] if at_start else clean[index][-3:])
-        if len(distinct) < 2 or fixed[0 if at_start else -1]:
-            continue
-        curvature = discrete_curvature(distinct)  # the circle through the end's three points
-        tangent = end_tangents(distinct, curvature)[0 if at_start else 1]
-        end = 0 if at_start else -1
-        step = float(np.hypot(*(distinct[1] - distinct[0] if at_start else distinct[-1] - distinct[-2])))
-        arc = end_steps * step * (-1.0 if at_start else 1.0)
-        extra = along_circle(result[index][end], tangent, float(curvature[end]), arc)[None, :]
-        result[index] = np.concatenate((extra, result[index]) if at_start else (result[index], extra))
-        added[0 if at_start else 1] = 1
-    return result, added[0], added[1]
+    lead = trail = 0
+    if not fixed[0]:
+        extra = continued_end(clean[0][:3].tolist(), True, complex(result[0][0]), end_steps)
+        if extra is not None:
+            result[0] = np.concatenate(([extra], result[0]))
+            lead = 1
+    if not fixed[-1]:
+        extra = continued_end(clean[-1][-3:].tolist(), False, complex(result[-1][-1]), end_steps)
+        if extra is not None:
+            result[-1] = np.concatenate((result[-1], [extra]))
+            trail = 1
+    return result, lead, trail
 
 
 @dataclass
@@ -413,32 +412,33 @@ class _PieceResult:
 def _cpa_path(positions: np.ndarray, fixed: np.ndarray, times: np.ndarray, method: str,
               max_iterations: int, lean_time_s2: float) -> PathEstimate:
     literal = method == "cpa_paper"
-    pieces = [np.arange(len(positions))] if literal else _split_at_corners(positions, fixed)
+    pieces = [slice(0, len(positions))] if literal else _split_at_corners(Polyline.of(as_complex(positions)), fixed)
     projected = np.empty_like(positions)
     results = []
     knots_per_piece = []
     for piece in pieces:
         pinned = fixed[piece].copy()
         if len(pieces) > 1:
-            pinned[[0, -1]] |= [piece[0] > 0, piece[-1] < len(positions) - 1]
+            pinned[0] |= piece.start > 0
+            pinned[-1] |= piece.stop < len(positions)
         result = _iterate_cpa(positions[piece], pinned, literal, max_iterations)
         if not literal:
             result.projected = _lean_into_turns(result.projected, pinned, times[piece], lean_time_s2)
         projected[piece] = result.projected
         results.append(result)
         knots_per_piece.append(result.projected)
-    points, knot_arcs = _sample_pieces(knots_per_piece)
-    return _joined_estimate(points, knot_arcs, pieces, projected, positions, method, results)
+    points, knot_arcs, length = _sample_pieces(knots_per_piece)
+    return _joined_estimate(points, length, knot_arcs, pieces, projected, positions, method, results)
 
 
-def _joined_estimate(points: np.ndarray, knot_arcs: list[np.ndarray], pieces: list[np.ndarray],
+def _joined_estimate(points: np.ndarray, length: float, knot_arcs: list[np.ndarray], pieces: list[slice],
                      projected: np.ndarray, positions: np.ndarray, method: str,
                      results: Sequence[CentreFit | _PieceResult]) -> PathEstimate:
     """The estimate of a path sampled piece by piece, with its pieces' iteration records."""
     return PathEstimate(
         points,
         max(r.iterations for r in results),
-        float(polyline_arc_lengths(points)[-1]),
+        length,
         projected,
         _piece_arcs_to_footprints(pieces, knot_arcs, len(positions)),
         method,
@@ -448,17 +448,44 @@ def _joined_estimate(points: np.ndarray, knot_arcs: list[np.ndarray], pieces: li
     )
 
 
-def _split_at_corners(positions: np.ndarray, fixed: np.ndarray) -> list[np.ndarray]:
-    """Index ranges of the stretches between corners; neighbouring stretches share the corner.
+def _split_at_corners(line: Polyline, fixed: np.ndarray) -> list[slice]:
+    """The stretches between corners; neighbouring stretches share the corner.
 
     A corner is a reversal, or a pivot: a double stance (fixed point) where the walk turns by
     more than PIVOT_DEG. The path is only C0 there, as the walker's heading jumps.
     """
-    turn = step_turn_deg(positions)
-    corners = (turn > REVERSAL_DEG) | (fixed & (turn > PIVOT_DEG)) | hairpin_footprints(positions)
-    cuts = np.flatnonzero(corners)
-    bounds = [0, *cuts.tolist(), len(positions) - 1]
-    return [np.arange(a, b + 1) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+    count = len(line.points)
+    corners = np.zeros(count, dtype=bool)
+    if count >= 3:
+        turn_cosine = _step_cosines(line, 1)
+        corners[1:-1] = (turn_cosine < _COS_REVERSAL) | (fixed[1:-1] & (turn_cosine < _COS_PIVOT))
+    if count >= 4:
+        hairpin = _step_cosines(line, 2) < _COS_HAIRPIN
+        corners[1:-2] |= hairpin
+        corners[2:-1] |= hairpin
+    if not corners.any():
+        return [slice(0, count)]
+    bounds = [0, *np.flatnonzero(corners).tolist(), count - 1]
+    return [slice(a, b + 1) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+
+
+# The cosines of the turn angles above (a step turns by more than the angle when its
+# cosine with the step before is below the angle's).
+_COS_REVERSAL = math.cos(math.radians(REVERSAL_DEG))
+_COS_PIVOT = math.cos(math.radians(PIVOT_DEG))
+_COS_HAIRPIN = math.cos(math.radians(HAIRPIN_DEG))
+
+
+def _step_cosines(line: Polyline, lag: int) -> np.ndarray:
+    """Cosine between each step and the step ``lag`` after it (1 where either has no length).
+
+    A hairpin (lag 2) is a reversal made in two steps: the step after its two footprints
+    heads back within 180 - HAIRPIN_DEG degrees of the step before them.
+    """
+    before, after = line.chords[:-lag], line.chords[lag:]
+    dot = (before.conjugate() * after).real
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.nan_to_num(dot / (line.lengths[:-lag] * line.lengths[lag:]), nan=1.0)
 
 
 def _iterate_cpa(positions: np.ndarray, fixed: np.ndarray, literal: bool, max_iterations: int) -> _PieceResult:
@@ -472,8 +499,7 @@ def _iterate_cpa(positions: np.ndarray, fixed: np.ndarray, literal: bool, max_it
     while iterations < max_iterations:
         projected = project_footprints(positions, lateral, fixed, rule)
         iterations += 1
-        distinct, owner = collapse_coincident(projected)
-        spline = fit_natural_spline(distinct)
+        spline, owner = fit_distinct_spline(projected)
         if spline.segments == 0:
             return _PieceResult(projected, iterations, True, 0.0)
         new_lateral = _lateral_from_spline(spline, positions, owner, literal)
@@ -485,25 +511,31 @@ def _iterate_cpa(positions: np.ndarray, fixed: np.ndarray, literal: bool, max_it
     return _PieceResult(projected, iterations, converged, float(change))
 
 
-def _sample_pieces(pieces: list[np.ndarray]) -> tuple[np.ndarray, list[np.ndarray]]:
-    """Sample each piece's spline and join them end to end; arc length of each piece's knots."""
+def _sample_pieces(pieces: list[np.ndarray]) -> tuple[np.ndarray, list[np.ndarray], float]:
+    """Sample each piece's spline and join them end to end; arc length of each piece's
+    knots, and the whole length."""
     chunks: list[np.ndarray] = []
     knot_rows: list[np.ndarray] = []
     start = 0
     last: np.ndarray | None = None
     for knots in pieces:
-        distinct, owner = collapse_coincident(knots)
-        points, knot_index = sample_spline(fit_natural_spline(distinct), MAX_SAMPLE_STEP_MM)
-        if last is not None and np.allclose(points[0], last):
+        spline, owner = fit_distinct_spline(knots)
+        points, knot_index = sample_spline(spline, MAX_SAMPLE_STEP_MM)
+        if last is not None and _same_point(points[0], last):
             points, knot_index = points[1:], knot_index - 1  # the shared corner point
         knot_rows.append(start + knot_index[owner])
         chunks.append(points)
         start += len(points)
         if len(points):
             last = points[-1]
-    joined = np.concatenate(chunks)
+    joined = chunks[0] if len(chunks) == 1 else np.concatenate(chunks)
     cumulative = polyline_arc_lengths(joined)
-    return joined, [cumulative[np.clip(rows, 0, len(joined) - 1)] for rows in knot_rows]
+    return joined, [cumulative[np.clip(rows, 0, len(joined) - 1)] for rows in knot_rows], float(cumulative[-1])
+
+
+def _same_point(a: np.ndarray, b: np.ndarray) -> bool:
+    """np.allclose(a, b) for two points, without its general machinery."""
+    return all(abs(p - q) <= 1e-8 + 1e-5 * abs(q) for p, q in zip(a.tolist(), b.tolist()))
 
 
 def _piece_arcs_to_footprints(pieces: list[np.ndarray], knot_arcs: list[np.ndarray], count: int) -> np.ndarray:
@@ -511,37 +543,6 @@ def _piece_arcs_to_footprints(pieces: list[np.ndarray], knot_arcs: list[np.ndarr
     for piece, values in zip(pieces, knot_arcs):
         arcs[piece] = values
     return arcs
-
-
-def hairpin_footprints(positions: np.ndarray) -> np.ndarray:
-    """Both footprints of a reversal made in two steps: the step after them heads back
-    within 180 - HAIRPIN_DEG degrees of the step before them."""
-    flags = np.zeros(len(positions), dtype=bool)
-    if len(positions) < 4:
-        return flags
-    steps = np.diff(positions, axis=0)
-    lengths = np.linalg.norm(steps, axis=1)
-    dot = np.einsum("ij,ij->i", steps[:-2], steps[2:])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        cosine = np.nan_to_num(dot / (lengths[:-2] * lengths[2:]), nan=1.0)
-    hairpin = cosine < math.cos(math.radians(HAIRPIN_DEG))
-    flags[1:-2] |= hairpin
-    flags[2:-1] |= hairpin
-    return flags
-
-
-def step_turn_deg(positions: np.ndarray) -> np.ndarray:
-    """Angle (degrees) between the step into and the step out of each footprint; 0 at the ends."""
-    turn = np.zeros(len(positions))
-    if len(positions) < 3:
-        return turn
-    steps = np.diff(positions, axis=0)
-    lengths = np.linalg.norm(steps, axis=1)
-    dot = np.einsum("ij,ij->i", steps[:-1], steps[1:])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        cosine = np.nan_to_num(dot / (lengths[:-1] * lengths[1:]), nan=1.0)
-    turn[1:-1] = np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0)))
-    return turn
 
 
 def _initial_lateral(positions: np.ndarray, literal: bool) -> np.ndarray:
@@ -611,10 +612,10 @@ def knot_curvature(spline: NaturalSpline) -> np.ndarray:
 
 def _lean_into_turns(projected: np.ndarray, fixed: np.ndarray, times: np.ndarray, lean_time_s2: float) -> np.ndarray:
     """Move each free projected point toward the centre of its turn by (h/g)·v²·κ."""
-    distinct, owner = collapse_coincident(projected)
-    spline = fit_natural_spline(distinct)
+    spline, owner = fit_distinct_spline(projected)
     if spline.segments == 0 or lean_time_s2 == 0.0:
         return projected
-    offset = lean_offsets(projected, times, knot_curvature(spline)[owner], lean_time_s2)
+    speed = Polyline.of(as_complex(projected)).local_speed(times)
+    offset = lean_offsets(speed, knot_curvature(spline)[owner], lean_time_s2)
     offset[fixed] = 0.0
     return projected + offset[:, None] * knot_normals(spline)[owner]

@@ -53,21 +53,43 @@ class NaturalSpline:
 
 def collapse_coincident(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Drop knots that repeat their predecessor; returns (distinct knots, index of each input's knot)."""
-    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    steps = _lengths(points[1:] - points[:-1])
     keep = np.concatenate(([True], steps > COINCIDENT_MM))
     owner = np.cumsum(keep) - 1
     return points[keep], owner
 
 
+def fit_distinct_spline(points: np.ndarray) -> tuple[NaturalSpline, np.ndarray]:
+    """The natural spline through ``points`` with repeated knots collapsed, and the index of
+    each point's knot (the chords measured for the collapse are the fit's, when none repeats)."""
+    knots = np.asarray(points, dtype=float)
+    if len(knots) < 2:
+        return fit_natural_spline(knots), np.zeros(len(knots), dtype=int)
+    deltas = knots[1:] - knots[:-1]
+    chords = _lengths(deltas)
+    if (chords > COINCIDENT_MM).all():
+        return _fit(knots, deltas, chords), np.arange(len(knots))
+    distinct, owner = collapse_coincident(knots)
+    return fit_natural_spline(distinct), owner
+
+
 def fit_natural_spline(points: np.ndarray) -> NaturalSpline:
     """Fit the natural spline through distinct consecutive ``points`` (K >= 1, K x 2)."""
     knots = np.asarray(points, dtype=float)
-    count = len(knots)
-    chords = np.linalg.norm(np.diff(knots, axis=0), axis=1)
+    deltas = knots[1:] - knots[:-1]
+    return _fit(knots, deltas, _lengths(deltas))
+
+
+def _lengths(vectors: np.ndarray) -> np.ndarray:
+    """Lengths of (n, 2) vectors (np.linalg.norm's generality costs more than this sum)."""
+    return np.sqrt((vectors * vectors).sum(axis=1))
+
+
+def _fit(knots: np.ndarray, deltas: np.ndarray, chords: np.ndarray) -> NaturalSpline:
     params = np.concatenate(([0.0], np.cumsum(chords)))
     second = np.zeros_like(knots)
-    if count >= 3:
-        second[1:-1] = _interior_second_derivatives(knots, chords)
+    if len(knots) >= 3:
+        second[1:-1] = _interior_second_derivatives(deltas, chords)
     return NaturalSpline(knots, params, second, _power_coefficients(knots, second, chords),
                          1.0 / np.where(chords > 0.0, chords, 1.0))
 
@@ -85,9 +107,9 @@ def _power_coefficients(knots: np.ndarray, second: np.ndarray, h: np.ndarray) ->
     return coef
 
 
-def _interior_second_derivatives(knots: np.ndarray, h: np.ndarray) -> np.ndarray:
-    slopes = np.diff(knots, axis=0) / h[:, None]
-    rhs = 6.0 * np.diff(slopes, axis=0)
+def _interior_second_derivatives(deltas: np.ndarray, h: np.ndarray) -> np.ndarray:
+    slopes = deltas / h[:, None]
+    rhs = 6.0 * (slopes[1:] - slopes[:-1])
     off = h[1:-1].copy()
     diagonal = 2.0 * (h[:-1] + h[1:])
     if len(diagonal) == 1:
@@ -107,12 +129,10 @@ def sample_spline(spline: NaturalSpline, max_step_mm: float = 2.0) -> tuple[np.n
     """
     if spline.segments == 0:
         return spline.knots.copy(), np.zeros(len(spline.knots), dtype=int)
-    h = np.diff(spline.params)
-    probe = np.linspace(0.0, 1.0, 5)
-    seg_probe = np.repeat(np.arange(spline.segments), len(probe))
-    speed = np.linalg.norm(spline.evaluate(seg_probe, np.tile(probe, spline.segments), order=1), axis=1)
-    peak = speed.reshape(spline.segments, len(probe)).max(axis=1)
-    counts = np.maximum(np.ceil(peak * h / (0.9 * max_step_mm)), 1).astype(int)
+    # d/du of each segment at the probes (its speed by chord length, times the chord)
+    velocity = _PROBE_DERIVATIVE @ spline.coef[:, 1:, :]
+    peak = np.sqrt((velocity * velocity).sum(axis=2).max(axis=1))
+    counts = np.maximum(np.ceil(peak / (0.9 * max_step_mm)), 1).astype(int)
     while True:
         points, knot_index, gaps = _sample_counts(spline, counts)
         too_far = gaps > max_step_mm
@@ -121,16 +141,24 @@ def sample_spline(spline: NaturalSpline, max_step_mm: float = 2.0) -> tuple[np.n
         counts = np.where(too_far, 2 * counts, counts)
 
 
+# Rows [1, 2u, 3u²] at u = 0, 1/4, ..., 1: the derivative's power basis at the probes.
+_PROBES = np.linspace(0.0, 1.0, 5)
+_PROBE_DERIVATIVE = np.stack((np.ones_like(_PROBES), 2.0 * _PROBES, 3.0 * _PROBES**2), axis=1)
+
+
 def _sample_counts(spline: NaturalSpline, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Sample segment i at counts[i] equal parameter steps; largest gap in each segment."""
     knot_index = np.concatenate(([0], np.cumsum(counts)))
     total = int(knot_index[-1])
     seg = np.repeat(np.arange(spline.segments), counts)
-    u = (np.arange(total) - knot_index[seg]) / counts[seg]
-    points = np.concatenate((spline.evaluate(seg, u), spline.knots[-1:]))
-    step = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    gaps = np.zeros(spline.segments)
-    np.maximum.at(gaps, seg, step)
+    u = ((np.arange(total) - knot_index[seg]) / counts[seg])[:, None]
+    c = spline.coef[seg]
+    points = np.empty((total + 1, 2))
+    points[:-1] = c[:, 0] + u * (c[:, 1] + u * (c[:, 2] + u * c[:, 3]))
+    points[-1] = spline.knots[-1]
+    step = _lengths(points[1:] - points[:-1])
+    # segment i's samples are knot_index[i]..knot_index[i+1]-1, each with the step after it
+    gaps = np.maximum.reduceat(step, knot_index[:-1])
     return points, knot_index, gaps
 
 
@@ -138,4 +166,4 @@ def polyline_arc_lengths(points: np.ndarray) -> np.ndarray:
     """Cumulative length along a polyline, starting at 0."""
     if len(points) == 0:
         return np.zeros(0)
-    return np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))))
+    return np.concatenate(([0.0], np.cumsum(_lengths(points[1:] - points[:-1]))))
