@@ -11,9 +11,11 @@ Subscriptions are applied by hand (``ZMQ_XPUB_MANUAL``), so the publisher decide
 may be and sends the cache to the new subscriber alone: libzmq's ``ZMQ_XPUB_MANUAL_LAST_VALUE``
 sends the first message after a subscription to its subscriber only. That is one message, so
 a subscription matching several cached topics (``fwd.v1.``: every device's latest ``device``,
-``performance`` and live ``skeleton``) gets them as one ``snapshot`` message; a subscription
-whose prefix a snapshot cannot match (one kind, several devices) gets the latest of them.
-Nobody else ever sees a cached message again.
+``performance`` and live ``skeleton``; ``fwd.v1.device.``: every device's latest ``device``)
+gets them as one ``snapshot`` message, on a topic its prefix lets through
+(:func:`fwd.wire.snapshot_topic`), and one matching a single cached topic gets that message.
+Nobody else ever sees a cached message again. The cache holds one message per (kind, device),
+at most ``MAX_CACHED`` of them (the longest unchanged goes first).
 
 Subscriptions that cannot match an fwd topic, longer than ``MAX_PREFIX_BYTES`` or a new
 prefix beyond ``MAX_SUBSCRIPTIONS`` distinct ones are refused and counted in ``refused`` (ZeroMQ itself drops a
@@ -48,9 +50,11 @@ MAX_SUBSCRIPTIONS = 1024
 #: prefix and a few bytes of framing)
 MAX_INBOUND_BYTES = MAX_PREFIX_BYTES + 32
 ZAP_DOMAIN = b"fwd"
-SNAPSHOT_TOPIC = wire.topic("snapshot", "fwd")
+SNAPSHOT_TOPIC = wire.SNAPSHOT_TOPIC
 #: (kind, device) topics kept encoded; past this many they are encoded per message
 MAX_TOPICS = 4096
+#: last values kept for late subscribers (a daemon has a few devices, three cached kinds each)
+MAX_CACHED = 1024
 
 
 class Publisher:
@@ -115,6 +119,8 @@ class Publisher:
         if kind in CACHED_KINDS:
             self._cache.pop(topic, None)  # re-inserted last: the cache stays in update order
             self._cache[topic] = (message, payload)
+            if len(self._cache) > MAX_CACHED:
+                del self._cache[next(iter(self._cache))]
         return self._send(kind, topic, payload)
 
     def heartbeat(self, devices: int, stats: dict[str, dict[str, Any]] | None = None) -> bool:
@@ -182,14 +188,13 @@ class Publisher:
         matching = [(topic, entry) for topic, entry in self._cache.items() if topic.startswith(prefix)]
         if not matching:
             return None
-        if len(matching) == 1 or not SNAPSHOT_TOPIC.startswith(prefix):
-            topic, (_, payload) = matching[-1]  # the most recent
+        if len(matching) == 1:
+            topic, (_, payload) = matching[0]
             return topic, payload
-        self._seq[SNAPSHOT_TOPIC] += 1
-        now = self.clock()
-        snapshot = {"v": wire.MINOR, "seq": self._seq[SNAPSHOT_TOPIC], "device": "fwd", "t": now,
+        self._seq[SNAPSHOT_TOPIC] += 1  # one count for every snapshot, whatever its topic
+        snapshot = {"v": wire.MINOR, "seq": self._seq[SNAPSHOT_TOPIC], "device": "fwd", "t": self.clock(),
                     "messages": [{"topic": topic.decode(), "body": message} for topic, (message, _) in matching]}
-        return SNAPSHOT_TOPIC, wire.encode(snapshot)
+        return wire.snapshot_topic(prefix), wire.encode(snapshot)
 
     def _send_to_newest(self, kind: str, topic: bytes, payload: bytes) -> None:
         """Send to the subscriber whose subscription was applied last, and to nobody else."""

@@ -68,8 +68,24 @@ def topic(kind: str, device: str) -> bytes:
     return f"fwd.v{MAJOR}.{kind}.{device}.".encode()
 
 
+#: where a late subscriber's ``snapshot`` comes when its subscription matches this topic
+SNAPSHOT_TOPIC = topic("snapshot", "fwd")
+#: how the snapshot topic of any other subscription ends (no message topic does: theirs end in ".")
+SNAPSHOT_SUFFIX = b"snapshot"
+
+
+def snapshot_topic(prefix: bytes) -> bytes:
+    """The topic of the ``snapshot`` that catches up a subscriber of ``prefix``: one its own
+    subscription lets through, so ``fwd.v1.snapshot.fwd.`` when that starts with ``prefix``,
+    else ``prefix`` followed by ``snapshot`` (``fwd.v1.device`` -> ``fwd.v1.devicesnapshot``)."""
+    return SNAPSHOT_TOPIC if SNAPSHOT_TOPIC.startswith(prefix) else prefix + SNAPSHOT_SUFFIX
+
+
 def parse_topic(raw: bytes) -> tuple[str, str]:
-    """(kind, device) of a topic; ValueError if it is not an fwd v1 topic."""
+    """(kind, device) of a topic; ValueError if it is not an fwd v1 topic. A snapshot's topic
+    (see :func:`snapshot_topic`) is kind ``snapshot`` of device ``fwd``."""
+    if raw.endswith(SNAPSHOT_SUFFIX) and raw.startswith(f"fwd.v{MAJOR}.".encode()):
+        return "snapshot", "fwd"
     parts = raw.decode("utf-8").split(".")
     if len(parts) < 5 or parts[0] != "fwd" or parts[1] != f"v{MAJOR}" or parts[-1] != "":
         raise ValueError(f"not an fwd v{MAJOR} topic: {raw!r}")

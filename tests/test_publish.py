@@ -282,3 +282,65 @@ def test_raw_tcp_junk_is_no_subscriber() -> None:
     for raw in junk:
         raw.close()
     real.close(0); publisher.close(); context.term()
+
+
+def _cached_stream(publisher: Publisher) -> dict[tuple[str, str], int]:
+    """Publish device, performance and skeleton messages for devices ``dev1`` and ``dev10``
+    (and a ``contact``, which is never cached); the last seq of each cached (kind, device)."""
+    latest: dict[tuple[str, str], int] = {}
+    for round_ in range(3):
+        for device in ("dev1", "dev10"):
+            publisher.publish("device", device, {"t": 1.0 + round_, "state": "open", "info": {}, "stats": {}})
+            publisher.publish("performance", device, {"t": 2.0 + round_, "state": "update", "performance": round_,
+                                                      "t_begin": 0.0, "t_end": 1.0, "footprints": [], "excluded": {}})
+            publisher.publish("contact", device, {"t": 3.0 + round_, "contacts": []})
+            latest[("device", device)] = latest[("performance", device)] = round_ + 1
+    publisher.publish("skeleton", "dev1", {"t": 9.0, "performance": 2, "scale": "finger", "joints": [],
+                                           "parents": [], "offsets": [], "scale_factor": 1.0, "units": "mm"})
+    latest[("skeleton", "dev1")] = 1
+    return latest
+
+
+@pytest.mark.parametrize("prefix", [b"fwd.", b"fwd.v1.", b"fwd.v1.device", b"fwd.v1.device.", b"fwd.v1.device.dev1",
+                                    b"fwd.v1.device.dev1.", b"fwd.v1.performance.dev10.", b"fwd.v1.skeleton.",
+                                    b"fwd.v1.contact."])
+def test_a_late_joiner_gets_the_last_value_of_every_kind_and_device_its_prefix_matches(
+        prefix: bytes, zmq_context: zmq.Context) -> None:
+    context = zmq_context
+    publisher = Publisher("inproc://per-device-cache", context=context)
+    early = subscriber(context, publisher.bound_endpoint)
+    await_subscription(publisher)
+    latest = _cached_stream(publisher)
+    before = drain(early)
+    late = context.socket(zmq.SUB)
+    late.setsockopt(zmq.SUBSCRIBE, prefix)
+    late.connect(publisher.bound_endpoint)
+    deadline = time.monotonic() + 5
+    while publisher.subscriptions < 2 and time.monotonic() < deadline:
+        publisher.pump(timeout=0.1)
+    got = drain(late, 300)
+    expected = {key: seq for key, seq in latest.items() if wire.topic(*key).startswith(prefix)}
+    assert sorted((kind, body["device"], body["seq"]) for kind, body in got) == sorted(
+        (kind, device, seq) for (kind, device), seq in expected.items())
+    check(got)
+    publisher.heartbeat(2)
+    assert [k for k, _ in drain(early)] == ["hb"]  # the early subscriber sees no repeat
+    assert len(before) == 3 * 6 + 1  # every message once, when it was published
+    publisher.close()
+
+
+def test_fwd_listen_unpacks_a_snapshot_on_a_narrow_subscription(capsys: pytest.CaptureFixture[str]) -> None:
+    import argparse
+
+    from fwd.cli.listen import show
+
+    topic = wire.snapshot_topic(b"fwd.v1.device")
+    assert topic == b"fwd.v1.devicesnapshot" and wire.parse_topic(topic) == ("snapshot", "fwd")
+    inner = [{"topic": wire.topic("device", name).decode(),
+              "body": {"v": 1, "seq": 4, "t": 1.0, "device": name, "state": "open", "info": {"name": name}, "stats": {}}}
+             for name in ("a", "b")]
+    payload = wire.encode({"v": 1, "seq": 1, "t": 1.0, "device": "fwd", "messages": inner})
+    args = argparse.Namespace(check=True, json=False)
+    assert show(topic, payload, args, {}) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == ["fwd.v1.device.a.", "fwd.v1.device.b."]
