@@ -35,6 +35,9 @@ class DriverStats:
     last_error: str = ""
     #: the decoder's counts of what it threw away, by reason (read when the stats are sent)
     discards: Callable[[], Mapping[str, int]] | None = None
+    #: ended performances the daemon published without their analysis, by reason
+    #: (``fwd.wire.UNANALYSED_REASONS``: it failed, too many were waiting, or it was cut short)
+    unanalysed: Counter[str] = field(default_factory=Counter)
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -44,6 +47,7 @@ class DriverStats:
             "drops": self.drops,
             "kernel_drops": self.kernel_drops,
             "discarded": dict(self.discards()) if self.discards is not None else {},
+            "unanalysed": dict(self.unanalysed),
             "last_error": self.last_error,
         }
 

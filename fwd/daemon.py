@@ -14,6 +14,18 @@ device closes, is lost or fails, on reload and on shutdown; as ``end`` (then ana
 order: each carries, as ``t``, the stream time at which it was decided. Performance numbers
 come from one counter for the daemon's life (the service shares it across reloads).
 
+Analysis runs on a thread of its own (fwd/analysis_thread.py), not on the work loop. An ended
+performance's messages (its ``end``, which carries the analysis, the live character's final
+pose, then ``class``, ``path``, ``animation``) wait in its device's outbox until the analysis
+is done, and leave in the order the performances ended. A source read faster than real time
+that can wait (a recording, an unpaced simulation) is held meanwhile: its later messages and
+frames wait behind the analysis, so it publishes exactly what it would if analysis took no
+time. Any other source goes on, and what it says meanwhile goes out at once; an analysed
+``end`` then carries the stream time it went out at. A live source's performance that ends
+while ``ANALYSIS_QUEUE`` analyses are under way is published unanalysed (``unanalysed``:
+``overload``, counted in its stats). Stopping (shutdown, reload, a dropped device) waits up to
+``ANALYSIS_WAIT_S`` in all for analyses under way, then publishes the rest ``unfinished``.
+
 No source can starve the loop: each device may have at most ``DEVICE_BACKLOG`` frames
 waiting (a recording or the simulator then waits; a live source loses the frames, counted in
 its ``drops``), and one :meth:`Daemon.step` handles at most ``STEP_MESSAGES`` messages or
@@ -28,12 +40,14 @@ import logging
 import queue
 import threading
 import time
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from typing import TYPE_CHECKING, Any
 
 from fwd import wire
+from fwd.analysis_thread import AnalysisJob, AnalysisThread
 from fwd.drivers.base import Driver
 from fwd.drivers.registry import open_driver
 from fwd.errors import DeviceGone, DriverUnavailable, FwdError
@@ -51,6 +65,12 @@ DEVICE_BACKLOG = 512
 #: messages one step handles at most, and its time budget: the rest waits for the next step
 STEP_MESSAGES = 256
 STEP_BUDGET_S = 0.1
+#: analyses under way (running or queued) at most; a live source's performance past it goes unanalysed
+ANALYSIS_QUEUE = 8
+#: how long stopping waits, in all, for analyses under way (host seconds)
+ANALYSIS_WAIT_S = 10.0
+#: how often a loop that reads its device itself looks for finished analyses
+ANALYSIS_POLL_S = 0.01
 #: the attribute on log records that repeat a device state change already sent to ``on_event``
 DEVICE_STATE_RECORD = "device_state"
 PerformanceHook = Callable[[Performance], None]
@@ -65,6 +85,26 @@ class _DeviceMessage:
     state: str = ""  # open / closed / lost / failed; empty: a problem reported, state unchanged
     error: str = ""
     final: bool = False  # a failure retrying cannot fix (e.g. a missing optional extra)
+
+
+#: what the analysis thread puts in the inbox when a job is done: wakes the loop to publish it
+_ANALYSED = _DeviceMessage("")
+
+
+@dataclass(slots=True)
+class _Ended:
+    """A performance that ended; its messages go out once ``job`` (its analysis) is done."""
+
+    device: str
+    performance: Performance
+    t: float
+    cause: str
+    job: AnalysisJob | None = None  # None: nothing to wait for
+    unanalysed: str = ""  # one of wire.UNANALYSED_REASONS when its analysis does not come through
+
+    @property
+    def ready(self) -> bool:
+        return self.job is None or self.job.done.is_set()
 
 
 @dataclass(slots=True)
@@ -90,6 +130,11 @@ class DeviceSlot:
     #: read by the work loop itself, not by a reader thread (see Daemon.step)
     inline: bool = False
     inline_message: _DeviceMessage | None = None
+    #: what waits for an analysis: an ended performance first, then what was said after it
+    outbox: deque[_Ended | Callable[[], None]] = field(default_factory=deque)
+    #: messages of a held source (see Daemon._holds) that came while its outbox waited; its
+    #: frames here keep their places in its backlog, so its reader waits
+    parked: deque[_DeviceMessage] = field(default_factory=deque)
 
     @property
     def paced(self) -> bool:
@@ -110,6 +155,8 @@ class Daemon:
         driver_factory: Callable[[str], Driver] = open_driver,
         live: LiveStage | None = None,
         numbers: Callable[[], int] | None = None,
+        analysis_queue: int = ANALYSIS_QUEUE,
+        analysis_wait_s: float = ANALYSIS_WAIT_S,
     ) -> None:
         self.publisher = publisher
         #: the live characters and their pose stream (None: no poses)
@@ -135,6 +182,12 @@ class Daemon:
         self.busy_steps = 0
         #: frames read from sources that can wait but left unprocessed because the daemon stopped
         self.left_unread = 0
+        #: ended performances published without their analysis, by reason (also in device stats)
+        self.unanalysed: Counter[str] = Counter()
+        self.analysis_wait_s = analysis_wait_s
+        self._analyses = AnalysisThread(on_performance, analysis_queue, self._wake) if on_performance else None
+        self._unpublished = 0  # ended performances in outboxes
+        self._parked = 0  # messages in parked queues
 
     # -- lifecycle ---------------------------------------------------------------------
     def start(self) -> None:
@@ -170,17 +223,23 @@ class Daemon:
         keeps its reader thread, so that a slow or blocking read never stalls the loop.
         """
         self.loop_iterations += 1
+        if self._unpublished:
+            self._publish_analysed()
         inline = self._inline_slot()
+        wait = 0.0 if self._releasable() else self._wait(timeout)
         if inline is None:
             try:
-                message: _DeviceMessage | None = self._inbox.get(timeout=self._wait(timeout))
+                message: _DeviceMessage | None = self._inbox.get(timeout=wait)
             except queue.Empty:
                 message = None
         else:
-            message = self._waiting() or self._read_inline(*inline, self._wait(timeout))
+            if self._unpublished:  # the analysis thread's wake-up goes to the inbox, not here
+                wait = min(wait, ANALYSIS_POLL_S)
+            message = self._waiting() or self._read_inline(*inline, wait)
         if self.publisher is not None:  # subscriptions first: a new one gets the cache, then news
             self.publisher.pump()
-        handled, budget_end = 0, self.clock() + STEP_BUDGET_S
+        budget_end = self.clock() + STEP_BUDGET_S
+        handled = self._release_parked(STEP_MESSAGES, budget_end) if self._parked else 0
         while message is not None:
             self._handle(message)
             handled += 1
@@ -249,6 +308,7 @@ class Daemon:
         slot.driver = self.driver_factory(slot.uri)
         # a new session has its own time base: end what the old one left open
         self._finish(name, slot, slot.state if slot.state in ENDED_STATES else "lost")
+        self._settle(slot, time.monotonic() + self.analysis_wait_s)
         slot.pipeline = self._pipeline()
         slot.last_frame_t = None
         slot.said_t = None
@@ -262,7 +322,10 @@ class Daemon:
         slot.stop.set()
         if slot.thread is not None:
             slot.thread.join(timeout=1.0)
+        deadline = time.monotonic() + self.analysis_wait_s
+        self._settle(slot, deadline, stopping=True)
         self._finish(name, slot, "lost")
+        self._settle(slot, deadline)  # its performances end before it is lost
         if slot.driver is not None:
             slot.driver.close()
         self._set_state(name, slot, "lost", error)
@@ -278,19 +341,30 @@ class Daemon:
 
     def shutdown(self, cause: str = "shutdown") -> None:
         """Stop readers, end open performances (``cause`` says why: shutdown or reload),
-        tell subscribers the devices closed."""
+        publish them once analysed (waiting ``analysis_wait_s`` in all), tell subscribers
+        the devices closed."""
         self.stop_event.set()
         for slot in self.slots.values():
             if slot.thread is not None:
                 slot.thread.join(timeout=1.0)
+        deadline = time.monotonic() + self.analysis_wait_s
         self._handle_waiting(stopping=True)
         for name, slot in self.slots.items():
+            self._settle(slot, deadline, stopping=True)
             self._finish(name, slot, cause)
             if slot.driver is not None:
                 slot.driver.close()
                 self._handle_waiting()  # e.g. its recording could not be closed
+            self._settle(slot, deadline, stopping=True)
             if slot.state not in ENDED_STATES:
                 self._set_state(name, slot, "closed")
+        if self._analyses is not None:
+            self._analyses.close()
+
+    @property
+    def unpublished(self) -> int:
+        """Ended performances whose messages wait for an analysis (or for one before them)."""
+        return self._unpublished
 
     @property
     def finished(self) -> int:
@@ -353,15 +427,28 @@ class Daemon:
         does not first work off a fast source's whole backlog; a live source's are real input."""
         while not self._inbox.empty():
             message = self._inbox.get_nowait()
-            slot = self.slots[message.device]
-            if stopping and message.frame is not None and slot.driver is not None and slot.driver.can_wait:
-                slot.backlog.release()
-                self.left_unread += 1
+            if message is not _ANALYSED and stopping and self._unread(self.slots[message.device], message):
                 continue
             self._handle(message)
 
-    def _handle(self, message: _DeviceMessage) -> None:
+    def _unread(self, slot: DeviceSlot, message: _DeviceMessage) -> bool:
+        """Leave a frame of a source that can wait unread (stopping: it loses nothing real)."""
+        if message.frame is None or slot.driver is None or not slot.driver.can_wait:
+            return False
+        slot.backlog.release()
+        self.left_unread += 1
+        return True
+
+    def _handle(self, message: _DeviceMessage, *, unparked: bool = False) -> None:
+        if message is _ANALYSED:
+            if self._unpublished:
+                self._publish_analysed()
+            return
         slot = self.slots[message.device]
+        if not unparked and (slot.parked or (slot.outbox and self._holds(slot))):
+            slot.parked.append(message)  # behind the analysis its source waits for
+            self._parked += 1
+            return
         if message.frame is None:
             if not message.state and slot.state == "starting":
                 slot.problem = message.error  # no state to publish it with yet: it goes with "open"
@@ -370,7 +457,11 @@ class Daemon:
                 self._finish(message.device, slot, message.state)
                 slot.final = message.final
             error, slot.problem = message.error or slot.problem, ""
-            self._set_state(message.device, slot, message.state or slot.state, error)
+            change = partial(self._set_state, message.device, slot, message.state or slot.state, error)
+            if slot.outbox:  # after its performances' ends, which wait for their analyses
+                slot.outbox.append(change)
+            else:
+                change()
             return
         slot.backlog.release()
         self.frames += 1
@@ -454,41 +545,145 @@ class Daemon:
             device = label.get(perf.device, perf.device or name)
             if event.kind in ("footprint", "footprint_final") and event.footprint is not None:
                 final = event.kind == "footprint_final"
-                self._emit("footprint", device, wire.footprint_body(perf, event.footprint, final, t))
+                self._say(slot, "footprint", device, wire.footprint_body(perf, event.footprint, final, t))
             elif event.kind == "merge" and event.footprint is not None and not event.final:
-                self._emit("footprint", device, wire.footprint_body(perf, event.footprint, False, t))
+                self._say(slot, "footprint", device, wire.footprint_body(perf, event.footprint, False, t))
             elif event.kind in ("begin", "update"):
                 self.begun += event.kind == "begin"
-                self._emit("performance", device, wire.performance_body(perf, event.kind, t))
+                self._say(slot, "performance", device, wire.performance_body(perf, event.kind, t))
             elif event.kind in ("end", "discard"):
-                self._end_performance(device, perf, t, cause)
+                self._end_performance(slot, device, perf, t, cause)
 
-    def _end_performance(self, name: str, perf: Performance, t: float, cause: str) -> None:
+    # -- ended performances and their analyses ------------------------------------------
+    @staticmethod
+    def _holds(slot: DeviceSlot) -> bool:
+        """Whether this device waits while its analyses run: a source read faster than real
+        time that can wait (a recording, an unpaced simulation), so that what it publishes is
+        what it would be if analysis took no time. A live or paced source goes on."""
+        return slot.driver is not None and slot.driver.can_wait and not slot.paced
+
+    def _say(self, slot: DeviceSlot, kind: str, device: str, body: dict[str, Any]) -> None:
+        """Publish now; for a held device with an analysis pending, after it."""
+        if slot.outbox and self._holds(slot):
+            slot.outbox.append(partial(self._emit, kind, device, body))
+        else:
+            self._emit(kind, device, body)
+
+    def _end_performance(self, slot: DeviceSlot, device: str, perf: Performance, t: float, cause: str) -> None:
+        """Hand the performance to the analysis thread; its messages go out when it is done,
+        after those of performances that ended before it on this device."""
+        ended = _Ended(device, perf, t, cause)
         if perf.discarded:
             self.discarded[perf.discarded] += 1
             if self.live is not None:
                 self.live.drop(perf)
         else:
             self.performances += 1
-            self._analyse(name, perf)
-        ended = wire.ended_bodies(perf, t, cause)
-        kind, body = ended[0]  # the end, then the live character's last word, then the analysis
-        self._emit(kind, name, body)
+            if self._analyses is not None:
+                self._submit(slot, ended)
+        if ended.ready and not slot.outbox:
+            self._say_ended(slot, ended)
+            return
+        if self.live is not None and not perf.discarded:
+            self.live.end(perf)  # its final pose waits for the analysis's type
+        slot.outbox.append(ended)
+        self._unpublished += 1
+
+    def _submit(self, slot: DeviceSlot, ended: _Ended) -> None:
+        assert self._analyses is not None
+        ended.job = self._analyses.submit(ended.performance, beyond_capacity=self._holds(slot))
+        if ended.job is None:  # a flood of performances from a source that cannot wait
+            ended.unanalysed = "overload"
+            count = self.unanalysed["overload"] + 1
+            if count & (count - 1) == 0:  # the 1st, 2nd, 4th, ...: a flood does not flood the journal
+                log.warning("%s: performance %d published unanalysed: %d analyses were under way "
+                            "(%d performances so far)", ended.device, ended.performance.index,
+                            self._analyses.capacity, count)
+
+    def _say_ended(self, slot: DeviceSlot, ended: _Ended) -> None:
+        """Publish an ended performance: its ``end``, then the live character's last word,
+        then the analysis, at the stream time of its end or, if this device said something
+        since, of that (its messages never go back in time)."""
+        perf, job = ended.performance, ended.job
+        if job is not None and not job.done.is_set():
+            ended.unanalysed = "unfinished"
+            log.warning("%s: performance %d published unanalysed: its analysis did not finish within "
+                        "%.1f s of stopping", ended.device, perf.index, self.analysis_wait_s)
+        elif job is not None:
+            job.apply()
+            if job.error is not None:
+                ended.unanalysed = "failed"
+                _log_failure(ended.device, perf, job.error)
+        if ended.unanalysed:
+            self.unanalysed[ended.unanalysed] += 1
+            if slot.driver is not None:
+                slot.driver.stats.unanalysed[ended.unanalysed] += 1
+        t = ended.t if slot.said_t is None else max(ended.t, slot.said_t)
+        slot.said_t = t
+        messages = wire.ended_bodies(perf, t, ended.cause, ended.unanalysed)
+        kind, body = messages[0]
+        self._emit(kind, ended.device, body)
         if self.live is not None and not perf.discarded:
             for kind, device, body in self.live.finish(perf):
                 self._emit(kind, device, body)
-        for kind, body in ended[1:]:
-            self._emit(kind, name, body)
+        for kind, body in messages[1:]:
+            self._emit(kind, ended.device, body)
 
-    def _analyse(self, name: str, perf: Performance) -> None:
-        if self.on_performance is None:
-            return
-        try:
-            self.on_performance(perf)
-        except FwdError as exc:
-            log.warning("%s: analysis of performance %d failed: %s", name, perf.index, exc)
-        except Exception:  # a bug in one analysis must not stop the table's service
-            log.exception("%s: analysis of performance %d crashed", name, perf.index)
+    def _flush_outbox(self, slot: DeviceSlot, give_up: bool = False) -> None:
+        """Publish this device's outbox up to the first analysis not done (``give_up``: all)."""
+        outbox = slot.outbox
+        while outbox:
+            entry = outbox[0]
+            if isinstance(entry, _Ended):
+                if not (entry.ready or give_up):
+                    return
+                outbox.popleft()
+                self._unpublished -= 1
+                self._say_ended(slot, entry)
+            else:
+                outbox.popleft()
+                entry()
+
+    def _publish_analysed(self) -> None:
+        for slot in self.slots.values():
+            if slot.outbox:
+                self._flush_outbox(slot)
+
+    def _releasable(self) -> bool:
+        """Whether a held device has messages waiting whose analysis is out."""
+        return bool(self._parked) and any(slot.parked and not slot.outbox for slot in self.slots.values())
+
+    def _release_parked(self, limit: int, budget_end: float) -> int:
+        """Handle messages held for devices whose analyses are out, within a step's bounds."""
+        handled = 0
+        for slot in self.slots.values():
+            while slot.parked and not slot.outbox:
+                if handled >= limit or self.clock() >= budget_end:
+                    return handled
+                self._parked -= 1
+                self._handle(slot.parked.popleft(), unparked=True)
+                handled += 1
+        return handled
+
+    def _settle(self, slot: DeviceSlot, deadline: float, stopping: bool = False) -> None:
+        """Say all this device waits to say: wait for its analyses until ``deadline`` (host
+        monotonic time; then publish them unfinished) and handle the messages they held.
+        ``stopping``: frames of a source that can wait are left unread."""
+        while slot.outbox or slot.parked:
+            if slot.outbox:
+                head = slot.outbox[0]
+                if isinstance(head, _Ended) and head.job is not None:
+                    head.job.done.wait(max(deadline - time.monotonic(), 0.0))
+                self._flush_outbox(slot, give_up=time.monotonic() >= deadline)
+                continue
+            message = slot.parked.popleft()
+            self._parked -= 1
+            if not (stopping and self._unread(slot, message)):
+                self._handle(message, unparked=True)
+
+    def _wake(self) -> None:
+        """Called on the analysis thread when a job is done: the loop publishes it."""
+        self._inbox.put(_ANALYSED)
 
     def _set_state(self, name: str, slot: DeviceSlot, state: str, error: str = "") -> None:
         changed = state != slot.state
@@ -519,3 +714,10 @@ class Daemon:
         while name in self.slots:
             name, n = f"{base}-{n}", n + 1
         return name
+
+
+def _log_failure(device: str, perf: Performance, error: Exception) -> None:
+    if isinstance(error, FwdError):
+        log.warning("%s: analysis of performance %d failed: %s", device, perf.index, error)
+    else:  # a bug in one analysis must not stop the table's service
+        log.error("%s: analysis of performance %d crashed", device, perf.index, exc_info=error)

@@ -39,6 +39,8 @@ class _Performer:
     footprints: dict[tuple[int, ...], Footprint] = field(default_factory=dict)
     last_guess: str = ""
     last_pose: LivePose | None = None
+    #: the performance ended and waits for its analysis: no more poses until its final one
+    ended: bool = False
 
     def footprint_list(self) -> list[Footprint]:
         return sorted(self.footprints.values(), key=lambda f: f.t_down)
@@ -148,6 +150,13 @@ class LiveStage:
             performer.character.confidence = float(perf.analysis.probabilities.get(kind, 0.0))
         return [self._pose_message(performer, t, False)]
 
+    def end(self, perf: Performance) -> None:
+        """The performance ended; its final pose (:meth:`finish`) waits for its analysis, and
+        until then it is posed no more, as if the analysis had taken no time."""
+        performer = self._performers.get(perf.index)
+        if performer is not None:
+            performer.ended = True
+
     def drop(self, perf: Performance) -> None:
         """A discarded performance (a stray tap): no final pose."""
         self._performers.pop(perf.index, None)
@@ -167,7 +176,7 @@ class LiveStage:
         return "pose", performer.device, body
 
     def _of_slot(self, slot: str) -> list[_Performer]:
-        return [p for p in self._performers.values() if p.slot == slot]
+        return [p for p in self._performers.values() if p.slot == slot and not p.ended]
 
 
 def _chosen_type(current: str, guess: Guess, previous_guess: str) -> str:

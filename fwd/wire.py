@@ -61,6 +61,10 @@ POSE_SCALES = ("finger",)  # pose positions and skeleton offsets: the performer'
 #: why a performance ended: its idle gap passed, its device closed (a finite source ended),
 #: was lost or failed, or the daemon reloaded or shut down
 END_CAUSES = ("idle", "closed", "lost", "failed", "reload", "shutdown")
+#: why an ended performance carries no (or only part of its) analysis: the analysis raised,
+#: too many were waiting when it ended (a live source cannot wait), or the daemon stopped
+#: before it finished
+UNANALYSED_REASONS = ("failed", "overload", "unfinished")
 DEVICE_STATES = ("open", "lost", "retrying", "closed", "failed")
 
 
@@ -204,11 +208,12 @@ def footprint_body(performance: Performance, footprint: Footprint, final: bool, 
 
 
 def performance_body(
-    performance: Performance, state: str, t: float | None = None, ended_by: str = ""
+    performance: Performance, state: str, t: float | None = None, ended_by: str = "", unanalysed: str = ""
 ) -> dict[str, Any]:
     """``t`` is when this was decided (stream time), ``t_begin``/``t_end`` the performance's
     own span. An ``end`` says why (``ended_by``) and, for a performance set aside instead of
-    analysed, ``discarded`` with the reason."""
+    analysed, ``discarded`` with the reason; ``unanalysed`` (one of UNANALYSED_REASONS) when
+    its analysis did not come through."""
     body: dict[str, Any] = {
         "t": performance.t_end if t is None else t,
         "state": state,
@@ -223,6 +228,8 @@ def performance_body(
             body["ended_by"] = ended_by
         if performance.discarded:
             body["discarded"] = performance.discarded
+        if unanalysed:
+            body["unanalysed"] = unanalysed
     body.update(json_value(performance.analysis.to_json()))
     return body
 
@@ -266,10 +273,13 @@ def animation_body(performance: Performance, t: float) -> dict[str, Any] | None:
     return {"t": t, "performance": performance.index, "format": "fwd-clip-json", "clip": clip}
 
 
-def ended_bodies(performance: Performance, t: float, ended_by: str) -> list[tuple[str, dict[str, Any]]]:
+def ended_bodies(
+    performance: Performance, t: float, ended_by: str, unanalysed: str = ""
+) -> list[tuple[str, dict[str, Any]]]:
     """Every message a finished performance sends, in order: its ``end``, then what analysis
     made of it (``class``, ``path``, ``animation``; none for a discarded one)."""
-    messages: list[tuple[str, dict[str, Any]]] = [("performance", performance_body(performance, "end", t, ended_by))]
+    end = performance_body(performance, "end", t, ended_by, unanalysed)
+    messages: list[tuple[str, dict[str, Any]]] = [("performance", end)]
     for kind, build in (("class", class_body), ("path", path_body), ("animation", animation_body)):
         body = build(performance, t)
         if body is not None:
