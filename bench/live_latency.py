@@ -1,6 +1,6 @@
 """Live motion through the daemon: how soon the character's foot is down, and how well it moves.
 
-    python bench/live_latency.py [--types walk run ...] [--count 2] [--corpus ../shared/corpus]
+    python bench/live_latency.py [--types walk run ...] [--count 2] [--corpus ../shared/corpus] [--unpaced]
 
 For each type, ``fwd run`` serves the simulator in real time (``realtime=1``) and this
 process subscribes to everything it publishes. Per footprint (every finger landing, the
@@ -14,7 +14,8 @@ Per stance: foot skate, the horizontal slide of planted markers, at human scale,
 frame: the largest joint angular speed, beside the canonical clip's own maximum. The last
 rows repeat a walk with two performers at once (``performers=2``): pose rate and delay each.
 For comparison, "clip after lift" is when the whole-clip ``animation`` message arrived after
-the last finger lifted (the only motion before live poses; the paper's is offline).
+the last finger lifted (the only motion before live poses; the paper's is offline), for the
+performances that ended by their idle gap (the last of a run ends as the simulator closes).
 Medians and 95th percentiles; one run on a shared machine, so timings are noisy.
 """
 
@@ -35,16 +36,16 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from fwd import wire  # noqa: E402
-from fwd.motion import quat  # noqa: E402
 from fwd.motion.bvh import read_bvh  # noqa: E402
-from fwd.motion.contacts import CONTACT_SPEED_LEG, ClipGeometry  # noqa: E402
+from fwd.motion.contacts import ClipGeometry  # noqa: E402
 from fwd.motion.gaits import LOCOMOTION_TYPES, canonical_clip  # noqa: E402
-from fwd.motion.metrics import distance_to_polyline, stance_slides  # noqa: E402
-from fwd.motion.skeleton import Clip, Skeleton  # noqa: E402
+from fwd.motion.live_measures import first_planted, stance_skate_cm  # noqa: E402
+from fwd.motion.metrics import distance_to_polyline, joint_speeds, stance_slides  # noqa: E402
+from fwd.segment import SegmenterOptions  # noqa: E402
 
 FINGER_MM = 75.0
-PLANTED_DISTANCE_FL = 0.25
-PLANTED_HEIGHT_FL = 0.05
+RATE_HZ = 60.0  # the daemon's default pose rate
+IDLE_GAP_S = SegmenterOptions().idle_gap
 WAIT_S = 1.0  # a footprint without a planted foot this long after it landed counts as missed
 HUMAN_LEG_M = 0.82
 
@@ -94,11 +95,31 @@ def capture(uri: str) -> Capture:
     return got
 
 
+def capture_unpaced(uri: str) -> Capture:
+    """The same messages from a daemon in this process reading the simulator as fast as it
+    can: stream-time figures only (no delays, no clip timing), in seconds instead of minutes."""
+    from fwd.analyzing import make_analyzer
+    from fwd.daemon import Daemon
+    from fwd.live import LiveStage
+
+    got = Capture()
+
+    def seen(kind: str, device: str, body: dict) -> None:
+        record_body(got, body["t"], kind, {"v": wire.MINOR, "seq": 1, "device": device, **body})
+
+    Daemon([uri], None, live=LiveStage(RATE_HZ, finger_mm=FINGER_MM), on_performance=make_analyzer(animate=False),
+           clock=lambda: 0.0, on_event=seen).run()
+    return got
+
+
 def record(got: Capture, received: float, topic: bytes, payload: bytes) -> None:
     import json
 
     kind, _ = wire.parse_topic(topic)
-    body = json.loads(payload)
+    record_body(got, received, kind, json.loads(payload))
+
+
+def record_body(got: Capture, received: float, kind: str, body: dict) -> None:
     got.problems += len(wire.validate(kind, body))
     perf = body.get("performance")
     if kind == "footprint" and not body["final"] and not body["merged"]:
@@ -110,7 +131,11 @@ def record(got: Capture, received: float, topic: bytes, payload: bytes) -> None:
     elif kind == "path":
         got.paths[perf] = np.asarray(body["points"], dtype=float).reshape(-1, 2)
     elif kind == "performance" and body["state"] == "end" and body["footprints"]:
-        got.lifts[perf] = max(f["t_up"] for f in body["footprints"])
+        lift = max(f["t_up"] for f in body["footprints"])
+        # the last performance of a run ends when the simulator closes, right after its
+        # last lift, not when the idle gap has passed: it says nothing of the wait
+        if body["t"] - lift >= IDLE_GAP_S - 1e-3:
+            got.lifts[perf] = lift
     elif kind == "animation" and perf in got.lifts:
         got.clip_after_lift.append(received - got.lifts[perf])
 
@@ -133,38 +158,14 @@ def planted_latencies(got: Capture) -> tuple[list[float], list[float], int]:
     arrays = {perf: pose_arrays(s) for perf, s in got.poses.items()}
     for landing in got.landings:
         a = arrays.get(landing["performance"])
-        if a is None or len(a["t"]) < 2:
+        k = None if a is None else first_planted(a["t"], a["frame"], a["feet"], landing["x"], landing["y"],
+                                                 landing["t_down"], FINGER_MM, WAIT_S)
+        if k is None:
             missed += 1
             continue
-        dt = np.diff(a["t"], prepend=a["t"][0] - 1.0)
-        speed = np.r_[np.zeros((1, 2)), np.linalg.norm(np.diff(a["feet"], axis=0), axis=2) / dt[1:, None]]
-        consecutive = np.r_[False, np.diff(a["frame"]) == 1]
-        near = np.hypot(a["feet"][..., 0] - landing["x"], a["feet"][..., 1] - landing["y"]) < PLANTED_DISTANCE_FL * FINGER_MM
-        low = a["feet"][..., 2] < PLANTED_HEIGHT_FL * FINGER_MM
-        still = (speed < CONTACT_SPEED_LEG * FINGER_MM) & consecutive[:, None]
-        window = (a["t"] >= landing["t_down"] - 1e-6) & (a["t"] <= landing["t_down"] + WAIT_S)
-        hits = np.flatnonzero(np.any(near & low & still, axis=1) & window)
-        if len(hits) == 0:
-            missed += 1
-            continue
-        k = hits[0]
         stream_lat.append(a["t"][k] - landing["t_down"])
         wall_lat.append(a["received"][k] - landing["t_down"])
     return stream_lat, wall_lat, missed
-
-
-def live_clip(skeleton: dict, a: dict[str, np.ndarray]) -> Clip:
-    names = tuple(skeleton["joints"])
-    parents = tuple(skeleton["parents"])
-    ends = tuple(skeleton["end_sites"])
-    channels = tuple(("xposition", "yposition", "zposition", "zrotation", "xrotation", "yrotation") if p < 0
-                     else (() if e else ("zrotation", "xrotation", "yrotation")) for p, e in zip(parents, ends))
-    offsets = np.asarray(skeleton["offsets"], dtype=float) / 1000.0
-    sk = Skeleton(names, parents, offsets, channels, ends)
-    frames = len(a["t"])
-    positions = np.broadcast_to(offsets, (frames, len(names), 3)).copy()
-    positions[:, 0] = a["root"][:, [0, 2, 1]] / 1000.0  # table mm, z up -> world m, Y up
-    return Clip(sk, 60.0, quat.normalize(a["joints"]), positions)
 
 
 def live_skate_cm(got: Capture) -> list[float]:
@@ -174,34 +175,26 @@ def live_skate_cm(got: Capture) -> list[float]:
         skeleton = got.skeletons.get(perf)
         if skeleton is None or len(a["t"]) < 10:
             continue
-        clip = live_clip(skeleton, a)
-        slides += list(stance_slides(ClipGeometry.of(clip)) / skeleton["scale_factor"] * 100.0)
+        slides += list(stance_skate_cm(skeleton, a["root"], a["joints"], RATE_HZ))
     return slides
 
 
-def angular_speeds(rotations: np.ndarray, fps: float, joints: np.ndarray) -> np.ndarray:
-    """(F-1,) the fastest joint's angular speed per frame step, degrees per second."""
-    rel = quat.multiply(quat.conjugate(rotations[:-1, joints]), rotations[1:, joints])
-    return np.degrees(quat.angle(rel)).max(axis=1) * fps
-
-
 def live_angular_speeds(got: Capture) -> np.ndarray:
+    """Degrees per second of the fastest joint per pose step (steps over a skipped pose left out)."""
     out = []
     for perf, stream in got.poses.items():
         a = pose_arrays(stream)
         skeleton = got.skeletons.get(perf)
         if skeleton is None or len(a["t"]) < 3:
             continue
-        joints = np.flatnonzero(~np.asarray(skeleton["end_sites"]))
-        speeds = angular_speeds(a["joints"], 60.0, joints)
+        speeds = np.degrees(joint_speeds(a["joints"], RATE_HZ, skeleton["end_sites"]))
         out += list(speeds[np.diff(a["frame"]) == 1])
     return np.asarray(out)
 
 
 def canonical_max_speed(kind: str) -> float:
     clip = canonical_clip(kind)
-    joints = np.flatnonzero(~np.asarray(clip.skeleton.end_sites))
-    return float(angular_speeds(clip.rotations, clip.fps, joints).max())
+    return float(np.degrees(joint_speeds(clip.rotations, clip.fps, clip.skeleton.end_sites)).max())
 
 
 def mocap_skate_cm(corpus: Path, kind: str) -> float | None:
@@ -270,12 +263,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--types", nargs="*", default=list(LOCOMOTION_TYPES), choices=LOCOMOTION_TYPES)
     parser.add_argument("--count", type=int, default=2, help="performances per type (default 2)")
     parser.add_argument("--corpus", type=Path, default=ROOT.parent / "shared" / "corpus")
+    parser.add_argument("--unpaced", action="store_true",
+                        help="run the daemon in this process on the simulator unpaced: the stream-time figures "
+                             "(planted, root, skate, joint speed) in seconds; no delays or clip timing")
     args = parser.parse_args(argv)
+    run = capture_unpaced if args.unpaced else capture
+    paced = "" if args.unpaced else "&realtime=1"
     print(HEADER, flush=True)
-    for number, kind in enumerate(args.types):
-        uri = f"sim:?type={kind}&count={args.count}&realtime=1&seed={11 + number}&finger_mm={FINGER_MM:g}"
-        print(type_row(kind, capture(uri), args.corpus), flush=True)
-    two = capture(f"sim:?type=walk&count={args.count}&realtime=1&seed=5&performers=2&finger_mm={FINGER_MM:g}")
+    for kind in args.types:
+        number = LOCOMOTION_TYPES.index(kind)  # the same seed per type whichever are chosen
+        uri = f"sim:?type={kind}&count={args.count}{paced}&seed={11 + number}&finger_mm={FINGER_MM:g}"
+        print(type_row(kind, run(uri), args.corpus), flush=True)
+    two = run(f"sim:?type=walk&count={args.count}{paced}&seed=5&performers=2&finger_mm={FINGER_MM:g}")
     rates, delays = pose_rate(two)
     print(f"\ntwo performers (walk): {len(two.poses)} performances; pose rate per performance "
           f"{', '.join(f'{r:.1f}' for r in rates)} Hz; pose delay med/p95 {mp(delays, 1000, 1)} ms; "

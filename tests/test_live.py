@@ -13,7 +13,9 @@ from fwd.daemon import Daemon
 from fwd.live import LiveStage
 from fwd.model import Footprint, Performance
 from fwd.motion import quat
-from fwd.motion.live import LiveCharacter
+from fwd.motion.live import JOINT_SPEED_MARGIN, GaitSampler, LiveCharacter
+from fwd.motion.live_measures import first_planted, stance_skate_cm
+from fwd.motion.metrics import joint_speeds
 
 FINGER = 75.0
 RATE = 60.0
@@ -88,14 +90,16 @@ def test_feet_alternate_and_stay_planted_while_the_finger_is_down() -> None:
 
 
 def test_no_joint_or_position_jumps_between_poses() -> None:
-    _, poses = run_character(straight_walk())
+    character, poses = run_character(straight_walk())
     root = np.array([p.root for p in poses])
     feet = np.array([[p.feet["left"], p.feet["right"]] for p in poses])
     joints = np.array([p.joints for p in poses])
     assert np.linalg.norm(np.diff(root, axis=0), axis=1).max() < 0.1 * FINGER
-    assert np.linalg.norm(np.diff(feet, axis=0), axis=2).max() < 0.15 * FINGER
-    turn = quat.angle(quat.multiply(quat.conjugate(joints[:-1]), joints[1:]))
-    assert np.degrees(turn).max() < 30.0  # per 1/60 s frame
+    # a foot planted away from where it swung gets there fast, but within what its leg
+    # turning at the speed limit can do in a frame
+    assert np.linalg.norm(np.diff(feet, axis=0), axis=2).max() < 0.3 * FINGER
+    fastest = joint_speeds(joints, RATE, character.skeleton.end_sites).max()
+    assert fastest <= JOINT_SPEED_MARGIN * GaitSampler.of("walk").max_joint_speed * (1 + 1e-6)
 
 
 def test_the_root_walks_the_path_between_the_feet() -> None:
@@ -229,3 +233,62 @@ def test_two_performers_at_once_have_a_character_each() -> None:
     assert len(overlap) > 60
     xs = [np.mean([p["root"][0] for p in stream]) for stream in (first, second)]
     assert abs(xs[0] - xs[1]) > 300
+
+
+def _landings_and_poses(seen: list[tuple[str, str, dict]]) -> tuple[list[dict], dict[int, dict[str, np.ndarray]]]:
+    landings = [b for k, _, b in seen if k == "footprint" and not b["final"] and not b["merged"]]
+    streams: dict[int, list[dict]] = {}
+    for kind, _, body in seen:
+        if kind == "pose" and body["provisional"]:
+            streams.setdefault(body["performance"], []).append(body)
+    arrays = {perf: {"t": np.array([b["t"] for b in s]), "frame": np.array([b["frame"] for b in s]),
+                     "feet": np.array([[b["feet"]["left"], b["feet"]["right"]] for b in s]),
+                     "root": np.array([b["root"] for b in s]), "joints": np.array([b["joints"] for b in s]),
+                     "type": [b["type"] for b in s]}
+              for perf, s in streams.items()}
+    return landings, arrays
+
+
+@pytest.mark.parametrize("kind", ["walk", "sneak", "march"])
+def test_every_footprint_of_a_simulated_walk_is_planted_on_within_a_few_poses(kind: str) -> None:
+    seen = _stream(f"sim:?type={kind}&count=1&seed=11&finger_mm={FINGER:g}")
+    landings, poses = _landings_and_poses(seen)
+    assert len(landings) >= 7
+    frames = []
+    for landing in landings:
+        a = poses[landing["performance"]]
+        k = first_planted(a["t"], a["frame"], a["feet"], landing["x"], landing["y"], landing["t_down"], FINGER, 1.0)
+        assert k is not None, f"footprint at t={landing['t_down']:.3f} never planted on"
+        frames.append(round((a["t"][k] - landing["t_down"]) * RATE))
+    assert max(frames) <= 8 and np.median(frames) <= 3
+
+
+def test_joints_stay_within_the_clips_speed_through_type_changes() -> None:
+    seen = _stream(f"sim:?type=jog&count=1&seed=4&finger_mm={FINGER:g}")
+    skeleton = next(b for k, _, b in seen if k == "skeleton")
+    _, poses = _landings_and_poses(seen)
+    (a,) = poses.values()
+    assert len(set(a["type"])) >= 2  # the guess changed on the way (walk first)
+    speeds = joint_speeds(a["joints"], RATE, skeleton["end_sites"])
+    for kind, speed in zip(a["type"][1:], speeds):
+        assert speed <= JOINT_SPEED_MARGIN * GaitSampler.of(kind).max_joint_speed * 1.01  # 5-decimal rounding
+    assert speeds.max() <= 1.5 * GaitSampler.of("jog").max_joint_speed
+
+
+def test_a_planted_foot_does_not_skate() -> None:
+    events = straight_walk()
+    character, poses = run_character(events)
+    times = np.array([p.t for p in poses])
+    for plant in character.steps.plants[3:-1]:  # the feet are told apart from the third
+        # once the leg has caught up (a few frames) until the finger lifts: not a hair's move
+        during = (times >= plant.t_down + 0.1) & (times < plant.t_up)
+        track = np.array([p.feet[plant.side] for p, d in zip(poses, during) if d])
+        assert np.ptp(track, axis=0).max() < 0.01
+        assert np.hypot(track[0, 0] - plant.x, track[0, 1] - plant.y) < 0.01
+    # the measure the corpus motion capture gets (its walks skate ~4 cm), over the poses
+    # from the third landing on: only the lift-off's toe is left
+    walking = times >= character.steps.plants[2].t_down
+    root = np.array([p.root for p in poses])[walking]
+    joints = np.array([p.joints for p in poses])[walking]
+    skate = stance_skate_cm(character.skeleton_json(), root, joints, RATE)
+    assert len(skate) >= 6 and skate.max() < 1.5

@@ -56,6 +56,10 @@ class RotationOffset:
     def apply(self, t: float, rotations: np.ndarray) -> np.ndarray:
         return quat.multiply(self.at(t), rotations)
 
+    def clear(self, index: int) -> None:
+        """No offset on joint ``index`` from now on (it takes its target at once)."""
+        self._value[index] = quat.identity(())
+
     def fold(self, t: float, before: np.ndarray, after: np.ndarray, duration: float) -> None:
         """Keep the output at ``t`` where it was: ``before`` (old) becomes ``after`` (new)."""
         current = quat.multiply(self.at(t), before)

@@ -38,18 +38,25 @@ from fwd.motion.contacts import ClipGeometry, flights, foot_contacts
 from fwd.motion.gaits import CYCLIC_TYPES, LOCOMOTION_TYPES, canonical_clip
 from fwd.motion.ik import MAX_REACH
 from fwd.motion.live_steps import SIDES, FootState, StepModel, left_of
+from fwd.motion.metrics import joint_speeds
 from fwd.motion.skeleton import Clip, Skeleton
 
 ROOT_BLEND_S = 0.3  # path revisions fade out over this
 BODY_BLEND_S = 0.3  # gait type changes
 FOOT_TURN_S = 0.08  # a foot's rotation settles this fast on landing and frees itself after lift-off
+FOOT_TURN_HEIGHT_FL = 0.05  # ... once it is this high (finger lengths)
 PHASE_LOCK_S = 0.15  # the gait phase closes on the landings' phase with this time constant
 FOOT_CORRECTION_FL_S = 0.75  # a landing correction moves the foot this fast (finger lengths/s) ...
 FOOT_BLEND_MIN_S, FOOT_BLEND_MAX_S = 0.05, 0.2  # ... within these bounds
+FOOT_SNAP_FL_S = 6.0  # a foot planted away from where it swung reaches its footprint about this fast
 FOOT_DROP_FL_S = 2.0  # a foot in the air when its finger lands comes down this fast (within half those bounds)
 HEADING_SPAN_FL = 0.3  # the heading is the path's direction over +- this (rounds corners)
 DROP_RELEASE_S = 0.25  # the root comes back up this slowly after a reach drop
 MAX_DROP_FL = 0.25  # deeper than this the character does not crouch: the foot falls short
+# no joint turns faster than this times the fastest joint of the current type's clip: a
+# correction too large for one frame (a foot planted far from where it swung, a gait
+# change) is caught up at that speed instead of popping
+JOINT_SPEED_MARGIN = 1.3
 
 
 @dataclass(frozen=True)
@@ -65,6 +72,7 @@ class GaitSampler:
     swing_height_fl: float  # how high a foot rises in swing, leg (= finger) lengths
     flight: tuple[int, int]  # jumps: take-off and landing frames
     stance_rotations: np.ndarray  # (2, 4) each ankle's global rotation when its foot strikes
+    max_joint_speed: float  # radians per second: the clip's fastest joint turn
 
     @classmethod
     def of(cls, locomotion_type: str) -> GaitSampler:
@@ -104,8 +112,9 @@ def _sampler(locomotion_type: str) -> GaitSampler:
     flight = found[0] if found else (clip.frame_count // 3, 2 * clip.frame_count // 3)
     strikes = [0, cycle // 2] if locomotion_type in CYCLIC_TYPES else [flight[1], flight[1]]
     stance = np.stack([ankles[strikes[i], i] for i in range(2)])
+    fastest = float(joint_speeds(clip.rotations, clip.fps, clip.skeleton.end_sites).max())
     return GaitSampler(locomotion_type, clip, ankles, cycle, geometry.leg, floor,
-                       float((heights.max() - floor) / geometry.leg), flight, stance)
+                       float((heights.max() - floor) / geometry.leg), flight, stance, fastest)
 
 
 @dataclass(frozen=True)
@@ -166,6 +175,7 @@ class LiveCharacter:
         self._phase_t: float | None = None
         self._last_t = -math.inf
         self._drop = 0.0
+        self._last_joints: list[pose1.Quat] | None = None  # the last pose's, for the speed limit
         self._legs = ClipGeometry.of(self._sampler().clip).legs
         offsets = skeleton.offsets * self.scale
         self._offsets = [tuple(o) for o in offsets.tolist()]
@@ -234,6 +244,12 @@ class LiveCharacter:
             feet[side][2] = max(feet[side][2], 0.0)
         body = self._body_offset.apply(t, raw.body)
         foot_rotations = self._foot_rotation_offset.apply(t, raw.foot_rotations)
+        turn = yaw - raw.yaw
+        if turn != 0.0:  # a planted foot keeps its heading while the facing's correction fades
+            back = quat.yaw(np.array(-turn))
+            for i, side in enumerate(SIDES):
+                if raw.planted[side]:
+                    foot_rotations[i] = quat.multiply(back, foot_rotations[i])
         joints, root, feet = self._solve(t, root, yaw, feet, body, foot_rotations)
         self._advance_phase(t)
         self._last_t = t
@@ -255,12 +271,30 @@ class LiveCharacter:
         self._root_offset.fold(at, before.root - after.root, ROOT_BLEND_S)
         jump = (before.yaw - after.yaw + math.pi) % (2 * math.pi) - math.pi
         self._yaw_offset.fold(at, np.array([jump]), ROOT_BLEND_S)
-        for side in SIDES:
-            self._correct_foot(side, at, before.feet[side] - after.feet[side], after.planted[side])
         self._body_offset.fold(at, before.body, after.body, BODY_BLEND_S)
         self._foot_rotation_offset.fold(at, before.foot_rotations, after.foot_rotations, FOOT_TURN_S)
+        for i, side in enumerate(SIDES):
+            if after.planted[side]:
+                self._plant_foot(i, side, at, before.feet[side] - after.feet[side])
+            else:
+                self._correct_foot(side, at, before.feet[side] - after.feet[side])
 
-    def _correct_foot(self, side: str, t: float, delta: np.ndarray, planted: bool) -> None:
+    def _plant_foot(self, index: int, side: str, t: float, delta: np.ndarray) -> None:
+        """A planted foot is on its footprint at once, never sliding into place: the leg
+        catches up within the joint speed limit while the foot, still above the ground,
+        comes down only as fast as it gets there."""
+        self._foot_offsets[side] = VectorOffset(3)
+        self._foot_rotation_offset.clear(index)
+        drops = self._foot_drops[side]
+        height = float(drops.at(t)[2]) + float(delta[2])
+        self._foot_drops[side] = drops = VectorOffset(3)
+        if height > 0.0:
+            across = math.hypot(float(delta[0]), float(delta[1]))
+            duration = min(max((across + height) / (FOOT_SNAP_FL_S * self.finger_mm), FOOT_BLEND_MIN_S / 2),
+                           FOOT_BLEND_MAX_S / 2)
+            drops.fold(t, np.array([0.0, 0.0, height]), duration)
+
+    def _correct_foot(self, side: str, t: float, delta: np.ndarray) -> None:
         """Fade a foot's jump: sideways at ``FOOT_CORRECTION_FL_S``, down faster (a foot
         still in the air when its finger lands comes straight down)."""
         if not np.any(delta):
@@ -314,14 +348,16 @@ class LiveCharacter:
                        clip_rotation: np.ndarray) -> np.ndarray:
         """A planted foot keeps the heading it landed with and the clip's flat stance
         rotation (a turning or pitching foot would slide its toe); a swinging one takes
-        the clip's rotation, turning over ``FOOT_TURN_S`` after lift-off."""
+        the clip's rotation, turning over ``FOOT_TURN_S`` after lift-off and only as it
+        rises (a foot that pitched on the ground would slide its toe), flat again as it
+        comes down."""
         plant = state.plant
         if plant is None:
             return clip_rotation
         flat = quat.multiply(quat.yaw(np.array(plant.yaw - yaw)), sampler.stance_rotations[index])
         if state.planted or plant.t_up is None:
             return flat
-        w = min(max((t - plant.t_up) / FOOT_TURN_S, 0.0), 1.0)
+        w = min(max((t - plant.t_up) / FOOT_TURN_S, 0.0), 1.0, state.position[2] / (FOOT_TURN_HEIGHT_FL * self.finger_mm))
         return quat.slerp(flat, clip_rotation, np.array(w * w * (3.0 - 2.0 * w)))
 
     def _jump_frame(self, t: float, sampler: GaitSampler) -> float:
@@ -463,12 +499,24 @@ class LiveCharacter:
             foot = pose1.qmul(facing, tuple(foot_rotations[i].tolist()))
             pose1.solve_leg(rotations, sk.parents, leg.hip, leg.knee, leg.ankle, global_rot, global_pos,
                             targets[side], foot)
+        self._limit_speed(t, rotations)
         _, reached = pose1.forward(sk.parents, offsets, rotations, root_world)
         out_feet = {}
         for side in SIDES:
             ankle = reached[self._legs[side].ankle]
             out_feet[side] = _to_table(np.array([ankle[0], ankle[1] - ankle_h, ankle[2]]))
         return np.array(rotations), _to_table(np.array(root_world)), out_feet
+
+    def _limit_speed(self, t: float, rotations: list[pose1.Quat]) -> None:
+        """Hold every joint (in place) within ``JOINT_SPEED_MARGIN`` times the clip's
+        fastest turn of where it was at the last pose."""
+        previous = self._last_joints
+        self._last_joints = rotations
+        if previous is None or not math.isfinite(self._last_t):
+            return
+        step = JOINT_SPEED_MARGIN * self._sampler().max_joint_speed * (t - self._last_t)
+        for j, (old, new) in enumerate(zip(previous, rotations)):
+            rotations[j] = pose1.limit_turn(old, new, step)
 
     def _reach_drop(self, t: float, global_pos: list[tuple[float, float, float]],
                     targets: dict[str, tuple[float, float, float]]) -> float:

@@ -22,8 +22,11 @@ DEFAULT_PERIOD_S = 0.5  # finger walks land ~1.9 contacts/s until two landings t
 DEFAULT_STEP_FL = 0.5  # contact-to-contact distance, finger lengths, until two landings tell
 LATERAL_FL = 0.11  # half the distance between the two fingers' lines, finger lengths
 TOGETHER_S = 0.06  # landings closer than this come down together (a jump, a merged stance)
+NEARLY_TOGETHER = 0.4  # of the longest recent gap between landings
+MIN_STEP_S = 0.15  # a lone gap between the first landings shorter than this is not a step
 MIN_SWING_S = 0.08
 SWING_DONE = 0.85  # of the predicted swing time
+HOVER_FL = 0.035  # a swing foot that is done waits this high (finger lengths) for its finger
 MAX_TURN_RAD = 0.5  # a predicted stride turns on by at most this per step period
 DEFAULT_HEADING = (0.0, -1.0)  # with one footprint: away from the user, up the table
 RECENT = 4  # landings that set cadence and stride
@@ -180,7 +183,10 @@ class StepModel:
         came down together count as one)."""
         times = [p.t_down for p in self.plants[-(RECENT + 1):]]
         gaps = [b - a for a, b in zip(times, times[1:]) if b - a >= TOGETHER_S]
-        if not gaps:
+        # fingers that came down nearly together (a short gap beside full steps, or alone
+        # and shorter than the fastest runs' steps) say nothing of the cadence
+        gaps = [g for g in gaps if g >= NEARLY_TOGETHER * max(gaps)] if len(gaps) > 1 else gaps
+        if not gaps or (len(gaps) == 1 and gaps[0] < MIN_STEP_S):
             return DEFAULT_PERIOD_S
         # a step the fingers left out makes a gap of two periods: count it as two
         base = min(gaps)
@@ -274,10 +280,13 @@ class StepModel:
             t_land = max(t_land, t_lift + 0.5 * self.period())
         duration = max(t_land - t_lift, MIN_SWING_S)
         # the swing is done a little before the landing is due and the foot waits just
-        # above the ground: a finger that lands early then finds the foot nearly down
+        # above the ground (not on it: it would slide there to the real footprint): a
+        # finger that lands early then finds the foot nearly down
         u = min(max((t - t_lift) / (SWING_DONE * duration), 0.0), 1.0)
         xy = start + (target - start) * smoothstep5(u)
-        lift = swing_height_fl * self.finger_mm * math.sin(math.pi * u) ** 1.5
+        top = swing_height_fl * self.finger_mm
+        low = 0.0 if u < 0.5 else min(HOVER_FL * self.finger_mm, top)
+        lift = low + (top - low) * math.sin(math.pi * u) ** 1.5
         return FootState(np.array([xy[0], xy[1], lift]), False, own)
 
     def phase(self, t: float) -> float:

@@ -1,10 +1,13 @@
-"""Quality figures of an animation: path adherence, stride length, foot skate."""
+"""Quality figures of an animation: path adherence, stride length, foot skate, joint speed."""
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 
+from fwd.motion import quat
 from fwd.motion.contacts import SIDES, ClipGeometry, Stance, foot_contacts, stances
 
 # a marker counts as planted while within this height (leg lengths) of its floor level
@@ -95,3 +98,14 @@ def stride_lengths(geometry: ClipGeometry, found: list[Stance] | None = None) ->
         ]
         result += [float(np.linalg.norm(b - a)) for a, b in zip(plants, plants[1:])]
     return np.asarray(result)
+
+
+def joint_speeds(rotations: np.ndarray, fps: float, end_sites: Sequence[bool]) -> np.ndarray:
+    """(F-1,) the fastest joint's angular speed per frame step (radians per second) of
+    local rotations (F, J, 4); end sites (no rotation of their own) are left out. A
+    quaternion and its negative are the same rotation and count as no motion."""
+    joints = np.flatnonzero(~np.asarray(end_sites, dtype=bool))
+    if len(rotations) < 2:
+        return np.zeros(0)
+    rel = quat.multiply(quat.conjugate(rotations[:-1, joints]), rotations[1:, joints])
+    return quat.angle(rel).max(axis=1) * fps

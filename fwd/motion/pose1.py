@@ -128,3 +128,16 @@ def solve_leg(rotations: list[Quat], parents: Sequence[int], hip: int, knee: int
     rotations[knee] = qmul(qconj(qmul(hip_global, between_rot)), knee_global)
     chain = qmul(qconj(knee_rot), global_rot[parents[ankle]])
     rotations[ankle] = qnormalize(qmul(qconj(qmul(knee_global, chain)), foot))
+
+
+def limit_turn(previous: Quat, target: Quat, max_angle: float) -> Quat:
+    """``target``, or the rotation ``max_angle`` radians from ``previous`` toward it when it
+    is further (the shorter way: a quaternion and its negative are the same rotation)."""
+    w, x, y, z = qmul(qconj(previous), target)
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    s = math.sqrt(x * x + y * y + z * z)
+    if 2.0 * math.atan2(s, w) <= max_angle or s < 1e-12:
+        return target
+    f = math.sin(0.5 * max_angle) / s
+    return qmul(previous, (math.cos(0.5 * max_angle), x * f, y * f, z * f))
