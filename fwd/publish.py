@@ -18,11 +18,14 @@ Nobody else ever sees a cached message again. The cache holds one message per (k
 at most ``MAX_CACHED`` of them (the longest unchanged goes first).
 
 Subscriptions that cannot match an fwd topic, longer than ``MAX_PREFIX_BYTES`` or a new
-prefix beyond ``MAX_SUBSCRIPTIONS`` distinct ones are refused and counted in ``refused`` (ZeroMQ itself drops a
-connection whose message is longer than a topic could be, before its bytes are stored).
-Peers that speak no ZMTP 3 (raw TCP junk would otherwise count as an old peer subscribed to
-everything) are refused at the handshake: a ZAP domain is set, and ZeroMQ then accepts
-ZMTP 3 peers only.
+prefix beyond the ``MAX_SUBSCRIPTIONS`` distinct ones a connection may hold are refused and
+counted in ``refused`` by reason (ZeroMQ itself drops a connection whose message is longer
+than a topic could be, before its bytes are stored). The bound is each connection's, so one
+that fills its own locks nobody else out: every connection is given its own User-Id at the
+handshake (:mod:`fwd.zap`), which comes with each of its subscriptions
+(:mod:`fwd.subscribers` keeps the counts). Peers that speak no ZMTP 3 (raw TCP junk would
+otherwise count as an old peer subscribed to everything) are refused at the handshake: with a
+ZAP domain set, ZeroMQ accepts ZMTP 3 peers only.
 """
 
 from __future__ import annotations
@@ -34,8 +37,9 @@ from typing import Any
 
 import zmq
 
-from fwd import wire
+from fwd import wire, zap
 from fwd.errors import PublishError
+from fwd.subscribers import IN_PROCESS, Subscribers
 
 DEFAULT_ENDPOINT = "tcp://127.0.0.1:5556"
 CACHED_KINDS = ("device", "performance", "skeleton")
@@ -43,13 +47,13 @@ CACHED_KINDS = ("device", "performance", "skeleton")
 TOPIC_ROOT = f"fwd.v{wire.MAJOR}.".encode()
 #: the longest subscription prefix accepted (a topic is the root, a kind and a device name)
 MAX_PREFIX_BYTES = 256
-#: distinct subscription prefixes held at once, over all subscribers (ZeroMQ's XPUB does not
-#: say which connection a subscription came from, so the bound is the socket's)
-MAX_SUBSCRIPTIONS = 1024
+#: distinct subscription prefixes one connection may hold at once (in-process peers, which
+#: have no handshake to tell them apart, share one bound); a subscriber of every kind of 20
+#: devices one by one needs 220
+MAX_SUBSCRIPTIONS = 256
 #: ZeroMQ drops a connection sending a longer message (a subscription command carries the
 #: prefix and a few bytes of framing)
 MAX_INBOUND_BYTES = MAX_PREFIX_BYTES + 32
-ZAP_DOMAIN = b"fwd"
 SNAPSHOT_TOPIC = wire.SNAPSHOT_TOPIC
 #: (kind, device) topics kept encoded; past this many they are encoded per message
 MAX_TOPICS = 4096
@@ -66,6 +70,7 @@ class Publisher:
         high_water_mark: int = 10_000,
         curve_secret_key: bytes | None = None,
         curve_public_key: bytes | None = None,
+        curve_authorized_keys: frozenset[bytes] | None = None,
         clock: Callable[[], float] = time.monotonic,
         heartbeat_s: float = 1.0,
     ) -> None:
@@ -73,10 +78,12 @@ class Publisher:
         self.clock = clock
         self.heartbeat_s = heartbeat_s  # [publish] heartbeat_s: a heartbeat this often, however busy
         self._context = context or zmq.Context.instance()
+        # curve_authorized_keys: the z85 public keys of the CURVE clients allowed (None: any)
+        self._gatekeeper, self._zap_domain = zap.join(self._context, curve_authorized_keys)
         self._socket = self._context.socket(zmq.XPUB)
         self._socket.setsockopt(zmq.XPUB_MANUAL, 1)  # every (un)subscription comes here to be applied
         self._socket.setsockopt(zmq.MAXMSGSIZE, MAX_INBOUND_BYTES)
-        self._socket.setsockopt(zmq.ZAP_DOMAIN, ZAP_DOMAIN)
+        self._socket.setsockopt(zmq.ZAP_DOMAIN, self._zap_domain)
         self._socket.setsockopt(zmq.SNDHWM, high_water_mark)
         self._socket.setsockopt(zmq.LINGER, 200)
         if curve_secret_key is not None:
@@ -87,14 +94,13 @@ class Publisher:
             self._socket.bind(endpoint)
         except zmq.ZMQError as exc:
             self._socket.close(0)
+            zap.leave(self._context, self._zap_domain)
             raise PublishError(f"cannot publish on {endpoint}: {exc.strerror}") from None
         self.sent: Counter[str] = Counter()
         self.dropped: Counter[str] = Counter()
         self.subscriptions = 0  # accepted so far
         self.refused: Counter[str] = Counter()  # by reason: foreign, too_long, too_many
-        # prefix -> subscriptions minus unsubscriptions seen: a connection's repeated
-        # subscription is one entry for ZeroMQ, so a count may stay above the truth, never below
-        self._held: Counter[bytes] = Counter()
+        self._subscribers = Subscribers(MAX_SUBSCRIPTIONS)
         self._seq: Counter[bytes] = Counter()
         self._cache: dict[bytes, tuple[dict[str, Any], bytes]] = {}  # topic -> (message, payload), oldest first
         self._topics: dict[tuple[str, str], bytes] = {}
@@ -137,51 +143,64 @@ class Publisher:
         return self.clock() - self._last_heartbeat >= self.heartbeat_s
 
     def pump(self, timeout: float = 0.0) -> None:
-        """Handle pending (un)subscriptions: apply or refuse each; a new one gets the cache.
+        """Answer pending handshakes and handle pending (un)subscriptions: apply or refuse
+        each; a new one gets the cache.
 
         ``timeout`` waits that long for a first one (the daemon never waits; tests do)."""
         if timeout > 0:
-            self._socket.poll(int(timeout * 1000), zmq.POLLIN)
-        while self._socket.get(zmq.EVENTS) & zmq.POLLIN:  # only when the socket says there are some
-            try:
-                event = self._socket.recv(zmq.NOBLOCK)
-            except zmq.Again:
-                return
-            if event[:1] == b"\x01":
-                self._subscribe(event[1:])
-            elif event[:1] == b"\x00":
-                self._unsubscribe(event[1:])
+            zmq.select([self._socket, self._gatekeeper.socket], [], [], timeout)
+        self._gatekeeper.serve()
+        ended: Counter[bytes] = Counter()  # unsubscriptions of connections that ended
+        try:
+            while self._socket.get(zmq.EVENTS) & zmq.POLLIN:  # only when the socket says there are some
+                event = self._socket.recv(zmq.NOBLOCK, copy=False)
+                self._handle(event, ended)
+        except zmq.Again:
+            pass
+        finally:
+            if ended:
+                self._subscribers.release(ended)
 
-    def _subscribe(self, prefix: bytes) -> None:
+    def _handle(self, event: zmq.Frame, ended: Counter[bytes]) -> None:
+        data = event.bytes
+        try:
+            user = event.get("User-Id").encode()
+        except zmq.ZMQError:  # no handshake: in-process, or ZeroMQ giving back an ended connection's
+            user = None
+        if data[:1] == b"\x01":
+            self._subscribe(IN_PROCESS if user is None else user, data[1:])
+        elif data[:1] == b"\x00" and user is not None:
+            self._unsubscribe(user, data[1:])
+        elif data[:1] == b"\x00":
+            ended[data[1:]] += 1  # an in-process peer's own, or an ended connection's: release sorts them out
+
+    def _subscribe(self, user: bytes, prefix: bytes) -> None:
         """Apply one subscription (it is the last one received, so ZeroMQ knows whose)."""
-        reason = self._refusal(prefix)
+        reason = self._refusal(user, prefix)
         if reason:
             self.refused[reason] += 1
+            self._subscribers.refuse(user, prefix)
             return
         self._socket.setsockopt(zmq.SUBSCRIBE, prefix)
-        self._held[prefix] += 1
+        self._subscribers.accept(user, prefix)
         self.subscriptions += 1
         cached = self._last_values(prefix)
         if cached is not None:
             self._send_to_newest("cache", *cached)
 
-    def _refusal(self, prefix: bytes) -> str:
+    def _refusal(self, user: bytes, prefix: bytes) -> str:
         if len(prefix) > MAX_PREFIX_BYTES:
             return "too_long"
         if not (TOPIC_ROOT.startswith(prefix) or prefix.startswith(TOPIC_ROOT)):
             return "foreign"
-        if prefix not in self._held and len(self._held) >= MAX_SUBSCRIPTIONS:
+        if not self._subscribers.holds(user, prefix) and self._subscribers.accepted(user) >= MAX_SUBSCRIPTIONS:
             return "too_many"
         return ""
 
-    def _unsubscribe(self, prefix: bytes) -> None:
-        # a subscriber's own unsubscription is applied to it; one whose connection ended is
-        # already gone from the socket and only leaves the count
+    def _unsubscribe(self, user: bytes, prefix: bytes) -> None:
+        """A subscriber's own unsubscription (it is the last one received: applied to it)."""
         self._socket.setsockopt(zmq.UNSUBSCRIBE, prefix)
-        if prefix in self._held:
-            self._held[prefix] -= 1
-            if self._held[prefix] <= 0:
-                del self._held[prefix]
+        self._subscribers.cancel(user, prefix)
 
     def _last_values(self, prefix: bytes) -> tuple[bytes, bytes] | None:
         """The one message that brings a subscriber of ``prefix`` up to date, if any."""
@@ -216,12 +235,16 @@ class Publisher:
         return True
 
     def stats(self) -> dict[str, Any]:
+        """``subscribers``: connections holding a subscription now; ``refused``: subscriptions
+        by reason, and ``unauthorized`` CURVE clients turned away at the handshake."""
+        refused = self.refused + Counter(unauthorized=self._gatekeeper.denied[self._zap_domain])
         return {"sent": dict(self.sent), "dropped": dict(self.dropped), "subscriptions": self.subscriptions,
-                "refused": dict(self.refused)}
+                "subscribers": len(self._subscribers), "refused": dict(refused)}
 
     def close(self) -> None:
         if not self._socket.closed:
             self._socket.close()
+            zap.leave(self._context, self._zap_domain)
 
     def __enter__(self) -> Publisher:
         return self

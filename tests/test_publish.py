@@ -344,3 +344,127 @@ def test_fwd_listen_unpacks_a_snapshot_on_a_narrow_subscription(capsys: pytest.C
     assert show(topic, payload, args, {}) == 0
     lines = capsys.readouterr().out.splitlines()
     assert [line.split()[0] for line in lines] == ["fwd.v1.device.a.", "fwd.v1.device.b."]
+
+
+def _pump_until(publisher: Publisher, done, seconds: float = 10.0) -> None:  # type: ignore[no-untyped-def]
+    """Pump (waiting on the socket) until ``done()`` or a bounded time has passed."""
+    deadline = time.monotonic() + seconds
+    while not done() and time.monotonic() < deadline:
+        publisher.pump(timeout=0.1)
+
+
+def _hostile(context: zmq.Context, endpoint: str, prefixes: list[bytes]) -> zmq.Socket:
+    """An XSUB sending raw subscribe frames, as a hostile local process could."""
+    sock = context.socket(zmq.XSUB)
+    sock.setsockopt(zmq.LINGER, 0)
+    sock.setsockopt(zmq.SNDHWM, 0)
+    sock.connect(endpoint)
+    for prefix in prefixes:
+        sock.send(b"\x01" + prefix)
+    return sock
+
+
+def test_one_connection_filling_its_subscriptions_locks_nobody_else_out(zmq_context: zmq.Context) -> None:
+    context = zmq_context
+    publisher = Publisher("tcp://127.0.0.1:*", context=context)
+    endpoint = publisher.bound_endpoint
+    hostile = _hostile(context, endpoint, [b"fwd.v1.device.d%d." % n for n in range(MAX_SUBSCRIPTIONS + 50)])
+    _pump_until(publisher, lambda: publisher.subscriptions + sum(publisher.refused.values()) >= MAX_SUBSCRIPTIONS + 50)
+    assert publisher.subscriptions == MAX_SUBSCRIPTIONS and publisher.refused == {"too_many": 50}
+    honest = subscriber(context, endpoint)
+    _pump_until(publisher, lambda: publisher.subscriptions > MAX_SUBSCRIPTIONS)
+    assert publisher.subscriptions == MAX_SUBSCRIPTIONS + 1  # its own count is untouched by the other's
+    publisher.heartbeat(0)
+    assert [k for k, _ in drain(honest)] == ["hb"]
+    assert publisher.stats()["subscribers"] == 2
+    hostile.close(0)
+    # the ended connection's subscriptions come back without a User-Id; its count goes with them
+    _pump_until(publisher, lambda: publisher.stats()["subscribers"] == 1)
+    assert publisher.stats()["subscribers"] == 1
+    again = _hostile(context, endpoint, [b"fwd.v1.device.e%d." % n for n in range(MAX_SUBSCRIPTIONS)])
+    _pump_until(publisher, lambda: publisher.subscriptions >= 2 * MAX_SUBSCRIPTIONS + 1)
+    assert publisher.subscriptions == 2 * MAX_SUBSCRIPTIONS + 1 and publisher.refused == {"too_many": 50}
+    again.close(0)
+    publisher.close()
+
+
+@pytest.mark.parametrize("leaving", [0, 1])
+def test_of_two_connections_holding_the_same_prefixes_the_one_left_keeps_its_count(
+        leaving: int, zmq_context: zmq.Context) -> None:
+    """Which of two connections with the same subscriptions ended cannot be told from what
+    ZeroMQ returns; whichever it was, the one still connected keeps what it holds."""
+    context = zmq_context
+    publisher = Publisher("tcp://127.0.0.1:*", context=context)
+    same = [b"fwd.v1.device.d%d." % n for n in range(MAX_SUBSCRIPTIONS - 1)]
+    pair = [_hostile(context, publisher.bound_endpoint, same) for _ in range(2)]
+    _pump_until(publisher, lambda: publisher.subscriptions >= 2 * len(same))
+    assert publisher.stats()["subscribers"] == 2
+    pair[leaving].close(0)
+    _pump_until(publisher, lambda: publisher.stats()["subscribers"] == 1)
+    assert publisher.stats()["subscribers"] == 1
+    staying = pair[1 - leaving]
+    staying.send(b"\x01fwd.v1.device.last.")
+    staying.send(b"\x01fwd.v1.device.over.")  # one past its bound
+    _pump_until(publisher, lambda: publisher.subscriptions + publisher.refused["too_many"] >= 2 * len(same) + 2)
+    assert (publisher.subscriptions, dict(publisher.refused)) == (2 * len(same) + 1, {"too_many": 1})
+    staying.close(0)
+    _pump_until(publisher, lambda: publisher.stats()["subscribers"] == 0)
+    assert publisher.stats()["subscribers"] == 0
+    publisher.close()
+
+
+def test_only_authorized_curve_clients_subscribe_each_on_its_own_count(tmp_path: Path, zmq_context: zmq.Context) -> None:
+    import zmq.auth
+
+    from fwd.service.config import parse_settings
+    from fwd.service.supervisor import make_publisher
+
+    _, server_secret_file = zmq.auth.create_certificates(str(tmp_path), "server")
+    (tmp_path / "clients").mkdir()
+    allowed_public_file, allowed_secret_file = zmq.auth.create_certificates(str(tmp_path / "clients"), "allowed")
+    _, other_secret_file = zmq.auth.create_certificates(str(tmp_path), "other")
+    settings = parse_settings(f'[publish]\nendpoint = "tcp://127.0.0.1:0"\ncurve_secret_key = "{server_secret_file}"\n'
+                              f'curve_authorized_keys = "{tmp_path / "clients"}"\n', str(tmp_path / "f.toml"))
+    publisher = make_publisher(settings.publish)
+    server_public, _ = zmq.auth.load_certificate(server_secret_file)
+
+    def curve_subscriber(secret_file: str) -> zmq.Socket:
+        sub = zmq.Context.instance().socket(zmq.SUB)
+        sub.setsockopt(zmq.LINGER, 0)
+        sub.curve_serverkey = server_public
+        sub.curve_publickey, sub.curve_secretkey = zmq.auth.load_certificate(secret_file)
+        sub.setsockopt(zmq.SUBSCRIBE, b"fwd.v1.")
+        sub.connect(publisher.bound_endpoint)
+        return sub
+
+    allowed = [curve_subscriber(allowed_secret_file) for _ in range(2)]
+    other = curve_subscriber(other_secret_file)
+    try:
+        _pump_until(publisher, lambda: publisher.subscriptions >= 2 and publisher.stats()["refused"].get("unauthorized"))
+        publisher.pump(timeout=0.2)
+        assert publisher.subscriptions == 2 and publisher.stats()["subscribers"] == 2  # one key, two connections
+        assert publisher.stats()["refused"]["unauthorized"] >= 1
+        publisher.heartbeat(0)
+        assert [[k for k, _ in drain(sub)] for sub in allowed] == [["hb"], ["hb"]]
+        assert drain(other, 50) == []
+    finally:
+        for sock in (*allowed, other):
+            sock.close(0)
+        publisher.close()
+
+
+def test_a_peer_speaking_another_security_mechanism_is_turned_away(zmq_context: zmq.Context) -> None:
+    publisher = Publisher("tcp://127.0.0.1:*", context=zmq_context)
+    plain = zmq_context.socket(zmq.SUB)
+    plain.setsockopt(zmq.LINGER, 0)
+    plain.plain_username, plain.plain_password = b"user", b"secret"
+    plain.setsockopt(zmq.SUBSCRIBE, b"fwd.v1.")
+    plain.connect(publisher.bound_endpoint)
+    honest = subscriber(zmq_context, publisher.bound_endpoint)
+    _pump_until(publisher, lambda: publisher.subscriptions >= 1)
+    for _ in range(5):
+        publisher.pump(timeout=0.1)
+    assert publisher.subscriptions == 1 and publisher.stats()["subscribers"] == 1
+    publisher.heartbeat(0)
+    assert [k for k, _ in drain(honest)] == ["hb"] and drain(plain, 50) == []
+    publisher.close()

@@ -91,28 +91,21 @@ def make_publisher(publish: PublishSettings) -> Publisher:
             raise ConfigError(f"publish.curve_secret_key: cannot load {publish.curve_secret_key}: {exc}") from None
         if secret is None:
             raise ConfigError(f"publish.curve_secret_key: {publish.curve_secret_key} holds no secret key")
-    publisher = Publisher(publish.endpoint, curve_secret_key=secret, curve_public_key=public,
-                          heartbeat_s=publish.heartbeat_s)
-    if publish.curve_authorized_keys is not None:
-        _authenticate_clients(publish.curve_authorized_keys)
-    return publisher
+    authorized = None if publish.curve_authorized_keys is None else _authorized_keys(publish.curve_authorized_keys)
+    return Publisher(publish.endpoint, curve_secret_key=secret, curve_public_key=public,
+                     curve_authorized_keys=authorized, heartbeat_s=publish.heartbeat_s)
 
 
-_authenticator: Any = None
-
-
-def _authenticate_clients(folder: Path) -> None:
-    """Only clients whose public keys are in ``folder`` may subscribe (ZAP handler)."""
-    global _authenticator
-    import zmq
-    from zmq.auth.thread import ThreadAuthenticator
+def _authorized_keys(folder: Path) -> frozenset[bytes]:
+    """The public keys (z85) of the client certificates in ``folder``: only they may subscribe."""
+    import zmq.auth
 
     if not folder.is_dir():
         raise ConfigError(f"publish.curve_authorized_keys: {folder} is not a folder")
-    if _authenticator is None:
-        _authenticator = ThreadAuthenticator(zmq.Context.instance())
-        _authenticator.start()
-    _authenticator.configure_curve(domain="*", location=str(folder))
+    try:
+        return frozenset(zmq.auth.load_certificates(str(folder)))
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"publish.curve_authorized_keys: cannot load {folder}: {exc}") from None
 
 
 def _any_port(endpoint: str) -> bool:

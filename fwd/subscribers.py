@@ -1,0 +1,121 @@
+"""What each subscriber connection holds, so the publisher can bound it per connection.
+
+ZeroMQ hands the publisher every (un)subscription with the User-Id its connection was given at
+the handshake (:mod:`fwd.zap`). When a connection ends, ZeroMQ returns each prefix it had sent
+(accepted or refused) as an unsubscription *without* a User-Id. :meth:`Subscribers.release`
+takes such a batch and finds the connections whose every prefix is in it, so an ended
+connection's count goes with it. Two connections holding the same prefixes cannot be told
+apart there: one record is dropped and its id joins the other's, so whichever of them is still
+connected keeps the count it had (its next message claims the record).
+
+In-process (``inproc://``) peers have no handshake and no User-Id; they share one record.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+
+#: the User-Id of a peer that had no handshake (in-process)
+IN_PROCESS = b""
+
+
+@dataclass(eq=False)
+class Connection:
+    ids: set[bytes]
+    accepted: set[bytes] = field(default_factory=set)
+    #: refused prefixes ZeroMQ still keeps for it (up to the bound), returned when it ends
+    refused: set[bytes] = field(default_factory=set)
+
+    @property
+    def held(self) -> set[bytes]:
+        return self.accepted | self.refused
+
+
+class Subscribers:
+    """Records by User-Id, at most ``max_records`` (the oldest go first)."""
+
+    def __init__(self, max_prefixes: int, max_records: int = 4096) -> None:
+        self.max_prefixes = max_prefixes
+        self.max_records = max_records
+        self._by_id: dict[bytes, Connection] = {}
+
+    def __len__(self) -> int:
+        """Connections holding a subscription (in-process peers count as one)."""
+        return len({id(record) for record in self._by_id.values()})
+
+    def accepted(self, user: bytes) -> int:
+        record = self._by_id.get(user)
+        return len(record.accepted) if record is not None else 0
+
+    def holds(self, user: bytes, prefix: bytes) -> bool:
+        record = self._by_id.get(user)
+        return record is not None and prefix in record.accepted
+
+    def accept(self, user: bytes, prefix: bytes) -> None:
+        self._record(user).accepted.add(prefix)
+
+    def refuse(self, user: bytes, prefix: bytes) -> None:
+        record = self._record(user)
+        if len(record.refused) < self.max_prefixes:
+            record.refused.add(prefix)
+
+    def cancel(self, user: bytes, prefix: bytes) -> None:
+        """The connection's own unsubscription."""
+        record = self._by_id.get(user)
+        if record is None:
+            return
+        self._claim(user, record)
+        record.accepted.discard(prefix)
+        record.refused.discard(prefix)
+        if not record.held:
+            del self._by_id[user]
+
+    def release(self, ended: Counter[bytes]) -> None:
+        """Forget the connections that ended: ``ended`` counts the unsubscriptions without a
+        User-Id that ZeroMQ returned since the last call (all of an ended connection's come
+        together). The largest fitting record first; what no record explains is an
+        in-process peer's unsubscription, or a refused prefix past the bound."""
+        records = sorted({id(r): r for u, r in self._by_id.items() if u != IN_PROCESS}.values(),
+                         key=lambda r: len(r.held), reverse=True)
+        for record in records:
+            held = record.held
+            if not held or any(ended[prefix] <= 0 for prefix in held):
+                continue
+            ended.subtract(held)
+            self._drop(record, twin=next((r for r in records if r is not record and r.held == held
+                                          and self._by_id.get(next(iter(r.ids))) is r), None))
+        shared = self._by_id.get(IN_PROCESS)
+        if shared is not None:
+            for prefix, count in ended.items():
+                if count > 0:
+                    shared.accepted.discard(prefix)
+                    shared.refused.discard(prefix)
+            if not shared.held:
+                del self._by_id[IN_PROCESS]
+
+    def _record(self, user: bytes) -> Connection:
+        record = self._by_id.get(user)
+        if record is None:
+            if len(self._by_id) >= self.max_records:
+                del self._by_id[next(iter(self._by_id))]
+            record = self._by_id[user] = Connection({user})
+        else:
+            self._claim(user, record)
+        return record
+
+    def _claim(self, user: bytes, record: Connection) -> None:
+        """``user`` is still connected: a record it shared with an ended twin is its own."""
+        if len(record.ids) > 1:
+            for other in record.ids - {user}:
+                self._by_id.pop(other, None)
+            record.ids = {user}
+
+    def _drop(self, record: Connection, twin: Connection | None) -> None:
+        for user in record.ids:
+            if twin is None:
+                self._by_id.pop(user, None)
+            else:  # it may have been the twin that ended: either id may still speak
+                self._by_id[user] = twin
+        if twin is not None:
+            twin.ids |= record.ids
