@@ -143,13 +143,11 @@ class Publisher:
         return self.clock() - self._last_heartbeat >= self.heartbeat_s
 
     def pump(self, timeout: float = 0.0) -> None:
-        """Answer pending handshakes and handle pending (un)subscriptions: apply or refuse
-        each; a new one gets the cache.
+        """Handle pending (un)subscriptions: apply or refuse each; a new one gets the cache.
 
         ``timeout`` waits that long for a first one (the daemon never waits; tests do)."""
         if timeout > 0:
-            zmq.select([self._socket, self._gatekeeper.socket], [], [], timeout)
-        self._gatekeeper.serve()
+            self._socket.poll(int(timeout * 1000), zmq.POLLIN)
         ended: Counter[bytes] = Counter()  # unsubscriptions of connections that ended
         try:
             while self._socket.get(zmq.EVENTS) & zmq.POLLIN:  # only when the socket says there are some

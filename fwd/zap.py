@@ -5,9 +5,10 @@ and the User-Id a ZAP handler gives a connection at its handshake is part of tha
 publisher can then bound what each connection holds. libzmq asks the handler bound at
 ``inproc://zeromq.zap.01`` of the socket's context, so there is one :class:`Gatekeeper` per
 context, shared by the publishers in it; each owns a ZAP domain with its own rule (any CURVE
-client, or only the authorized public keys). Requests are answered when a publisher pumps: a
-handshake waits for that, never for a thread. pyzmq's authenticator is not used because it
-gives every connection of one key (and every NULL connection) the same User-Id.
+client, or only the authorized public keys). A thread of its own answers, so a handshake never
+waits for the daemon's work loop (a subscriber that connects before it runs is subscribed
+when the loop's first pass looks, as without the check). pyzmq's authenticator is not used
+because it gives every connection of one key (and every NULL connection) the same User-Id.
 """
 
 from __future__ import annotations
@@ -19,26 +20,38 @@ from collections import Counter
 import zmq
 from zmq.utils import z85
 
+from fwd.errors import PublishError
+
 ZAP_ENDPOINT = "inproc://zeromq.zap.01"
 ZAP_VERSION = b"1.0"
 _domains = itertools.count(1)
 
 
 class Gatekeeper:
-    """Answers one context's ZAP requests: a fresh User-Id per connection admitted."""
+    """Answers one context's ZAP requests in a thread: a fresh User-Id per connection admitted."""
 
     def __init__(self, context: zmq.Context) -> None:
         self.context = context
-        self._socket = context.socket(zmq.REP)
+        self._socket = context.socket(zmq.REP)  # the thread's alone once it runs
         self._socket.setsockopt(zmq.LINGER, 0)
-        self._socket.bind(ZAP_ENDPOINT)
-        self._lock = threading.Lock()  # publishers of one context may pump from different threads
+        try:
+            self._socket.bind(ZAP_ENDPOINT)
+        except zmq.ZMQError:
+            self._socket.close(0)
+            raise PublishError(f"cannot check handshakes: another ZAP handler holds {ZAP_ENDPOINT} "
+                               "in this ZeroMQ context") from None
+        self._control = f"inproc://fwd-zap-control-{id(self)}"
+        self._stop = context.socket(zmq.PAIR)
+        self._stop.setsockopt(zmq.LINGER, 0)
+        self._stop.bind(self._control)
         self._ids = itertools.count(1)
         #: domain -> authorized CURVE public keys (z85), or None: any client
         self._rules: dict[bytes, frozenset[bytes] | None] = {}
         #: domain -> connections turned away (a CURVE key not authorized)
         self.denied: Counter[bytes] = Counter()
         self.users = 0
+        self._thread = threading.Thread(target=self._serve, name="fwd-zap", daemon=True)
+        self._thread.start()
 
     def admit(self, authorized_keys: frozenset[bytes] | None) -> bytes:
         """A new ZAP domain with this rule (for one publisher's socket)."""
@@ -52,15 +65,21 @@ class Gatekeeper:
         self.denied.pop(domain, None)
         self.users -= 1
 
-    def serve(self) -> None:
-        """Answer every pending request (never waits)."""
-        with self._lock:
-            while self._socket.get(zmq.EVENTS) & zmq.POLLIN:  # cheaper than a failed receive, every pass
-                try:
-                    request = self._socket.recv_multipart(zmq.NOBLOCK)
-                except zmq.Again:
-                    return
-                self._socket.send_multipart(self._answer(request))
+    def _serve(self) -> None:
+        stop = self.context.socket(zmq.PAIR)
+        stop.connect(self._control)
+        poller = zmq.Poller()
+        poller.register(self._socket, zmq.POLLIN)
+        poller.register(stop, zmq.POLLIN)
+        try:
+            while stop not in dict(poller.poll()):
+                self._socket.send_multipart(self._answer(self._socket.recv_multipart()))
+        except zmq.ZMQError:  # the context is ending (terminated, or destroyed with its sockets)
+            pass
+        finally:
+            stop.close(0)
+            _unbind(self._socket, ZAP_ENDPOINT)  # at once, so a publisher made next can bind it again
+            self._socket.close(0)
 
     def _answer(self, request: list[bytes]) -> list[bytes]:
         request_id = request[1] if len(request) > 1 else b""
@@ -77,12 +96,26 @@ class Gatekeeper:
         return [ZAP_VERSION, request_id, b"200", b"OK", b"%d" % next(self._ids), b""]
 
     @property
-    def socket(self) -> zmq.Socket:
-        """To poll on: readable when a handshake waits for an answer."""
-        return self._socket
+    def running(self) -> bool:
+        return self._thread.is_alive()
 
     def close(self) -> None:
-        self._socket.close(0)
+        """Stop the thread (it closes its socket) and wait for it."""
+        try:
+            self._stop.send(b"stop", zmq.NOBLOCK)
+        except zmq.ZMQError:  # its context already ended: so did the thread
+            pass
+        self._thread.join(5.0)
+        _unbind(self._stop, self._control)
+        self._stop.close(0)
+
+
+def _unbind(socket: zmq.Socket, endpoint: str) -> None:
+    """An inproc endpoint is free again once unbound (closing frees it only later)."""
+    try:
+        socket.unbind(endpoint)
+    except zmq.ZMQError:  # already gone with its context
+        pass
 
 
 _gatekeepers: dict[int, Gatekeeper] = {}
@@ -94,7 +127,7 @@ def join(context: zmq.Context, authorized_keys: frozenset[bytes] | None = None) 
     the domain back with :func:`leave`."""
     with _registry_lock:
         keeper = _gatekeepers.get(id(context))
-        if keeper is None or keeper.context is not context or keeper.socket.closed:
+        if keeper is None or keeper.context is not context or not keeper.running:
             keeper = _gatekeepers[id(context)] = Gatekeeper(context)  # (a destroyed context's is gone)
         return keeper, keeper.admit(authorized_keys)
 

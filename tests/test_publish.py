@@ -468,3 +468,15 @@ def test_a_peer_speaking_another_security_mechanism_is_turned_away(zmq_context: 
     publisher.heartbeat(0)
     assert [k for k, _ in drain(honest)] == ["hb"] and drain(plain, 50) == []
     publisher.close()
+
+
+def test_publishers_made_one_after_another_in_one_context_each_check_handshakes(zmq_context: zmq.Context) -> None:
+    for _ in range(3):  # as a reload does: the handshake checker is handed on, or made again at once
+        first = Publisher("tcp://127.0.0.1:*", context=zmq_context)
+        second = Publisher("tcp://127.0.0.1:*", context=zmq_context)
+        first.close()
+        sub = subscriber(zmq_context, second.bound_endpoint)
+        _pump_until(second, lambda: second.subscriptions >= 1)
+        assert second.stats()["subscribers"] == 1
+        sub.close(0)
+        second.close()
