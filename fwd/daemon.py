@@ -67,8 +67,9 @@ STEP_MESSAGES = 256
 STEP_BUDGET_S = 0.1
 #: analyses under way (running or queued) at most; a live source's performance past it goes unanalysed
 ANALYSIS_QUEUE = 8
-#: how long stopping waits, in all, for analyses under way (host seconds)
-ANALYSIS_WAIT_S = 10.0
+#: how long stopping waits, in all, for analyses under way (host seconds): well within the
+#: unit's WatchdogSec and TimeoutStopSec (10 s), which a reload and a stop must not run past
+ANALYSIS_WAIT_S = 3.0
 #: how often a loop that reads its device itself looks for finished analyses
 ANALYSIS_POLL_S = 0.01
 #: the attribute on log records that repeat a device state change already sent to ``on_event``

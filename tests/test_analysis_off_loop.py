@@ -187,6 +187,9 @@ def test_a_paced_source_goes_on_while_analysed_and_its_ends_keep_their_order_and
     assert blocking.started.wait(WAIT) and not ends(events)
     assert begins(events) == [0, 1, 2]  # its frames went on through the pipeline meanwhile
     assert daemon.unpublished == 2
+    step_until(daemon, lambda: daemon.finished == 3)  # the source ended, and with it the last one
+    assert daemon.slots["sim"].state == "open"  # its end waits behind theirs, as do the ends
+    assert [b["state"] for k, _, b in events if k == "device"] == ["open"] and not ends(events)
     blocking.release.set()
     step_until(daemon, lambda: daemon.slots["sim"].state == "closed")
     daemon.shutdown()
@@ -234,7 +237,7 @@ def test_analyses_past_the_bound_are_published_unanalysed_and_counted() -> None:
 
 def test_shutdown_waits_for_the_analysis_under_way() -> None:
     blocking, events = Blocking({0}), []
-    daemon = Daemon([HELD], None, on_performance=blocking, clock=lambda: 0.0,
+    daemon = Daemon([HELD], None, on_performance=blocking, clock=lambda: 0.0, analysis_wait_s=WAIT,
                     on_event=lambda k, d, b: events.append((k, d, b)))
     daemon.start()
     step_until(daemon, blocking.started.is_set)
@@ -290,3 +293,11 @@ def test_every_unanalysed_reason_is_a_wire_reason() -> None:
     for reason in wire.UNANALYSED_REASONS:
         assert wire.ended_bodies(perf, 1.0, "idle", reason)[0][1]["unanalysed"] == reason
     assert "unanalysed" not in wire.ended_bodies(perf, 1.0, "idle")[0][1]
+
+
+def test_fwd_run_prints_why_an_end_has_no_analysis() -> None:
+    from fwd.cli.run import performance_outcome
+
+    body = {"footprints": [{}, {}], "ended_by": "idle", "unanalysed": "overload"}
+    assert performance_outcome(body) == "end (2 footprints) unanalysed=overload"
+    assert performance_outcome({**body, "unanalysed": "failed", "type": "walk"}) == "end (2 footprints) type=walk unanalysed=failed"

@@ -154,7 +154,8 @@ def print_event(kind: str, device: str, body: dict[str, Any], quiet: bool) -> No
 
 
 def performance_outcome(body: dict[str, Any]) -> str:
-    """``end (7 footprints) type=walk`` or ``discarded (stray, 1 footprint)``, and why it ended."""
+    """``end (7 footprints) type=walk``, ``end (7 footprints) unanalysed=overload`` or
+    ``discarded (stray, 1 footprint)``, and why it ended."""
     footprints = len(body["footprints"])
     count = f"{footprints} footprint{'s' if footprints != 1 else ''}"
     cause = body.get("ended_by", "")
@@ -162,4 +163,6 @@ def performance_outcome(body: dict[str, Any]) -> str:
     if body.get("discarded"):
         return f"discarded ({body['discarded']}, {count}){why}"
     extra = f" type={body['type']}" if "type" in body else ""
+    if body.get("unanalysed"):
+        extra += f" unanalysed={body['unanalysed']}"
     return f"end ({count}){extra}{why}"
