@@ -14,6 +14,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from fwd import wire
 from fwd.analysis.provisional import Guess, provisional_type
 from fwd.analyzing import DEFAULT_FINGER_MM
@@ -169,7 +171,7 @@ class LiveStage:
             round(min(max(pose.confidence, 0.0), 1.0), 4), provisional,
             _rounded(pose.root, POSITION_DECIMALS),
             {side: _rounded(p, POSITION_DECIMALS) for side, p in pose.feet.items()},
-            [_rounded(q, ROTATION_DECIMALS) for q in pose.joints],
+            _rounded(pose.joints, ROTATION_DECIMALS),
         )
         performer.frame += 1
         self.poses += 1
@@ -187,5 +189,7 @@ def _chosen_type(current: str, guess: Guess, previous_guess: str) -> str:
     return current
 
 
-def _rounded(values: Any, decimals: int) -> list[float]:
-    return [round(float(v), decimals) + 0.0 for v in values]
+def _rounded(values: np.ndarray, decimals: int) -> list[Any]:
+    """Rounded as Python floats (-0.0 as 0.0), nested as ``values``: one numpy call for a
+    whole array (per float, ``round`` on numpy scalars took a tenth of a pose's time)."""
+    return (np.round(values, decimals) + 0.0).tolist()

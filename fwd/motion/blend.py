@@ -54,6 +54,8 @@ class RotationOffset:
         return quat.slerp(quat.identity(self._value.shape[:-1]), self._value, np.full(self._value.shape[:-1], w))
 
     def apply(self, t: float, rotations: np.ndarray) -> np.ndarray:
+        if fade(t, self._start, self._duration) == 0.0:
+            return rotations  # nothing left to fade (most poses): the identity would change nothing
         return quat.multiply(self.at(t), rotations)
 
     def clear(self, index: int) -> None:

@@ -73,6 +73,7 @@ class GaitSampler:
     flight: tuple[int, int]  # jumps: take-off and landing frames
     stance_rotations: np.ndarray  # (2, 4) each ankle's global rotation when its foot strikes
     max_joint_speed: float  # radians per second: the clip's fastest joint turn
+    sampled: np.ndarray  # (F, J + 2, 4) the clip's local rotations, then ankle_rotations, per frame
 
     @classmethod
     def of(cls, locomotion_type: str) -> GaitSampler:
@@ -90,8 +91,7 @@ class GaitSampler:
         lo = int(math.floor(f))
         hi = min(lo + 1, last)
         w = f - lo
-        a = np.concatenate([self.clip.rotations[lo], self.ankle_rotations[lo]])
-        b = np.concatenate([self.clip.rotations[hi], self.ankle_rotations[hi]])
+        a, b = self.sampled[lo], self.sampled[hi]
         rotations = quat.slerp(a, b, np.full(len(a), w))
         root = self.clip.positions[lo, 0] * (1 - w) + self.clip.positions[hi, 0] * w
         return rotations, root
@@ -114,7 +114,8 @@ def _sampler(locomotion_type: str) -> GaitSampler:
     stance = np.stack([ankles[strikes[i], i] for i in range(2)])
     fastest = float(joint_speeds(clip.rotations, clip.fps, clip.skeleton.end_sites).max())
     return GaitSampler(locomotion_type, clip, ankles, cycle, geometry.leg, floor,
-                       float((heights.max() - floor) / geometry.leg), flight, stance, fastest)
+                       float((heights.max() - floor) / geometry.leg), flight, stance, fastest,
+                       np.concatenate([clip.rotations, ankles], axis=1))
 
 
 @dataclass(frozen=True)

@@ -78,6 +78,7 @@ class StepModel:
         #: when the walk stopped (no landing came when due), and where each foot comes to rest
         self.stopped_at: float | None = None
         self._rest: dict[str, tuple[np.ndarray, float]] = {}
+        self._period: tuple[tuple[float, ...], float] = ((), DEFAULT_PERIOD_S)  # (landing times, period)
 
     # -- events ------------------------------------------------------------------------
     def land(self, touch: int, x: float, y: float, t: float) -> Plant:
@@ -181,16 +182,20 @@ class StepModel:
     def period(self) -> float:
         """Seconds between landings: the median of the recent intervals (landings that
         came down together count as one)."""
-        times = [p.t_down for p in self.plants[-(RECENT + 1):]]
+        times = tuple(p.t_down for p in self.plants[-(RECENT + 1):])
+        if times == self._period[0]:  # asked several times per pose; changes only with a landing
+            return self._period[1]
         gaps = [b - a for a, b in zip(times, times[1:]) if b - a >= TOGETHER_S]
         # fingers that came down nearly together (a short gap beside full steps, or alone
         # and shorter than the fastest runs' steps) say nothing of the cadence
         gaps = [g for g in gaps if g >= NEARLY_TOGETHER * max(gaps)] if len(gaps) > 1 else gaps
-        if not gaps or (len(gaps) == 1 and gaps[0] < MIN_STEP_S):
-            return DEFAULT_PERIOD_S
-        # a step the fingers left out makes a gap of two periods: count it as two
-        base = min(gaps)
-        return float(np.median([g / max(1.0, round(g / base)) for g in gaps]))
+        period = DEFAULT_PERIOD_S
+        if gaps and not (len(gaps) == 1 and gaps[0] < MIN_STEP_S):
+            # a step the fingers left out makes a gap of two periods: count it as two
+            base = min(gaps)
+            period = float(np.median([g / max(1.0, round(g / base)) for g in gaps]))
+        self._period = (times, period)
+        return period
 
     def heading(self) -> np.ndarray:
         """Unit direction of travel (table xy) from the recent plants."""
