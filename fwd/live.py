@@ -43,6 +43,8 @@ class _Performer:
     last_pose: LivePose | None = None
     #: the performance ended and waits for its analysis: no more poses until its final one
     ended: bool = False
+    #: the last pose's root, feet and joints as sent (a still character's next pose shares them)
+    sent: tuple[list[float], dict[str, list[float]], list[list[float]]] | None = None
 
     def footprint_list(self) -> list[Footprint]:
         return sorted(self.footprints.values(), key=lambda f: f.t_down)
@@ -165,13 +167,15 @@ class LiveStage:
 
     def _pose_message(self, performer: _Performer, t: float, provisional: bool) -> Message:
         pose = performer.character.pose(t)
-        performer.last_pose = pose
+        last, performer.last_pose = performer.last_pose, pose
+        if performer.sent is None or last is None or pose.joints is not last.joints:
+            # a still character's pose shares its arrays with the one before: so does the message
+            performer.sent = (_rounded(pose.root, POSITION_DECIMALS),
+                              {side: _rounded(p, POSITION_DECIMALS) for side, p in pose.feet.items()},
+                              _rounded(pose.joints, ROTATION_DECIMALS))
         body = wire.pose_body(
             t, performer.performance.index, performer.frame, pose.locomotion_type,
-            round(min(max(pose.confidence, 0.0), 1.0), 4), provisional,
-            _rounded(pose.root, POSITION_DECIMALS),
-            {side: _rounded(p, POSITION_DECIMALS) for side, p in pose.feet.items()},
-            _rounded(pose.joints, ROTATION_DECIMALS),
+            round(min(max(pose.confidence, 0.0), 1.0), 4), provisional, *performer.sent,
         )
         performer.frame += 1
         self.poses += 1

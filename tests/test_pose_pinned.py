@@ -156,3 +156,27 @@ if __name__ == "__main__":
         PINNED.parent.mkdir(exist_ok=True)
         PINNED.write_text(json.dumps(_record(Path(tmp))) + "\n")
     print(f"wrote {PINNED}")
+
+
+def test_a_character_standing_still_keeps_its_pose_without_solving_it_again() -> None:
+    """Both feet down, nothing fading: the pose is sent again (the same arrays) while the
+    gait phase and root drop stand still, and it is the pose a full computation gives."""
+    _, events, tail = CHARACTER_CASES["stand_after_two"]
+    kept, solved = LiveCharacter(FINGER), LiveCharacter(FINGER)
+    for character in (kept, solved):
+        for te, kind, touch, x, y in events:
+            if kind == "land":
+                character.land(touch, x, y, te, [Footprint(x, y, te, te, (touch,))])
+    t_lift = max(e[0] for e in events)
+    previous, shared = None, 0
+    for k in range(int((t_lift - 1.0) * RATE)):
+        t = 1.0 + k / RATE
+        solved._still = None  # every pose computed in full
+        a, b = kept.pose(t), solved.pose(t)
+        shared += previous is not None and a.joints is previous.joints
+        previous = a
+        assert np.abs(a.joints - b.joints).max() <= 1e-7
+        assert np.abs(a.root - b.root).max() <= 1e-6
+        assert all(np.abs(a.feet[s] - b.feet[s]).max() <= 1e-6 for s in a.feet)
+        assert a.t == b.t and a.planted == b.planted
+    assert shared > 50  # once the root drop and the gait phase have settled

@@ -33,6 +33,10 @@ class VectorOffset:
     def at(self, t: float) -> np.ndarray:
         return self._value * fade(t, self._start, self._duration)
 
+    def active(self, t: float) -> bool:
+        """Still fading at ``t``."""
+        return fade(t, self._start, self._duration) > 0.0
+
     def fold(self, t: float, jump: np.ndarray, duration: float) -> None:
         """Absorb ``jump`` (old target minus new target at ``t``)."""
         self._value = self.at(t) + np.asarray(jump, dtype=float)
@@ -53,8 +57,12 @@ class RotationOffset:
             return quat.identity(self._value.shape[:-1])
         return quat.slerp(quat.identity(self._value.shape[:-1]), self._value, np.full(self._value.shape[:-1], w))
 
+    def active(self, t: float) -> bool:
+        """Still fading at ``t``."""
+        return fade(t, self._start, self._duration) > 0.0
+
     def apply(self, t: float, rotations: np.ndarray) -> np.ndarray:
-        if fade(t, self._start, self._duration) == 0.0:
+        if not self.active(t):
             return rotations  # nothing left to fade (most poses): the identity would change nothing
         return quat.multiply(self.at(t), rotations)
 

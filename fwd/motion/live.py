@@ -57,6 +57,13 @@ MAX_DROP_FL = 0.25  # deeper than this the character does not crouch: the foot f
 # correction too large for one frame (a foot planted far from where it swung, a gait
 # change) is caught up at that speed instead of popping
 JOINT_SPEED_MARGIN = 1.3
+# A character standing still (both feet down, no fade under way, no joint catching up)
+# whose gait phase, root arc and root drop moved less than this since its last computed
+# pose keeps that pose: the fastest canonical clip turns a joint 0.53 rad a frame, so
+# STILL_FRAMES moves no quaternion component by 1e-7, and the others no point by 1e-6 mm.
+STILL_FRAMES = 2e-7
+STILL_ARC_MM = 1e-6
+STILL_DROP_M = 1e-9
 
 
 @dataclass(frozen=True)
@@ -143,6 +150,17 @@ class _Raw:
     foot_rotations: np.ndarray  # (2, 4) left and right ankle, relative to the character's facing
 
 
+@dataclass(frozen=True)
+class _Still:
+    """The last pose computed while standing still, and what it was computed from."""
+
+    frame: float  # gait clip frame
+    arc: float  # root arc length, mm
+    drop: float  # root drop it was solved with, m
+    need: float  # the drop the feet needed then (the same while nothing moves)
+    pose: LivePose
+
+
 @dataclass
 class _Path:
     """The root's path: dense points, their arc lengths, and the root's progress knots."""
@@ -177,6 +195,9 @@ class LiveCharacter:
         self._last_t = -math.inf
         self._drop = 0.0
         self._last_joints: list[pose1.Quat] | None = None  # the last pose's, for the speed limit
+        self._need = 0.0  # the drop the last solved pose needed
+        self._still: _Still | None = None
+        self._held = False
         self._legs = ClipGeometry.of(self._sampler().clip).legs
         offsets = skeleton.offsets * self.scale
         self._offsets = [tuple(o) for o in offsets.tolist()]
@@ -237,6 +258,9 @@ class LiveCharacter:
         if self.steps.should_stop(t):
             at = t
             self._revise(t, lambda: self._stop(at))
+        still = self._stillness(t)
+        if still is not None and self._keeps_still_pose(t, *still):
+            return self._still_pose(t)
         raw = self._raw(t)
         root = raw.root + self._root_offset.at(t)
         yaw = raw.yaw + float(self._yaw_offset.at(t)[0])
@@ -254,7 +278,40 @@ class LiveCharacter:
         joints, root, feet = self._solve(t, root, yaw, feet, body, foot_rotations)
         self._advance_phase(t)
         self._last_t = t
-        return LivePose(t, self.locomotion_type, self.confidence, root, feet, joints, raw.planted)
+        pose = LivePose(t, self.locomotion_type, self.confidence, root, feet, joints, raw.planted)
+        self._still = None if still is None or self._held else _Still(*still, self._drop, self._need, pose)
+        return pose
+
+    def _stillness(self, t: float) -> tuple[float, float] | None:
+        """(gait frame, root arc) at ``t`` when nothing but these can move the pose: both
+        feet down (or standing beside the first), no correction or type change fading."""
+        offsets = (self._root_offset, self._yaw_offset, *self._foot_offsets.values(), *self._foot_drops.values(),
+                   self._body_offset, self._foot_rotation_offset)
+        if any(offset.active(t) for offset in offsets):
+            return None
+        if not self.steps.all_down(t):
+            return None  # a foot in the air (or turning after lift-off)
+        return self._frame_at(t, self._sampler()), self._root_arc(t)
+
+    def _keeps_still_pose(self, t: float, frame: float, arc: float) -> bool:
+        still = self._still
+        if still is None or abs(frame - still.frame) > STILL_FRAMES or abs(arc - still.arc) > STILL_ARC_MM:
+            return False
+        # the drop as _reach_drop would have it, the feet needing what they needed then
+        dt = t - self._last_t if math.isfinite(self._last_t) else 0.0
+        drop = max(still.need, self._drop * math.exp(-dt / DROP_RELEASE_S))
+        if abs(drop - still.drop) > STILL_DROP_M:
+            return False
+        self._drop = drop
+        return True
+
+    def _still_pose(self, t: float) -> LivePose:
+        """The still pose again at ``t`` (its arrays shared: poses are read, never changed)."""
+        assert self._still is not None
+        kept = self._still.pose
+        self._advance_phase(t)
+        self._last_t = t
+        return LivePose(t, self.locomotion_type, self.confidence, kept.root, kept.feet, kept.joints, kept.planted)
 
     # -- internals ---------------------------------------------------------------------
     def _sampler(self) -> GaitSampler:
@@ -263,6 +320,7 @@ class LiveCharacter:
     def _revise(self, t: float, change: Any, landing: bool = False) -> None:
         """Apply ``change`` at ``t`` keeping every output where it was (offsets fade)."""
         at = max(float(t), self._last_t) if math.isfinite(self._last_t) else float(t)
+        self._still = None
         if not self.steps.plants:  # the character appears with its first footprint
             change()
             return
@@ -327,10 +385,12 @@ class LiveCharacter:
         steered = predicted + error * min(1.0, (t - self._phase_t) / PHASE_LOCK_S)
         self._phase, self._phase_t = max(steered, self._phase), t
 
+    def _frame_at(self, t: float, sampler: GaitSampler) -> float:
+        return self._phase_at(t) * sampler.cycle if sampler.cyclic else self._jump_frame(t, sampler)
+
     def _raw(self, t: float) -> _Raw:
         sampler = self._sampler()
-        frame = self._phase_at(t) * sampler.cycle if sampler.cyclic else self._jump_frame(t, sampler)
-        rotations, root_local = sampler.at(frame)
+        rotations, root_local = sampler.at(self._frame_at(t, sampler))
         joints = self.skeleton.joint_count
         body, clip_feet = rotations[:joints], rotations[joints:]
         mm_per_clip_m = self.finger_mm / sampler.leg
@@ -513,11 +573,13 @@ class LiveCharacter:
         fastest turn of where it was at the last pose."""
         previous = self._last_joints
         self._last_joints = rotations
+        self._held = False  # whether a joint is still catching up (then the pose cannot stand still)
         if previous is None or not math.isfinite(self._last_t):
             return
         step = JOINT_SPEED_MARGIN * self._sampler().max_joint_speed * (t - self._last_t)
         for j, (old, new) in enumerate(zip(previous, rotations)):
             rotations[j] = pose1.limit_turn(old, new, step)
+            self._held = self._held or rotations[j] is not new
 
     def _reach_drop(self, t: float, global_pos: list[tuple[float, float, float]],
                     targets: dict[str, tuple[float, float, float]]) -> float:
@@ -534,6 +596,7 @@ class LiveCharacter:
             need = max(need, (hip[1] - target[1]) - allowed)
         dt = t - self._last_t if math.isfinite(self._last_t) else 0.0
         need = min(need, MAX_DROP_FL * self.finger_mm / 1000.0)
+        self._need = need
         self._drop = max(need, self._drop * math.exp(-dt / DROP_RELEASE_S))
         return self._drop
 

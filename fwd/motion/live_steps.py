@@ -179,6 +179,10 @@ class StepModel:
             latest[plant.side] = plant
         return latest
 
+    def all_down(self, t: float) -> bool:
+        """Every foot that has landed is down at ``t`` (none in the air)."""
+        return all(p.t_up is None or t < p.t_up for p in self._latest_by_side().values())
+
     def period(self) -> float:
         """Seconds between landings: the median of the recent intervals (landings that
         came down together count as one)."""
