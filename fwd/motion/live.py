@@ -199,6 +199,8 @@ class LiveCharacter:
         self._still: _Still | None = None
         self._held = False
         self._legs = ClipGeometry.of(self._sampler().clip).legs
+        # what solving the legs reads: the joints from the root down to each ankle
+        self._leg_joints = frozenset(j for leg in self._legs.values() for j in _ancestors(skeleton.parents, leg.ankle))
         offsets = skeleton.offsets * self.scale
         self._offsets = [tuple(o) for o in offsets.tolist()]
         self._reach = {side: MAX_REACH * float(np.linalg.norm(offsets[leg.knee]) + np.linalg.norm(offsets[leg.ankle]))
@@ -548,20 +550,20 @@ class LiveCharacter:
         rotations[0] = pose1.qmul(facing, rotations[0])
         offsets = self._offsets
         root_world = tuple(_to_world(root).tolist())
-        global_rot, global_pos = pose1.forward(sk.parents, offsets, rotations, root_world)
+        global_rot, global_pos = pose1.forward(sk.parents, offsets, rotations, root_world, self._leg_joints)
         ankle_h = sampler.ankle_height * self.scale
         targets = {side: tuple((_to_world(feet[side]) + np.array([0.0, ankle_h, 0.0])).tolist()) for side in SIDES}
         drop = self._reach_drop(t, global_pos, targets)
         if drop > 0.0:
             root_world = (root_world[0], root_world[1] - drop, root_world[2])
-            global_pos = [(p[0], p[1] - drop, p[2]) for p in global_pos]
+            global_pos = [p if p is None else (p[0], p[1] - drop, p[2]) for p in global_pos]
         for i, side in enumerate(SIDES):
             leg = self._legs[side]
             foot = pose1.qmul(facing, tuple(foot_rotations[i].tolist()))
             pose1.solve_leg(rotations, sk.parents, leg.hip, leg.knee, leg.ankle, global_rot, global_pos,
                             targets[side], foot)
         self._limit_speed(t, rotations)
-        _, reached = pose1.forward(sk.parents, offsets, rotations, root_world)
+        _, reached = pose1.forward(sk.parents, offsets, rotations, root_world, self._leg_joints)
         out_feet = {}
         for side in SIDES:
             ankle = reached[self._legs[side].ankle]
@@ -599,6 +601,13 @@ class LiveCharacter:
         self._need = need
         self._drop = max(need, self._drop * math.exp(-dt / DROP_RELEASE_S))
         return self._drop
+
+
+def _ancestors(parents: Sequence[int], joint: int) -> list[int]:
+    chain = [joint]
+    while parents[chain[-1]] >= 0:
+        chain.append(parents[chain[-1]])
+    return chain
 
 
 def _end_direction(points: np.ndarray, cumulative: np.ndarray, start: bool) -> np.ndarray:

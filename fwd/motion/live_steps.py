@@ -13,7 +13,9 @@ Positions are table millimetres (x, y as contacts, z up); times are stream secon
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -79,6 +81,7 @@ class StepModel:
         self.stopped_at: float | None = None
         self._rest: dict[str, tuple[np.ndarray, float]] = {}
         self._period: tuple[tuple[float, ...], float] = ((), DEFAULT_PERIOD_S)  # (landing times, period)
+        self._memo: dict[str, tuple[tuple[Any, ...], np.ndarray]] = {}
 
     # -- events ------------------------------------------------------------------------
     def land(self, touch: int, x: float, y: float, t: float) -> Plant:
@@ -203,6 +206,22 @@ class StepModel:
 
     def heading(self) -> np.ndarray:
         """Unit direction of travel (table xy) from the recent plants."""
+        return self._remembered("heading", self._heading)
+
+    def stride(self) -> np.ndarray:
+        """Predicted displacement of a foot from one plant to its next (table mm)."""
+        return self._remembered("stride", self._stride)
+
+    def _remembered(self, name: str, compute: Callable[[], np.ndarray]) -> np.ndarray:
+        """``compute()`` again only once a landing (or a foot's side told anew) changed the
+        plants it reads: poses ask for it several times each, between landings."""
+        key = (len(self.plants), tuple(p.side for p in self.plants[-(RECENT + 2):]))
+        kept = self._memo.get(name)
+        if kept is None or kept[0] != key:
+            kept = self._memo[name] = (key, compute())
+        return kept[1].copy()
+
+    def _heading(self) -> np.ndarray:
         strides = self._strides()
         if len(strides):
             direction = strides.mean(axis=0)
@@ -228,8 +247,7 @@ class StepModel:
         out.sort(key=lambda item: item[0])
         return np.array([v for _, v in out]).reshape(-1, 2)
 
-    def stride(self) -> np.ndarray:
-        """Predicted displacement of a foot from one plant to its next (table mm)."""
+    def _stride(self) -> np.ndarray:
         strides = self._strides()
         if len(strides) >= 3:
             # on a curve the next stride turns on as the last ones did (one period further)

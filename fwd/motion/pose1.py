@@ -10,7 +10,7 @@ the tests check that both agree.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Container, Sequence
 
 from fwd.motion.ik import MAX_REACH
 
@@ -86,12 +86,16 @@ def between(a: Vec, b: Vec) -> Quat:
 
 
 def forward(parents: Sequence[int], offsets: Sequence[Vec], rotations: Sequence[Quat],
-            root: Vec) -> tuple[list[Quat], list[Vec]]:
-    """Global rotations and positions of every joint (the root translated to ``root``)."""
+            root: Vec, only: Container[int] | None = None) -> tuple[list[Quat], list[Vec]]:
+    """Global rotations and positions of every joint (the root translated to ``root``);
+    ``only``: of these joints alone (each with its parent; the others are None)."""
     rot: list[Quat] = []
     pos: list[Vec] = []
     for j, p in enumerate(parents):
-        if p < 0:
+        if only is not None and j not in only:
+            rot.append(None)  # type: ignore[arg-type]
+            pos.append(None)  # type: ignore[arg-type]
+        elif p < 0:
             rot.append(rotations[j])
             pos.append(root)
         else:

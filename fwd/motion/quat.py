@@ -79,12 +79,14 @@ def between(a: Array, b: Array) -> Array:
 
 def slerp(a: Array, b: Array, t: Array) -> Array:
     t = np.asarray(t, dtype=float)[..., None]
-    dot = np.sum(a * b, axis=-1, keepdims=True)
+    dot = (a * b).sum(axis=-1, keepdims=True)
     b = np.where(dot < 0.0, -b, b)
     dot = np.abs(dot)
     theta = np.arccos(np.clip(dot, -1.0, 1.0))
     sin = np.sin(theta)
     near = sin < 1e-6
+    if not near.any():  # the usual case, without the three selections (the live pose's hot path)
+        return normalize(np.sin((1.0 - t) * theta) / sin * a + np.sin(t * theta) / sin * b)
     safe = np.where(near, 1.0, sin)
     wa = np.where(near, 1.0 - t, np.sin((1.0 - t) * theta) / safe)
     wb = np.where(near, t, np.sin(t * theta) / safe)
