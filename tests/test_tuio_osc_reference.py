@@ -120,7 +120,9 @@ def refused_negative_blob(data: bytes) -> bool:
 
 def assert_same(data: bytes) -> None:
     expected, got = reference(data), ours(data)
-    if expected[0] == "ok" and got[0] == "error" and refused_negative_blob(data):
+    # what python-osc says after a blob of negative size (read as garbage), "ok" or an error
+    # further on, is not comparable with fwd's refusal of that blob
+    if got[0] == "error" and refused_negative_blob(data):
         return
     assert comparable(got) == comparable(expected), data
 
