@@ -467,7 +467,10 @@ class Daemon:
         slot.backlog.release()
         self.frames += 1
         if self.live is not None:  # the poses due before this frame, from what came before it
-            for kind, device, body in self.live.due(message.device, message.frame.t, before=True):
+            # (a live source's frames after a stall skip the stale poses, as between frames:
+            # working them off would hold up every frame behind them)
+            for kind, device, body in self.live.due(message.device, message.frame.t, before=True,
+                                                    catch_up=not slot.paced):
                 self._emit(kind, device, body)
         slot.last_frame_t = message.frame.t
         slot.last_frame_host = self.clock()

@@ -19,7 +19,8 @@ def identity(shape: tuple[int, ...] = ()) -> Array:
 
 
 def normalize(q: Array) -> Array:
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+    # np.linalg.norm's own arithmetic along one axis, without its argument handling
+    return q / np.sqrt((q * q).sum(axis=-1, keepdims=True))
 
 
 def conjugate(q: Array) -> Array:
@@ -82,7 +83,7 @@ def slerp(a: Array, b: Array, t: Array) -> Array:
     dot = (a * b).sum(axis=-1, keepdims=True)
     b = np.where(dot < 0.0, -b, b)
     dot = np.abs(dot)
-    theta = np.arccos(np.clip(dot, -1.0, 1.0))
+    theta = np.arccos(np.minimum(np.maximum(dot, -1.0), 1.0))  # np.clip, without its Python wrapper
     sin = np.sin(theta)
     near = sin < 1e-6
     if not near.any():  # the usual case, without the three selections (the live pose's hot path)
