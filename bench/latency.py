@@ -15,7 +15,7 @@ of three relays, each its own process:
 Relays take turns round by round, so a load change on the machine hits all of them alike.
 In a round the cursors land, move for the round's length and are lifted only after it, so
 the analysis of the performance they made runs between rounds; each round starts once its
-relay is idle again.
+relay has ended that performance (its idle gap) and is idle again.
 Latency is send -> subscriber receive (CLOCK_MONOTONIC is system-wide); the sender writes
 its frame number into the cursors' y, so every relay's output names the frame it carries.
 CPU is the relay process's own on-CPU time (all its threads, /proc schedstat) divided by
@@ -58,6 +58,9 @@ DEVICE_TOPIC = b"fwd.v1.device."
 READY_TIMEOUT_S = 120.0  # fwd starts in seconds, more on a loaded machine
 NO_POSES = Path(tempfile.gettempdir()) / "fwd-latency-no-poses.toml"
 DRAIN_S = 0.3  # after the last datagram, wait this long for late messages
+#: after the cursors lift, fwd ends their performances once its idle gap (0.8 s by default)
+#: has passed and analyses them: a round waits this long before it checks the relay is idle
+PERFORMANCE_END_S = 1.2
 
 
 # -- the datagrams -------------------------------------------------------------------------
@@ -171,6 +174,7 @@ class Relay:
     process: subprocess.Popen | None = None
     socket: zmq.Socket | None = None
     log: IO[bytes] | None = None  # the relay's stderr, shown if it fails
+    lifted_at: float = 0.0  # when its last round's cursors lifted (monotonic)
 
 
 def floor_frame(payload: bytes, frames: int) -> int | None:
@@ -246,6 +250,7 @@ def wait_ready(relay: Relay, sender: multiprocessing.connection.Connection) -> N
         sender.recv()
         if relay.socket.poll(300):
             drain(relay.socket)
+            relay.lifted_at = time.monotonic()
             return
     raise SystemExit(f"relay {relay.name}: no output within {READY_TIMEOUT_S:.0f} s")
 
@@ -298,6 +303,7 @@ def run_round(relay: Relay, sender: multiprocessing.connection.Connection, hz: f
     assert relay.socket is not None and relay.process is not None
     frames = int(hz * seconds)
     received: dict[int, float] = {}
+    time.sleep(max(0.0, relay.lifted_at + PERFORMANCE_END_S - time.monotonic()))
     settle(relay.process.pid)
     cpu0, wall0 = cpu_seconds(relay.process.pid), time.monotonic()
     sender.send((relay.port, hz, cursors, frames, False))
@@ -327,6 +333,7 @@ def run_round(relay: Relay, sender: multiprocessing.connection.Connection, hz: f
     into.latencies += [received[k] - sent[k] for k in received]
     sender.send((relay.port, hz, cursors, 0, True))  # every cursor up, after the measurement
     sender.recv()
+    relay.lifted_at = time.monotonic()
 
 
 def settle(pid: int, idle_cores: float = 0.05, window: float = 0.25, limit: float = 30.0) -> None:
