@@ -39,7 +39,7 @@ from fwd.motion.gaits import CYCLIC_TYPES, LOCOMOTION_TYPES, canonical_clip
 from fwd.motion.ik import MAX_REACH
 from fwd.motion.live_steps import SIDES, FootState, StepModel, left_of
 from fwd.motion.metrics import joint_speeds
-from fwd.motion.skeleton import Clip, Skeleton
+from fwd.motion.skeleton import Clip, Skeleton, find_legs
 
 ROOT_BLEND_S = 0.3  # path revisions fade out over this
 BODY_BLEND_S = 0.3  # gait type changes
@@ -198,7 +198,7 @@ class LiveCharacter:
         self._need = 0.0  # the drop the last solved pose needed
         self._still: _Still | None = None
         self._held = False
-        self._legs = ClipGeometry.of(self._sampler().clip).legs
+        self._legs = find_legs(skeleton)  # as ClipGeometry finds them, without its whole-clip kinematics
         # what solving the legs reads: the joints from the root down to each ankle
         self._leg_joints = frozenset(j for leg in self._legs.values() for j in _ancestors(skeleton.parents, leg.ankle))
         offsets = skeleton.offsets * self.scale
