@@ -20,7 +20,8 @@ from fwd import wire
 from fwd.analysis.provisional import Guess, provisional_type
 from fwd.analyzing import DEFAULT_FINGER_MM
 from fwd.model import Footprint, Performance
-from fwd.motion.live import LiveCharacter, LivePose
+from fwd.motion.gaits import LOCOMOTION_TYPES
+from fwd.motion.live import GaitSampler, LiveCharacter, LivePose
 from fwd.pipeline import Step
 
 Message = tuple[str, str, dict[str, Any]]  # (kind, device, body)
@@ -57,6 +58,13 @@ class LiveStage:
         self.model = model
         self._performers: dict[int, _Performer] = {}
         self.poses = 0
+
+    @staticmethod
+    def prepare() -> None:
+        """Make every gait type's clip data now (tens of ms each, once per process), so
+        the first performer of a type does not hold up the work loop's frames."""
+        for locomotion_type in LOCOMOTION_TYPES:
+            GaitSampler.of(locomotion_type)
 
     @property
     def period(self) -> float:

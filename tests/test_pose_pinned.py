@@ -175,7 +175,7 @@ def test_a_character_standing_still_keeps_its_pose_without_solving_it_again() ->
         a, b = kept.pose(t), solved.pose(t)
         shared += previous is not None and a.joints is previous.joints
         previous = a
-        assert np.abs(a.joints - b.joints).max() <= 1e-7
+        assert np.abs(a.joints - b.joints).max() <= CHARACTER_Q
         assert np.abs(a.root - b.root).max() <= 1e-6
         assert all(np.abs(a.feet[s] - b.feet[s]).max() <= 1e-6 for s in a.feet)
         assert a.t == b.t and a.planted == b.planted

@@ -60,8 +60,8 @@ JOINT_SPEED_MARGIN = 1.3
 # A character standing still (both feet down, no fade under way, no joint catching up)
 # whose gait phase, root arc and root drop moved less than this since its last computed
 # pose keeps that pose: the fastest canonical clip turns a joint 0.53 rad a frame, so
-# STILL_FRAMES moves no quaternion component by 1e-7, and the others no point by 1e-6 mm.
-STILL_FRAMES = 2e-7
+# STILL_FRAMES moves no quaternion component by 6e-7, and the others no point by 1e-6 mm.
+STILL_FRAMES = 2e-6
 STILL_ARC_MM = 1e-6
 STILL_DROP_M = 1e-9
 
@@ -198,6 +198,7 @@ class LiveCharacter:
         self._need = 0.0  # the drop the last solved pose needed
         self._still: _Still | None = None
         self._held = False
+        self._flat_feet: dict[int, tuple[tuple[str, int, float], np.ndarray]] = {}
         self._legs = find_legs(skeleton)  # as ClipGeometry finds them, without its whole-clip kinematics
         # what solving the legs reads: the joints from the root down to each ankle
         self._leg_joints = frozenset(j for leg in self._legs.values() for j in _ancestors(skeleton.parents, leg.ankle))
@@ -417,11 +418,20 @@ class LiveCharacter:
         plant = state.plant
         if plant is None:
             return clip_rotation
-        flat = quat.multiply(quat.yaw(np.array(plant.yaw - yaw)), sampler.stance_rotations[index])
+        flat = self._flat_foot(sampler, index, plant.yaw - yaw)
         if state.planted or plant.t_up is None:
             return flat
         w = min(max((t - plant.t_up) / FOOT_TURN_S, 0.0), 1.0, state.position[2] / (FOOT_TURN_HEIGHT_FL * self.finger_mm))
         return quat.slerp(flat, clip_rotation, np.array(w * w * (3.0 - 2.0 * w)))
+
+    def _flat_foot(self, sampler: GaitSampler, index: int, turn: float) -> np.ndarray:
+        """The clip's stance rotation of foot ``index`` turned by ``turn`` about the vertical
+        (the same for every pose while the foot is down and the root path holds)."""
+        key = (sampler.locomotion_type, index, turn)
+        kept = self._flat_feet.get(index)
+        if kept is None or kept[0] != key:
+            kept = self._flat_feet[index] = (key, quat.multiply(quat.yaw(np.array(turn)), sampler.stance_rotations[index]))
+        return kept[1]
 
     def _jump_frame(self, t: float, sampler: GaitSampler) -> float:
         """Jumps: the clip's crouch while the fingers are down before take-off, its flight

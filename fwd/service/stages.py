@@ -63,6 +63,7 @@ def live_stage(settings: Settings) -> LiveStage | None:
         return None
     from fwd.live import LiveStage
 
+    LiveStage.prepare()
     return LiveStage(settings.live.rate_hz, settings.profile.finger_mm, analysis_model(settings.analysis))
 
 
