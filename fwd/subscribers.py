@@ -76,15 +76,18 @@ class Subscribers:
         User-Id that ZeroMQ returned since the last call (all of an ended connection's come
         together). The largest fitting record first; what no record explains is an
         in-process peer's unsubscription, or a refused prefix past the bound."""
-        records = sorted({id(r): r for u, r in self._by_id.items() if u != IN_PROCESS}.values(),
-                         key=lambda r: len(r.held), reverse=True)
-        for record in records:
-            held = record.held
+        records = sorted(((r, frozenset(r.held)) for r in {id(r): r for u, r in self._by_id.items()
+                                                          if u != IN_PROCESS}.values()),
+                         key=lambda item: len(item[1]), reverse=True)
+        alike: dict[frozenset[bytes], list[Connection]] = {}
+        for record, held in records:
+            alike.setdefault(held, []).append(record)
+        for record, held in records:
             if not held or any(ended[prefix] <= 0 for prefix in held):
                 continue
             ended.subtract(held)
-            self._drop(record, twin=next((r for r in records if r is not record and r.held == held
-                                          and self._by_id.get(next(iter(r.ids))) is r), None))
+            alike[held].remove(record)
+            self._drop(record, twin=alike[held][0] if alike[held] else None)
         shared = self._by_id.get(IN_PROCESS)
         if shared is not None:
             for prefix, count in ended.items():
