@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from driver_contract import DriverContract
+from driver_contract import DriverContract, VirtualClock
 from fwd.cli._common import StopFlag
 from fwd.cli.record import record_fwdrec
 from fwd.drivers.evdev import codes as c
@@ -159,13 +159,83 @@ def _fake_driver(corpus: Path) -> EvdevDriver:
     return EvdevDriver(DeviceURI.parse("evdev:/dev/input/event9"), opener=lambda _: FakeInputDevice(path))
 
 
+class VirtualInputDevice(FakeInputDevice):
+    """The fake input device on a :class:`VirtualClock`: each batch of events is readable from
+    its first event's time on, and waiting for it moves the clock (no fd, no scheduling)."""
+
+    def __init__(self, path: Path, clock: VirtualClock, pause_after_first_s: float = 0.0) -> None:
+        super().__init__(path)
+        self.clock = clock
+        first = self._events[0]
+        for event in self._events[self._batch:]:  # shifted later: a read can wait in vain
+            t = event.sec + event.usec / 1e6 + pause_after_first_s
+            event.sec, event.usec = int(t), round((t % 1) * 1e6)
+        self._origin = first.sec + first.usec / 1e6
+
+    def wait(self, timeout: float | None) -> bool:
+        if not self._events:
+            return True  # readable: the read says the device is gone
+        head = self._events[0]
+        due = head.sec + head.usec / 1e6 - self._origin
+        if timeout is not None and due > self.clock() + timeout:
+            self.clock.sleep(timeout)
+            return False
+        self.clock.sleep(due - self.clock())
+        return True
+
+
+def _virtual_driver(corpus: Path, clock: VirtualClock, pause_after_first_s: float = 0.0,
+                    wait=lambda device, timeout: device.wait(timeout)) -> EvdevDriver:  # type: ignore[no-untyped-def]
+    path = corpus / EVEMU / "Atmel maXTouch Touchscreen.4-finger-drag-down.events"
+    return EvdevDriver(DeviceURI.parse("evdev:/dev/input/event9"), clock=clock, wait=wait,
+                       opener=lambda _: VirtualInputDevice(path, clock, pause_after_first_s))
+
+
 class TestEvdevContract(DriverContract):
+    virtual_time = True
+
     @pytest.fixture(autouse=True)
     def _corpus(self, corpus: Path) -> None:
         type(self).corpus_path = corpus
 
     def make_driver(self) -> EvdevDriver:
-        return _fake_driver(self.corpus_path)
+        return _virtual_driver(self.corpus_path, self.clock, pause_after_first_s=0.5)
+
+
+def test_an_evdev_driver_that_waits_past_its_timeout_fails_the_contract(corpus: Path) -> None:
+    def sluggish(device: VirtualInputDevice, timeout: float | None) -> bool:
+        return device.wait(None)  # waits for the next events whatever the timeout
+
+    class Contract(TestEvdevContract):
+        def make_driver(self) -> EvdevDriver:
+            return _virtual_driver(corpus, self.clock, pause_after_first_s=0.5, wait=sluggish)
+
+    honest, slow = TestEvdevContract(), Contract()
+    for contract in (honest, slow):
+        contract.clock = VirtualClock()
+        contract.corpus_path = corpus
+    honest.test_reads_wait_no_longer_than_their_timeout()
+    with pytest.raises(AssertionError):
+        slow.test_reads_wait_no_longer_than_their_timeout()
+
+
+def test_the_evdev_driver_waits_for_its_device_with_the_read_s_timeout(corpus: Path) -> None:
+    clock = VirtualClock()
+    asked: list[float | None] = []
+
+    def recording(device: VirtualInputDevice, timeout: float | None) -> bool:
+        asked.append(timeout)
+        return device.wait(timeout)
+
+    with _virtual_driver(corpus, clock, pause_after_first_s=0.5, wait=recording) as driver:
+        first = driver.read(0.0)
+        while driver.read(0.0) is not None:
+            pass  # what the first batch made
+        before = clock()
+        assert driver.read(0.2) is None and clock() - before == pytest.approx(0.2)
+        later = driver.read(1.0)
+    assert first is not None and later is not None and later.t > first.t + 0.5
+    assert asked and all(wait is not None and 0.0 <= wait <= 1.0 for wait in asked)
 
 
 def test_unplug_is_device_gone_and_recording_replays_identically(corpus: Path, tmp_path: Path) -> None:

@@ -6,11 +6,10 @@ from __future__ import annotations
 import socket
 import subprocess
 import sys
-import threading
 from collections.abc import Iterator
 
 import pytest
-from driver_contract import DriverContract
+from driver_contract import DriverContract, VirtualClock
 from test_tuio_wire import touches, tuio1_frame, tuio2_frame
 
 from fwd.drivers.base import Driver
@@ -151,39 +150,94 @@ def test_tcp_desynchronised_stream_is_counted_and_the_connection_lost(tcp_server
             tcp_server.accept()  # reconnecting is the service's (with backoff), not the driver's
 
 
-# -- the driver contract, fed by a loopback sender thread ------------------------------------
+# -- the driver contract, on packets that arrive on the contract's clock -----------------------
+class ScriptedTransport:
+    """A TUIO transport whose packets arrive at set times of a :class:`VirtualClock`: a receive
+    waits (moves the clock) until the next one is due, or for its whole timeout if that comes
+    first, as a socket would; nothing here depends on the machine's scheduling."""
+
+    def __init__(self, clock: VirtualClock, packets: list[tuple[float, bytes]]) -> None:
+        self.clock = clock
+        self._packets = sorted(packets, key=lambda item: item[0])
+        self.opened = self.closed = 0
+        self.kernel_drops = 0
+
+    @property
+    def address(self) -> tuple[str, int]:
+        return "127.0.0.1", 3333
+
+    def open(self) -> None:
+        self.opened += 1
+
+    def close(self) -> None:
+        self.closed += 1
+
+    def receive(self, timeout: float | None) -> bytes | None:
+        if not self._packets:
+            self.clock.sleep(timeout or 0.0)  # a silent sender: the whole timeout passes
+            return None
+        due = self._packets[0][0]
+        if timeout is not None and due > self.clock() + timeout:
+            self.clock.sleep(timeout)
+            return None
+        self.clock.sleep(due - self.clock())
+        return self._packets.pop(0)[1]
+
+
+def contract_walk() -> list[tuple[float, bytes]]:
+    """One cursor down at 0 s, then after half a second of silence a walk at 60 Hz with a second
+    finger down for four frames (the silence lets a read time out)."""
+    packets = [(0.0, tuio1_frame(0, {1: (0.3, 0.5)}, source="contract"))]
+    for i in range(1, 12):
+        cursors = {1: (0.3 + 0.01 * i, 0.5)}
+        if 4 <= i < 8:
+            cursors[2] = (0.35, 0.55)
+        packets.append((0.5 + i / 60, tuio1_frame(i, cursors, source="contract")))
+    return packets
+
+
 class TestTuioDriverContract(DriverContract):
     min_frames = 5
-
-    @pytest.fixture(autouse=True)
-    def _cleanup(self) -> Iterator[None]:
-        self._threads: list[threading.Thread] = []
-        self._sockets: list[socket.socket] = []
-        yield
-        for thread in self._threads:
-            thread.join(5.0)
-        for sock in self._sockets:
-            sock.close()
+    virtual_time = True
 
     def make_driver(self) -> Driver:
-        listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        listener.bind(("127.0.0.1", 0))
-        self._sockets.append(listener)
-        address = listener.getsockname()
-        uri = DeviceURI.parse(f"tuio:udp://127.0.0.1:{address[1]}?width_mm=300&height_mm=200")
-        thread = threading.Thread(target=self._send_walk, args=(address,), daemon=True)
-        thread.start()
-        self._threads.append(thread)
-        return TuioDriver(uri, sock=listener)
+        uri = DeviceURI.parse("tuio:udp://127.0.0.1:3333?width_mm=300&height_mm=200")
+        return TuioDriver(uri, clock=self.clock, transport=ScriptedTransport(self.clock, contract_walk()))
 
-    @staticmethod
-    def _send_walk(address: tuple[str, int]) -> None:
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sender:
-            for i in range(12):
-                cursors = {1: (0.3 + 0.01 * i, 0.5)}
-                if 4 <= i < 8:
-                    cursors[2] = (0.35, 0.55)
-                sender.sendto(tuio1_frame(i, cursors, source="contract"), address)
+
+class _SluggishTuio(TuioDriver):
+    """Waits for its sender as long as it likes to, whatever the read's timeout."""
+
+    def _receive(self, wait: float) -> None:
+        super()._receive(max(wait, 1.0))
+
+
+def test_a_tuio_driver_that_waits_past_its_timeout_fails_the_contract() -> None:
+    class Contract(TestTuioDriverContract):
+        def make_driver(self) -> Driver:
+            uri = DeviceURI.parse("tuio:udp://127.0.0.1:3333")
+            return _SluggishTuio(uri, clock=self.clock, transport=ScriptedTransport(self.clock, contract_walk()))
+
+    honest, sluggish = TestTuioDriverContract(), Contract()
+    for contract in (honest, sluggish):
+        contract.clock = VirtualClock()
+    honest.test_reads_wait_no_longer_than_their_timeout()
+    with pytest.raises(AssertionError):
+        sluggish.test_reads_wait_no_longer_than_their_timeout()
+
+
+def test_the_scripted_contract_walk_decodes_to_its_touches() -> None:
+    clock = VirtualClock()
+    driver = TuioDriver(DeviceURI.parse("tuio:?width_mm=300&height_mm=200"), clock=clock,
+                        transport=ScriptedTransport(clock, contract_walk()))
+    with driver:
+        frames = read_frames(driver, 20, timeout=2.0)
+    # the sender then falls silent: its finger is released once its release_timeout (1 s) has
+    # passed on the driver's clock, seen within a quarter of it (how often a read wakes up)
+    assert [len(f.contacts) for f in frames] == [1] * 4 + [2] * 4 + [1] * 4 + [0]
+    assert frames[0].t == 0.0 and frames[1].t == pytest.approx(0.5 + 1 / 60)
+    assert frames[-2].contacts[0].x == pytest.approx(0.41 * 300)
+    assert 1.0 <= frames[-1].t - frames[-2].t <= 1.25
 
 
 # -- recording and replay of raw datagrams ---------------------------------------------------

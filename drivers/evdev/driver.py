@@ -2,7 +2,8 @@
 
 The device object is injectable (anything with ``fd``, ``name``, ``info``, ``path``,
 ``absinfo(code)``/``capabilities(absinfo=True)`` and ``read()``, as python-evdev's
-``InputDevice``), so tests run without ``/dev/input``.
+``InputDevice``), and so is how the driver waits for its events (``select`` on its ``fd`` by
+default), so tests run without ``/dev/input`` and on an injected clock.
 """
 
 from __future__ import annotations
@@ -36,15 +37,23 @@ def _open_input_device(path: str) -> Any:
         raise DriverError(f"evdev:{path}: cannot open: {exc.strerror}") from None
 
 
+def wait_readable(device: Any, timeout: float | None) -> bool:
+    """True when ``device`` has events to read, False when ``timeout`` passed first."""
+    ready, _, _ = select.select([device.fd], [], [], timeout)
+    return bool(ready)
+
+
 class EvdevDriver(Driver):
     scheme = "evdev"
     releases_contacts = True  # the kernel reports every lift (tracking id -1)
     extra = "evdev"
 
     def __init__(
-        self, uri: DeviceURI, *, clock: Clock = time.monotonic, opener: Callable[[str], Any] = _open_input_device
+        self, uri: DeviceURI, *, clock: Clock = time.monotonic, opener: Callable[[str], Any] = _open_input_device,
+        wait: Callable[[Any, float | None], bool] = wait_readable,
     ) -> None:
         super().__init__(uri, clock=clock)
+        self._wait = wait
         if not uri.target:
             raise DriverError("evdev: needs a device node, e.g. evdev:/dev/input/event5")
         self.params = take_params(uri, PARAMS, {"width_mm": None, "height_mm": None})
@@ -90,8 +99,7 @@ class EvdevDriver(Driver):
         if self._queue:
             return self._queue.popleft()
         assert self._device is not None and self._decoder is not None
-        ready, _, _ = select.select([self._device.fd], [], [], timeout)
-        if not ready:
+        if not self._wait(self._device, timeout):
             return None
         try:
             events = list(self._device.read())

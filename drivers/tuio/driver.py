@@ -77,16 +77,19 @@ class TuioDriver(Driver):
     releases_contacts = True  # per sender: on alive messages, and after its release_timeout
 
     def __init__(
-        self, uri: DeviceURI, *, clock: Clock = time.monotonic, sock: socket.socket | None = None
+        self, uri: DeviceURI, *, clock: Clock = time.monotonic, sock: socket.socket | None = None,
+        transport: Transport | None = None,
     ) -> None:
+        """``sock``: an already bound (UDP) or connected (TCP) socket; ``transport``: where
+        packets come from instead of a socket (tests: packets on an injected clock)."""
         super().__init__(uri, clock=clock)
         self.transport_kind, host, port = parse_endpoint(uri)
         self.decoder_params = decoder_params(uri)
         self.decoder = TuioDecoder(**self.decoder_params, on_error=self._count_error)
         self.stats.discards = self.decoder.discards
-        self._transport: Transport = (
-            TcpTransport(host, port, sock) if self.transport_kind == "tcp" else UdpTransport(host, port, sock)
-        )
+        if transport is None:
+            transport = TcpTransport(host, port, sock) if self.transport_kind == "tcp" else UdpTransport(host, port, sock)
+        self._transport: Transport = transport
         self._pending: deque[Frame] = deque()
         # wake up often enough to release contacts of a silent sender on time
         self._poll = max(0.01, self.decoder_params["release_timeout"] / 4)
