@@ -32,7 +32,11 @@ class Gatekeeper:
 
     def __init__(self, context: zmq.Context) -> None:
         self.context = context
-        self._socket = context.socket(zmq.REP)  # the thread's alone once it runs
+        # its sockets come from a second handle on the same context: closing every socket of
+        # ``context`` (Context.destroy, from another thread) cannot pull them from under the
+        # thread; ending the context ends the thread's poll, and it closes them itself
+        self._zmq = zmq.Context.shadow(context.underlying)
+        self._socket = self._zmq.socket(zmq.REP)  # the thread's alone once it runs
         self._socket.setsockopt(zmq.LINGER, 0)
         try:
             self._socket.bind(ZAP_ENDPOINT)
@@ -41,7 +45,7 @@ class Gatekeeper:
             raise PublishError(f"cannot check handshakes: another ZAP handler holds {ZAP_ENDPOINT} "
                                "in this ZeroMQ context") from None
         self._control = f"inproc://fwd-zap-control-{id(self)}"
-        self._stop = context.socket(zmq.PAIR)
+        self._stop = self._zmq.socket(zmq.PAIR)  # the thread's too: told to stop through it
         self._stop.setsockopt(zmq.LINGER, 0)
         self._stop.bind(self._control)
         self._ids = itertools.count(1)
@@ -66,19 +70,18 @@ class Gatekeeper:
         self.users -= 1
 
     def _serve(self) -> None:
-        stop = self.context.socket(zmq.PAIR)
-        stop.connect(self._control)
         poller = zmq.Poller()
         poller.register(self._socket, zmq.POLLIN)
-        poller.register(stop, zmq.POLLIN)
+        poller.register(self._stop, zmq.POLLIN)
         try:
-            while stop not in dict(poller.poll()):
+            while self._stop not in dict(poller.poll()):
                 self._socket.send_multipart(self._answer(self._socket.recv_multipart()))
-        except zmq.ZMQError:  # the context is ending (terminated, or destroyed with its sockets)
+        except zmq.ZMQError:  # the context is ending
             pass
-        finally:
-            stop.close(0)
-            _unbind(self._socket, ZAP_ENDPOINT)  # at once, so a publisher made next can bind it again
+        finally:  # unbound first: at once free for a publisher made next
+            _unbind(self._stop, self._control)
+            self._stop.close(0)
+            _unbind(self._socket, ZAP_ENDPOINT)
             self._socket.close(0)
 
     def _answer(self, request: list[bytes]) -> list[bytes]:
@@ -100,14 +103,16 @@ class Gatekeeper:
         return self._thread.is_alive()
 
     def close(self) -> None:
-        """Stop the thread (it closes its socket) and wait for it."""
-        try:
-            self._stop.send(b"stop", zmq.NOBLOCK)
-        except zmq.ZMQError:  # its context already ended: so did the thread
-            pass
-        self._thread.join(5.0)
-        _unbind(self._stop, self._control)
-        self._stop.close(0)
+        """Stop the thread (it closes its sockets) and wait for it."""
+        if self._thread.is_alive():
+            try:
+                with self._zmq.socket(zmq.PAIR) as stop:
+                    stop.setsockopt(zmq.LINGER, 1000)  # the word is delivered before this closes
+                    stop.connect(self._control)
+                    stop.send(b"stop", zmq.NOBLOCK)
+            except zmq.ZMQError:  # the context already ended: so did the thread
+                pass
+            self._thread.join(5.0)
 
 
 def _unbind(socket: zmq.Socket, endpoint: str) -> None:
