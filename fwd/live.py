@@ -26,7 +26,9 @@ from fwd.pipeline import Step
 
 Message = tuple[str, str, dict[str, Any]]  # (kind, device, body)
 SWITCH_PROBABILITY = 0.5
-MAX_BACKLOG_FRAMES = 3  # further behind than this (a stalled loop): skip to now
+#: further behind than this (a stalled or starved loop): skip to now. A pose sent late is
+#: of no use to a player at the rate, and computing it holds up the frames behind it
+MAX_BACKLOG_FRAMES = 1
 POSITION_DECIMALS = 2  # mm
 ROTATION_DECIMALS = 5
 
