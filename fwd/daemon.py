@@ -241,8 +241,9 @@ class Daemon:
             self.publisher.pump()
         budget_end = self.clock() + STEP_BUDGET_S
         handled = self._release_parked(STEP_MESSAGES, budget_end) if self._parked else 0
+        late = False
         while message is not None:
-            self._handle(message)
+            self._handle(message, late=late)
             handled += 1
             if handled >= STEP_MESSAGES or self.clock() >= budget_end:
                 self.busy_steps += not self._inbox.empty()
@@ -250,7 +251,8 @@ class Daemon:
             try:
                 message = self._inbox.get_nowait()
             except queue.Empty:
-                message = None
+                message = self._waiting_inline(inline)
+                late = message is not None and message.frame is not None  # there already: the loop is behind
         self._tick_idle()
         self._live_poses()
         if self.publisher is not None:
@@ -271,6 +273,12 @@ class Daemon:
             return self._inbox.get_nowait()
         except queue.Empty:
             return None
+
+    def _waiting_inline(self, inline: tuple[str, DeviceSlot] | None) -> _DeviceMessage | None:
+        """A frame already waiting in the buffer of the device the loop reads itself."""
+        if inline is None or not inline[1].inline or self.stop_event.is_set():
+            return None
+        return self._read_inline(*inline, 0.0)
 
     def _read_inline(self, name: str, slot: DeviceSlot, timeout: float) -> _DeviceMessage | None:
         """One read of the device the loop reads itself; what the reader thread would queue."""
@@ -440,7 +448,8 @@ class Daemon:
         self.left_unread += 1
         return True
 
-    def _handle(self, message: _DeviceMessage, *, unparked: bool = False) -> None:
+    def _handle(self, message: _DeviceMessage, *, unparked: bool = False, late: bool = False) -> None:
+        """``late``: a frame that was waiting in its device's buffer (the loop is behind)."""
         if message is _ANALYSED:
             if self._unpublished:
                 self._publish_analysed()
@@ -466,7 +475,11 @@ class Daemon:
             return
         slot.backlog.release()
         self.frames += 1
-        if self.live is not None:  # the poses due before this frame, from what came before it
+        if self.live is not None and late and slot.paced:
+            # behind a live source: its frames first, the poses skipped until it is caught up
+            # (the frame numbers show the gap), or they would hold it behind for good
+            self.live.skip(message.device, message.frame.t)
+        elif self.live is not None:  # the poses due before this frame, from what came before it
             # (a live source's frames after a stall skip the stale poses, as between frames:
             # working them off would hold up every frame behind them)
             for kind, device, body in self.live.due(message.device, message.frame.t, before=True,

@@ -150,6 +150,13 @@ class LiveStage:
                 out.append(self._pose_message(performer, t, True))
         return out
 
+    def skip(self, slot: str, stream_now: float) -> None:
+        """Send none of the poses of slot ``slot`` due before ``stream_now`` (a loop behind
+        its source); the next pose sent is the one due then, its frame number past the gap."""
+        for performer in self._of_slot(slot):
+            due = int(math.ceil((stream_now - performer.t0) / self.period - 1e-9))
+            performer.frame = max(performer.frame, due)
+
     def finish(self, perf: Performance) -> list[Message]:
         """The performance ended: its final pose, of the final type (not provisional)."""
         performer = self._performers.pop(perf.index, None)

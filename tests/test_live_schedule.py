@@ -57,3 +57,18 @@ def test_a_live_source_after_a_stall_gets_the_poses_due_now_not_the_stale_ones()
     gap = next(i for i, t in enumerate(times) if t > STALL[0] + 0.5 / RATE)
     assert frames[gap] - frames[gap - 1] > 60  # the skipped frame numbers show the gap
     assert times[-1] >= 2.4
+
+
+def test_poses_skipped_while_the_loop_is_behind_resume_past_the_gap() -> None:
+    from fwd.pipeline import Pipeline
+
+    stage, pipeline = LiveStage(RATE), Pipeline()
+    for k in range(30):  # two fingers down for half a second
+        t = k / RATE
+        frame = Frame(t, "held", (Contact(1, t, 100.0, 300.0), Contact(2, t, 130.0, 300.0)))
+        stage.observe("slot", {}, pipeline.feed(frame))
+    assert [body["frame"] for _, _, body in stage.due("slot", 0.5)] == list(range(31))
+    stage.skip("slot", 1.5)  # frames were waiting from 0.5 s to 1.5 s: none of their poses
+    assert stage.due("slot", 1.5 - 0.5 / RATE) == []
+    (kind, _, body), = stage.due("slot", 1.5)
+    assert kind == "pose" and body["frame"] == 90 and body["t"] == 1.5
