@@ -29,6 +29,8 @@ from functools import lru_cache
 import numpy as np
 from scipy.linalg.lapack import dpbtrf, dpbtrs
 
+from fwd.analysis.spline import as_complex, as_xy
+
 # h/g (s²) for an adult pelvis (h ≈ 0.85 m).
 PELVIS_TIME_S2 = 0.085
 # Median contact time over median interval between landings: a run has flight phases.
@@ -57,16 +59,6 @@ class BodyModel:
     def centre(self) -> BodyModel:
         """The clean centre path: lean kept, no sway toward the feet, no end continuation."""
         return replace(self, sway=0.0, end_steps=0.0)
-
-
-def as_complex(points: np.ndarray) -> np.ndarray:
-    """(n, 2) float points as n complex numbers x + iy (a view when the rows are contiguous)."""
-    return np.ascontiguousarray(points, dtype=float).view(complex).reshape(-1)
-
-
-def as_xy(points: np.ndarray) -> np.ndarray:
-    """n complex points as an (n, 2) float array (a view)."""
-    return np.ascontiguousarray(points).view(float).reshape(-1, 2)
 
 
 @dataclass(frozen=True, eq=False)
@@ -292,7 +284,7 @@ def lean_offsets(speed: np.ndarray, curvature: np.ndarray, time_s2: float) -> np
     """Signed move along the left normal toward each turn's centre: (h/g)·v²·κ, capped."""
     offset = time_s2 * speed**2 * curvature
     limit = MAX_LEAN_OF_RADIUS / np.maximum(np.abs(curvature), 1e-12)
-    return np.clip(offset, -limit, limit)
+    return np.maximum(np.minimum(offset, limit), -limit)  # np.clip's wrapper costs more
 
 
 def continued_end(points: list[complex], at_start: bool, end: complex, end_steps: float) -> complex | None:

@@ -52,8 +52,6 @@ from fwd.analysis.body import (
     BodyModel,
     CentreFit,
     Polyline,
-    as_complex,
-    as_xy,
     continued_end,
     duty_factor,
     fit_centre,
@@ -65,7 +63,10 @@ from fwd.analysis.body import (
 from fwd.analysis.cpa import SignRule, project_footprints
 from fwd.analysis.nearest import nearest_parameters, unit_normals
 from fwd.analysis.spline import (
+    COINCIDENT_MM,
     NaturalSpline,
+    as_complex,
+    as_xy,
     collapse_coincident,
     fit_distinct_spline,
     fit_natural_spline,
@@ -168,9 +169,10 @@ class _Steps:
 
     def distinct(self) -> tuple[_Steps, np.ndarray]:
         """Consecutive footprints on one spot as one plant; and each footprint's plant."""
+        z = as_complex(self.positions)
+        if (np.abs(z[1:] - z[:-1]) > COINCIDENT_MM).all():  # the usual case, checked cheaply
+            return self, np.arange(len(z))
         distinct, owner = collapse_coincident(self.positions)
-        if len(distinct) == len(self.positions):
-            return self, owner
         first = np.flatnonzero(np.concatenate(([True], np.diff(owner) > 0)))
         fixed = np.zeros(len(distinct), dtype=bool)
         np.logical_or.at(fixed, owner, self.fixed)
@@ -449,18 +451,21 @@ def _joined_estimate(points: np.ndarray, length: float, knot_arcs: list[np.ndarr
 
 
 def _split_at_corners(line: Polyline, fixed: np.ndarray) -> list[slice]:
-    """The stretches between corners; neighbouring stretches share the corner.
+    """The stretches between corners of distinct points; neighbouring stretches share the corner.
 
     A corner is a reversal, or a pivot: a double stance (fixed point) where the walk turns by
-    more than PIVOT_DEG. The path is only C0 there, as the walker's heading jumps.
+    more than PIVOT_DEG, or either footprint of a hairpin: a reversal made in two steps,
+    where the step after them heads back within 180 - HAIRPIN_DEG degrees of the step
+    before them. The path is only C0 there, as the walker's heading jumps.
     """
     count = len(line.points)
     corners = np.zeros(count, dtype=bool)
-    if count >= 3:
-        turn_cosine = _step_cosines(line, 1)
+    unit = line.chords / line.lengths
+    if count >= 3:  # a step turns by more than an angle when its cosine with the last is below the angle's
+        turn_cosine = (unit[:-1].conjugate() * unit[1:]).real
         corners[1:-1] = (turn_cosine < _COS_REVERSAL) | (fixed[1:-1] & (turn_cosine < _COS_PIVOT))
     if count >= 4:
-        hairpin = _step_cosines(line, 2) < _COS_HAIRPIN
+        hairpin = (unit[:-2].conjugate() * unit[2:]).real < _COS_HAIRPIN
         corners[1:-2] |= hairpin
         corners[2:-1] |= hairpin
     if not corners.any():
@@ -469,23 +474,9 @@ def _split_at_corners(line: Polyline, fixed: np.ndarray) -> list[slice]:
     return [slice(a, b + 1) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
 
 
-# The cosines of the turn angles above (a step turns by more than the angle when its
-# cosine with the step before is below the angle's).
 _COS_REVERSAL = math.cos(math.radians(REVERSAL_DEG))
 _COS_PIVOT = math.cos(math.radians(PIVOT_DEG))
 _COS_HAIRPIN = math.cos(math.radians(HAIRPIN_DEG))
-
-
-def _step_cosines(line: Polyline, lag: int) -> np.ndarray:
-    """Cosine between each step and the step ``lag`` after it (1 where either has no length).
-
-    A hairpin (lag 2) is a reversal made in two steps: the step after its two footprints
-    heads back within 180 - HAIRPIN_DEG degrees of the step before them.
-    """
-    before, after = line.chords[:-lag], line.chords[lag:]
-    dot = (before.conjugate() * after).real
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.nan_to_num(dot / (line.lengths[:-lag] * line.lengths[lag:]), nan=1.0)
 
 
 def _iterate_cpa(positions: np.ndarray, fixed: np.ndarray, literal: bool, max_iterations: int) -> _PieceResult:
@@ -530,7 +521,7 @@ def _sample_pieces(pieces: list[np.ndarray]) -> tuple[np.ndarray, list[np.ndarra
             last = points[-1]
     joined = chunks[0] if len(chunks) == 1 else np.concatenate(chunks)
     cumulative = polyline_arc_lengths(joined)
-    return joined, [cumulative[np.clip(rows, 0, len(joined) - 1)] for rows in knot_rows], float(cumulative[-1])
+    return joined, [np.take(cumulative, rows, mode="clip") for rows in knot_rows], float(cumulative[-1])
 
 
 def _same_point(a: np.ndarray, b: np.ndarray) -> bool:
