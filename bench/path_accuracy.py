@@ -162,16 +162,17 @@ def _describe(values: dict[str, float]) -> str:
 
 
 def print_timing() -> None:
-    """CPU time per call (median) on the speed bench's curving walk; noisy on a shared machine."""
+    """CPU time per call on the speed bench's curving walk: the median, and the best (the
+    undisturbed cost; a shared machine only ever adds to it)."""
     timed = ("default", "body_centre", "cpa_lean", "cpa_paper")
-    print(f"\n{'time per call, CPU ms (median)':36} " + " ".join(f"{n:>8} fp" for n in TIMED_SIZES))
+    print(f"\n{'time per call, CPU ms (median / best)':36} " + " ".join(f"{n:>15} fp" for n in TIMED_SIZES))
     for method in timed:
         cells = []
         for count in TIMED_SIZES:
             footprints = curving_walk(count)
             per_call_seconds(footprints, method, 5)  # warm-up
-            cpu, _, _ = per_call_seconds(footprints, method, 200 if count <= 20 else 50)
-            cells.append(f"{cpu * 1e3:11.3f}")
+            times = per_call_seconds(footprints, method, 200 if count <= 20 else 50)
+            cells.append(f"{times.median_cpu * 1e3:10.3f} / {times.best_cpu * 1e3:5.3f}")
         print(f"{method:36} " + " ".join(cells))
 
 

@@ -1,13 +1,18 @@
 """Time of the default path estimator for 5 to 200 footprints (a curving alternating walk),
 with the previous default (cpa_lean) and the paper's literal method timed in the same run.
 
-Run: python bench/path_speed.py   (CPU and best wall time per call, and per footprint)
+Run: python bench/path_speed.py   (CPU and wall time per call, and per footprint)
+
+Each size is timed over many single calls. The best (minimum) CPU and wall times are the
+undisturbed cost of a call, and the figures to compare on a shared machine: other jobs only
+ever add to a call's time. The median CPU time is what a call typically cost in this run.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -34,11 +39,21 @@ def curving_walk(count: int, seed: int = 1) -> list[Footprint]:
     return footprints
 
 
-def per_call_seconds(footprints: list[Footprint], method: str, calls: int) -> tuple[float, float, int]:
-    """Median CPU time and best wall time of single calls.
+@dataclass(frozen=True)
+class CallTimes:
+    """Seconds per single call over a run of calls."""
+
+    median_cpu: float
+    best_cpu: float
+    best_wall: float
+    iterations: int
+
+
+def per_call_seconds(footprints: list[Footprint], method: str, calls: int) -> CallTimes:
+    """Median and best CPU time, and best wall time, of single calls.
 
     CPU time (time.process_time) leaves out the time the process waits for a core, so it
-    stays meaningful on a busy machine; the best wall time is the undisturbed case.
+    stays meaningful on a busy machine; the best of each is the undisturbed case.
     """
     cpu, wall = [], []
     iterations = 0
@@ -48,21 +63,25 @@ def per_call_seconds(footprints: list[Footprint], method: str, calls: int) -> tu
         cpu.append(time.process_time() - c0)
         wall.append(time.perf_counter() - w0)
         iterations = estimate.iterations
-    return float(np.median(cpu)), float(np.min(wall)), iterations
+    return CallTimes(float(np.median(cpu)), float(np.min(cpu)), float(np.min(wall)), iterations)
 
 
 def main() -> int:
-    print(f"{'footprints':>10} {'default cpu ms':>15} {'best wall ms':>13} {'iters':>6} "
-          f"{'cpa_lean cpu ms':>16} {'cpa_paper cpu ms':>17} {'us/footprint':>13}")
+    print(f"{'footprints':>10} {'default cpu ms':>15} {'best cpu ms':>12} {'best wall ms':>13} {'iters':>6} "
+          f"{'cpa_lean cpu ms':>16} {'cpa_lean best':>14} {'cpa_paper cpu ms':>17} {'us/footprint':>13}")
     for count in SIZES:
         footprints = curving_walk(count)
         calls = 300 if count <= 50 else 60
         per_call_seconds(footprints, "default", 5)  # warm-up
-        cpu, wall, iterations = per_call_seconds(footprints, "default", calls)
-        previous, _, _ = per_call_seconds(footprints, "cpa_lean", calls)
-        paper, _, _ = per_call_seconds(footprints, "cpa_paper", max(calls // 10, 5))
-        print(f"{count:10d} {cpu * 1e3:15.3f} {wall * 1e3:13.3f} {iterations:6d} {previous * 1e3:16.3f} "
-              f"{paper * 1e3:17.3f} {cpu * 1e6 / count:13.1f}")
+        default = per_call_seconds(footprints, "default", calls)
+        previous = per_call_seconds(footprints, "cpa_lean", calls)
+        paper = per_call_seconds(footprints, "cpa_paper", max(calls // 10, 5))
+        print(f"{count:10d} {default.median_cpu * 1e3:15.3f} {default.best_cpu * 1e3:12.3f} "
+              f"{default.best_wall * 1e3:13.3f} {default.iterations:6d} {previous.median_cpu * 1e3:16.3f} "
+              f"{previous.best_cpu * 1e3:14.3f} {paper.median_cpu * 1e3:17.3f} "
+              f"{default.median_cpu * 1e6 / count:13.1f}")
+    print("ms per call; 'best': the minimum over the calls (the undisturbed cost), 'cpu ms': the median "
+          "CPU time (us/footprint from it)")
     return 0
 
 
