@@ -7,7 +7,7 @@ daemon's hook (path, features, classification, motion editing): the worst case, 
 always under way. Each contact message's lateness is its host time above the earliest
 (message host time minus its stream time, less the smallest such offset of the round).
 Rows: no analysis; analysis beside the loop at switch intervals of 5 ms (Python's default),
-1 ms and 0.5 ms; and "on the loop", the stall one analysis caused when it ran on the loop
+1 ms (what the daemon sets while it analyses) and 0.5 ms; and "on the loop", the stall one analysis caused when it ran on the loop
 (its wall time, measured in the same rounds). Variants take turns round by round, so a load
 change on the machine hits them alike.
 
@@ -56,7 +56,7 @@ def sample_performance() -> Performance:
 def analyse_back_to_back(sample: Performance, stop: threading.Event, row: Row) -> None:
     """The daemon's own analysis thread, fed a new performance whenever it is done."""
     done = threading.Event()
-    thread = AnalysisThread(make_analyzer(animate=True), 1, done.set)
+    thread = AnalysisThread(make_analyzer(animate=True), 1, done.set, switch_interval=None)  # the round's own
     while not stop.is_set():
         done.clear()
         start = time.monotonic()

@@ -15,12 +15,19 @@ from __future__ import annotations
 
 import dataclasses
 import queue
+import sys
 import threading
 from collections.abc import Callable
 
 from fwd.model import Analysis, Performance
 
 PerformanceHook = Callable[[Performance], None]
+#: the interpreter's thread switch interval while analyses run beside the loop. Python's 5 ms
+#: default lets a thread that wants the GIL (the loop, woken by a frame) wait up to that long
+#: for a busy analysis to hand it over; at 1 ms the loop's contact messages came 0.6-0.7x as late
+#: at the median and 0.3-0.5x at p99, with no fewer analyses done (bench/analysis_thread.py,
+#: two runs on a loaded 2-core machine; 0.5 ms gained nothing more)
+SWITCH_INTERVAL_S = 0.001
 
 
 @dataclasses.dataclass(eq=False)
@@ -44,15 +51,18 @@ class AnalysisThread:
 
     ``on_done`` is called on the thread after each job (the daemon wakes its loop with it).
     The thread starts with the first job and is a daemon thread: an analysis that never returns
-    cannot keep the process alive past a shutdown that stopped waiting for it.
+    cannot keep the process alive past a shutdown that stopped waiting for it. Starting it
+    lowers the process's switch interval to ``switch_interval`` (None: leaves it).
     """
 
-    def __init__(self, hook: PerformanceHook, capacity: int, on_done: Callable[[], None] | None = None) -> None:
+    def __init__(self, hook: PerformanceHook, capacity: int, on_done: Callable[[], None] | None = None,
+                 switch_interval: float | None = SWITCH_INTERVAL_S) -> None:
         if capacity < 1:
             raise ValueError(f"an analysis thread needs room for at least one job, not {capacity}")
         self.hook = hook
         self.capacity = capacity
         self.on_done = on_done
+        self.switch_interval = switch_interval
         self._jobs: queue.SimpleQueue[AnalysisJob | None] = queue.SimpleQueue()
         self._lock = threading.Lock()
         self._open = 0  # jobs submitted and not done
@@ -78,6 +88,8 @@ class AnalysisThread:
         )
         job = AnalysisJob(performance, work)
         if self._thread is None:
+            if self.switch_interval is not None and self.switch_interval < sys.getswitchinterval():
+                sys.setswitchinterval(self.switch_interval)
             self._thread = threading.Thread(target=self._run, daemon=True, name="fwd-analysis")
             self._thread.start()
         self._jobs.put(job)

@@ -301,3 +301,35 @@ def test_fwd_run_prints_why_an_end_has_no_analysis() -> None:
     body = {"footprints": [{}, {}], "ended_by": "idle", "unanalysed": "overload"}
     assert performance_outcome(body) == "end (2 footprints) unanalysed=overload"
     assert performance_outcome({**body, "unanalysed": "failed", "type": "walk"}) == "end (2 footprints) type=walk unanalysed=failed"
+
+
+def test_the_analysis_thread_keeps_its_bound_fills_a_copy_and_lowers_the_switch_interval() -> None:
+    import sys
+
+    from fwd.analysis_thread import SWITCH_INTERVAL_S, AnalysisThread
+
+    previous = sys.getswitchinterval()
+    blocking = Blocking({0})
+    thread = AnalysisThread(blocking, 1)
+    try:
+        sys.setswitchinterval(0.005)
+        perf = Performance(0, "sim", 0.0, 1.0)
+        job = thread.submit(perf)
+        assert job is not None and sys.getswitchinterval() == pytest.approx(SWITCH_INTERVAL_S)
+        assert thread.submit(Performance(1, "sim", 0.0, 1.0)) is None  # the bound: one under way
+        waiting = thread.submit(Performance(2, "sim", 0.0, 1.0), beyond_capacity=True)
+        assert waiting is not None and thread.open == 2
+        blocking.release.set()
+        assert job.done.wait(WAIT) and waiting.done.wait(WAIT)
+        assert perf.analysis.type is None  # the hook filled the copy; the loop takes it when done
+        job.apply()
+        assert (perf.analysis.type, perf.finger_mm, thread.open) == ("walk", 70.0, 0)
+        sys.setswitchinterval(0.005)
+        untouched = AnalysisThread(analysed, 1, switch_interval=None)
+        assert untouched.submit(Performance(3, "sim", 0.0, 1.0)) is not None
+        assert sys.getswitchinterval() == pytest.approx(0.005)
+        untouched.close()
+    finally:
+        blocking.release.set()
+        thread.close()
+        sys.setswitchinterval(previous)
