@@ -480,3 +480,82 @@ def test_publishers_made_one_after_another_in_one_context_each_check_handshakes(
         assert second.stats()["subscribers"] == 1
         sub.close(0)
         second.close()
+
+
+def _device_body(t: float) -> dict:
+    return {"t": t, "state": "open", "info": {"name": "table"}, "stats": {}}
+
+
+def test_refused_subscriptions_past_the_budget_rebuild_the_socket_and_subscribers_come_back(
+        zmq_context: zmq.Context) -> None:
+    context = zmq_context
+    publisher = Publisher("tcp://127.0.0.1:*", context=context, refused_budget=1000)
+    endpoint = publisher.bound_endpoint
+    publisher.publish("device", "table", _device_body(1.0))
+    honest = subscriber(context, endpoint)
+    await_subscription(publisher)
+    assert [(k, b["seq"]) for k, b in drain(honest, 5000)] == [("device", 1)]  # its snapshot
+    # a hostile connection that never comes back, sending foreign 99-byte prefixes (100 bytes
+    # held each): the 11th passes the budget, and what it sent after dies with the old socket
+    hostile = context.socket(zmq.XSUB)
+    hostile.setsockopt(zmq.LINGER, 0)
+    hostile.setsockopt(zmq.RECONNECT_IVL, -1)
+    hostile.connect(endpoint)
+    for n in range(40):
+        hostile.send(b"\x01junk%095d" % n)
+    _pump_until(publisher, lambda: publisher.rebuilds >= 1)
+    assert publisher.rebuilds == 1 and publisher.refused == {"foreign": 11}
+    assert publisher.bound_endpoint == endpoint and publisher.stats()["subscribers"] == 0
+    # the honest subscriber reconnects to the same port by itself and is a late joiner again
+    # (its subscription is sent again when its own thread next uses the socket, as recv does)
+    _pump_until(publisher, lambda: honest.poll(0) >= 0 and publisher.subscriptions >= 2)
+    assert publisher.subscriptions == 2 and publisher.stats()["subscribers"] == 1
+    snapshots: list[dict] = []
+    assert [(k, b["seq"]) for k, b in drain(honest, 5000, snapshots)] == [("device", 1)]
+    publisher.publish("device", "table", _device_body(2.0))  # seq goes on across the rebuild
+    publisher.heartbeat(1)
+    got = drain(honest, 5000)
+    assert [(k, b["seq"]) for k, b in got] == [("device", 2), ("hb", 1)]
+    assert got[1][1]["publisher"]["rebuilds"] == 1 and got[1][1]["publisher"]["refused"] == {"foreign": 11}
+    _pump_until(publisher, lambda: False, seconds=0.3)  # the hostile one stays gone
+    assert publisher.rebuilds == 1
+    hostile.close(0)
+    honest.close(0)
+    publisher.close()
+
+
+def test_a_repeated_refused_prefix_and_in_process_refusals_cost_no_budget(zmq_context: zmq.Context) -> None:
+    context = zmq_context
+    publisher = Publisher("tcp://127.0.0.1:*", context=context, refused_budget=1000)
+    hostile = _hostile(context, publisher.bound_endpoint, [b"junk%095d" % 1] * 30)  # stored once by ZeroMQ
+    _pump_until(publisher, lambda: sum(publisher.refused.values()) >= 30)
+    assert publisher.refused == {"foreign": 30} and publisher.rebuilds == 0
+    inner = Publisher("inproc://fwd-budget-test", context=context, refused_budget=1000)
+    peer = _hostile(context, "inproc://fwd-budget-test", [b"junk%095d" % n for n in range(30)])
+    _pump_until(inner, lambda: sum(inner.refused.values()) >= 30)
+    assert inner.refused == {"foreign": 30} and inner.rebuilds == 0  # the daemon's own code, not a peer
+    for sock in (hostile, peer):
+        sock.close(0)
+    inner.close()
+    publisher.close()
+
+
+def test_an_ipc_publisher_binds_its_rebuilt_socket_on_the_same_path(zmq_context: zmq.Context, tmp_path: Path) -> None:
+    context = zmq_context
+    publisher = Publisher(f"ipc://{tmp_path}/fwd.sock", context=context, refused_budget=100)
+    honest = subscriber(context, publisher.bound_endpoint)
+    await_subscription(publisher)
+    hostile = context.socket(zmq.XSUB)
+    hostile.setsockopt(zmq.LINGER, 0)
+    hostile.setsockopt(zmq.RECONNECT_IVL, -1)
+    hostile.connect(publisher.bound_endpoint)
+    for n in range(5):
+        hostile.send(b"\x01junk%095d" % n)
+    _pump_until(publisher, lambda: publisher.rebuilds >= 1)
+    _pump_until(publisher, lambda: honest.poll(0) >= 0 and publisher.subscriptions >= 2)
+    assert publisher.rebuilds == 1 and publisher.subscriptions == 2
+    publisher.heartbeat(0)
+    assert [k for k, _ in drain(honest, 5000)] == ["hb"]
+    hostile.close(0)
+    honest.close(0)
+    publisher.close()
