@@ -26,7 +26,8 @@ handshake (:mod:`fwd.zap`), which comes with each of its subscriptions
 (:mod:`fwd.subscribers` keeps the counts). ZeroMQ keeps every subscription it receives,
 refused ones too, until its connection ends: past ``REFUSED_BUDGET`` bytes of refused prefixes
 the publisher rebuilds its socket on the same endpoint (:meth:`Publisher._rebuild`), which
-frees them. Peers that speak no ZMTP 3 (raw TCP junk would otherwise count as an old peer
+frees them (ZeroMQ takes a fast sender's in before they are counted: this bounds how long
+they are held, not how many one flood brings in). Peers that speak no ZMTP 3 (raw TCP junk would otherwise count as an old peer
 subscribed to everything) are refused at the handshake: with a ZAP domain set, ZeroMQ accepts
 ZMTP 3 peers only.
 """
