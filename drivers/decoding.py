@@ -11,6 +11,10 @@ from typing import Protocol
 
 from fwd.model import Frame
 
+#: contacts a decoder keeps per frame and device; more is a broken or hostile sender (the
+#: rest are counted as ``too_many_contacts``)
+MAX_CONTACTS = 32
+
 
 class RawDecoder(Protocol):
     def feed(self, t: float, data: bytes) -> list[Frame]:
@@ -23,4 +27,9 @@ class RawDecoder(Protocol):
 
     def tick(self, t: float) -> list[Frame]:
         """Time ``t`` has passed with no data: return frames for contacts released by timeout."""
+        ...
+
+    def discards(self) -> dict[str, int]:
+        """What was thrown away that was not malformed (malformed records raise), by
+        reason; only the reasons that happened. The driver's stats publish it."""
         ...

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections import deque
+from collections import Counter, deque
 from collections.abc import Callable, Iterator
 from dataclasses import replace
 from pathlib import Path
@@ -106,6 +106,7 @@ class ReplayDriver(Driver):
         self._source_done = False
         self._last_t = 0.0
         self._orienter: Orienter | None = None  # the orientation raw records were read with
+        self.stats.discards = self._discards
 
     # -- contract ----------------------------------------------------------------------
     @property
@@ -169,7 +170,7 @@ class ReplayDriver(Driver):
         elif suffix in EVEMU_SUFFIXES:
             self._open_evemu()
         else:
-            self._reader = RecordingReader(self.path, strict=self.strict)
+            self._reader = RecordingReader(self.path, strict=self.strict, on_skip=self._count_error)
             self._header = self._reader.header
             self._records = self._reader.records()
             self._orienter = self._recorded_orientation(self._header)
@@ -199,6 +200,15 @@ class ReplayDriver(Driver):
         return self._queue.popleft()
 
     # -- decoding ----------------------------------------------------------------------
+    def _discards(self) -> dict[str, int]:
+        """What the decoders threw away, and a torn last line the recording lost."""
+        total: Counter[str] = Counter()
+        for decoder in self._decoders.values():
+            total.update(decoder.discards())
+        if self._reader is not None and self._reader.torn_last_line:
+            total["torn_last_lines"] += 1
+        return dict(total)
+
     def _pull(self) -> None:
         """Move one record (or the end-of-stream releases) into the frame queue."""
         try:

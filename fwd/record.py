@@ -15,7 +15,7 @@ import json
 import logging
 import math
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -322,12 +322,16 @@ def decode_line(path: str, number: int, raw: bytes) -> str:
 
 class RecordingReader:
     """Reads a recording lazily. ``strict`` raises on a malformed line; otherwise it is
-    counted in ``errors`` and skipped. A torn last line is always only a warning."""
+    skipped and given to ``on_skip`` (kept in ``errors`` without one). A torn last line
+    is always only a warning."""
 
-    def __init__(self, path: str | Path, strict: bool = True) -> None:
+    def __init__(
+        self, path: str | Path, strict: bool = True, on_skip: Callable[[RecordingError], None] | None = None
+    ) -> None:
         self.path = str(path)
         self.strict = strict
         self.errors: list[RecordingError] = []
+        self.on_skip = on_skip if on_skip is not None else self.errors.append
         self.torn_last_line = False
         self._file: IO[bytes] = open_recording(self.path)
         try:
@@ -355,7 +359,7 @@ class RecordingReader:
                     elif self.strict:
                         raise
                     else:
-                        self.errors.append(exc)
+                        self.on_skip(exc)
             line = following
 
     def close(self) -> None:

@@ -5,15 +5,20 @@ are sent, ``SYN_REPORT`` closes the frame. Protocol A (anonymous contacts, each 
 ``SYN_MT_REPORT``; N-Trig still sends it) has no ids, so contacts are matched to the
 previous frame's by distance. ``SYN_DROPPED`` discards events up to the next report.
 Positions become mm through the absinfo resolution (units/mm) or a configured size.
+What is thrown away is counted by reason (:meth:`EvdevDecoder.discards`): the kernel's
+buffer overflows (``syn_dropped``) and the events they cost (``dropped_events``), slots
+outside the device's range (``out_of_range_slots``), contacts past the per-frame limit.
 """
 
 from __future__ import annotations
 
 import math
 import struct
+from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any
 
+from fwd.drivers.decoding import MAX_CONTACTS
 from fwd.drivers.evdev import codes as c
 from fwd.drivers.evdev.evemu import AbsInfo
 from fwd.errors import ParseError
@@ -25,6 +30,8 @@ EVENT = struct.Struct("<HHi")  # type, code, value: how raw records store one ev
 # fraction of the panel's diagonal
 MATCH_RADIUS_MM = 40.0
 MATCH_RADIUS_OF_DIAGONAL = 0.05
+#: the slot selected by an ABS_MT_SLOT outside the device's range: its events are ignored
+_NO_SLOT = -1
 
 
 class EventError(ParseError):
@@ -57,6 +64,9 @@ class EvdevDecoder:
         self.units_known = bool((x.resolution and y.resolution) or (width_mm and height_mm))
         self._slots: dict[int, _Slot] = {}
         self._slot = 0
+        slots = absinfo.get(c.ABS_MT_SLOT)
+        # without a declared range, no more slots than contacts a frame may hold
+        self._slot_range = (slots.minimum, slots.maximum) if slots is not None else (0, MAX_CONTACTS - 1)
         self._type_a: list[dict[int, int]] = []
         self._pending_a: dict[int, int] = {}
         self._single: dict[int, int] = {}
@@ -66,7 +76,16 @@ class EvdevDecoder:
         self._previous_a: list[tuple[int, float, float]] = []
         self._next_a_id = 0
         self.reports = 0
-        self.dropped_reports = 0
+        self.counters: Counter[str] = Counter()
+
+    @property
+    def dropped_reports(self) -> int:
+        """Reports lost to the kernel's buffer overflowing (``SYN_DROPPED``)."""
+        return self.counters["syn_dropped"]
+
+    def discards(self) -> dict[str, int]:
+        """What was thrown away, by reason (only the reasons that happened)."""
+        return {key: value for key, value in self.counters.items() if value}
 
     @staticmethod
     def _scale(info: AbsInfo, size_mm: float | None) -> float:
@@ -92,6 +111,7 @@ class EvdevDecoder:
         if ev_type == c.EV_SYN:
             return self._syn(t, code)
         if self._dropping:
+            self.counters["dropped_events"] += 1
             return []
         if ev_type == c.EV_ABS:
             self._abs(code, value)
@@ -102,7 +122,9 @@ class EvdevDecoder:
     def _abs(self, code: int, value: int) -> None:
         if code == c.ABS_MT_SLOT:
             self._saw_mt = True
-            self._slot = value
+            self._slot = self._selected_slot(value)
+        elif self._slot == _NO_SLOT and c.ABS_MT_TOUCH_MAJOR <= code <= c.ABS_MT_PRESSURE:
+            return  # for a slot the device does not have (counted when it was selected)
         elif code == c.ABS_MT_TRACKING_ID:
             self._saw_mt = True
             slot = self._slots.setdefault(self._slot, _Slot())
@@ -119,13 +141,22 @@ class EvdevDecoder:
         else:
             self._single[code] = value
 
+    def _selected_slot(self, value: int) -> int:
+        low, high = self._slot_range
+        if low <= value <= high:
+            return value
+        self.counters["out_of_range_slots"] += 1
+        return _NO_SLOT
+
     def _syn(self, t: float, code: int) -> list[Frame]:
         if code == c.SYN_DROPPED:
             self._dropping = True
-            self.dropped_reports += 1
+            self.counters["syn_dropped"] += 1
             return []
         if code == c.SYN_MT_REPORT:
-            if self._pending_a:
+            if len(self._type_a) >= MAX_CONTACTS:
+                self.counters["too_many_contacts"] += bool(self._pending_a)
+            elif self._pending_a:
                 self._type_a.append(self._pending_a)
             self._pending_a = {}
             return []
@@ -144,10 +175,11 @@ class EvdevDecoder:
             self._type_a = []
             return contacts
         if self._slots:
-            return tuple(
-                self._contact(slot.tracking_id, t, slot.values)
-                for _, slot in sorted(self._slots.items()) if slot.tracking_id >= 0
-            )
+            active = [(key, slot) for key, slot in sorted(self._slots.items()) if slot.tracking_id >= 0]
+            if len(active) > MAX_CONTACTS:
+                self.counters["too_many_contacts"] += len(active) - MAX_CONTACTS
+                del active[MAX_CONTACTS:]
+            return tuple(self._contact(slot.tracking_id, t, slot.values) for _, slot in active)
         if self._touching and c.ABS_X in self._single and c.ABS_Y in self._single:
             values = {c.ABS_MT_POSITION_X: self._single[c.ABS_X], c.ABS_MT_POSITION_Y: self._single[c.ABS_Y]}
             if c.ABS_PRESSURE in self._single:

@@ -69,6 +69,7 @@ class EvdevDriver(Driver):
             for code, info in self._device.capabilities(absinfo=True).get(c.EV_ABS, [])
         }
         self._decoder = EvdevDecoder(absinfo, self.device_id, self.params["width_mm"], self.params["height_mm"])
+        self.stats.discards = self._decoder.discards
 
     def _close(self) -> None:
         if self._device is not None:

@@ -106,6 +106,7 @@ class HidDriverBase(Driver):
         except Exception:
             self._close_device()
             raise
+        self.stats.discards = self._decoder.discards
         if self.set_input_mode:
             digitizer = self._decoder.digitizer
             report = input_mode_report(digitizer, digitizer.descriptor.uses_report_ids)

@@ -58,6 +58,17 @@ class HidDecoderStats:
     continued_frames: int = 0  # reports that left their frame open for the next one
     duplicates: int = 0
     timeout_releases: int = 0
+    unknown_ids: int = 0  # of the undecodable: reports whose id the descriptor does not declare
+
+    def discards(self) -> dict[str, int]:
+        """What was thrown away that was not malformed (a report too short for its layout is
+        a parse error), by reason; only the reasons that happened."""
+        found = {
+            "unknown_report_ids": self.unknown_ids,
+            "non_contact_reports": sum(self.other_reports.values()),
+            "duplicate_contacts": self.duplicates,
+        }
+        return {key: value for key, value in found.items() if value}
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -253,6 +264,9 @@ class HidDecoder:
     def max_contacts(self, value: int) -> None:
         self._state.max_contacts = value
 
+    def discards(self) -> dict[str, int]:
+        return self.stats.discards()
+
     @property
     def implementation(self) -> str:
         """Which path decodes this device's contact reports: "compiled" (the C frame
@@ -271,8 +285,11 @@ class HidDecoder:
             rid = 0
         compiled = self._layouts.get(rid)
         if compiled is None:
-            counter = self.stats.other_reports if rid in self._declared else self.stats.undecodable
-            counter[rid] += 1
+            if rid in self._declared:
+                self.stats.other_reports[rid] += 1
+            else:
+                self.stats.undecodable[rid] += 1
+                self.stats.unknown_ids += 1
             return self._expire(t)
         if len(data) < compiled.need:
             self.stats.undecodable[rid] += 1

@@ -12,6 +12,7 @@ import re
 from collections import Counter
 from collections.abc import Callable
 
+from fwd.drivers.decoding import MAX_CONTACTS
 from fwd.drivers.tuio.geometry import TableGeometry
 from fwd.drivers.tuio.osc import TuioDatagramError, parse_datagram
 from fwd.drivers.tuio.protocol import FrameUpdate, updates_from
@@ -23,8 +24,6 @@ ErrorSink = Callable[[ParseError], None]
 
 DEFAULT_RELEASE_TIMEOUT = 1.0
 DEFAULT_SOURCE = "default"
-#: contacts kept per frame and device (more is a broken or hostile sender)
-MAX_CONTACTS = 32
 #: sources tracked at once; idle ones are forgotten first when a new one appears
 MAX_SOURCES = 64
 _NOT_ID_CHARS = re.compile(r"[^A-Za-z0-9_-]+")

@@ -87,7 +87,7 @@ def diagnose(driver: Driver, seconds: float | None, poll: float = 0.25) -> tuple
     with driver:
         diagnostics.info = driver.info
         if driver.hid_descriptor is not None:
-            observer = HidObserver(driver.hid_descriptor, driver.info, driver.device_id)
+            observer = HidObserver(driver.hid_descriptor, driver.info, driver.device_id, driver.decoder_settings)
         live_limit = 10.0 if seconds is None else seconds
         started = time.monotonic()
         first_t: float | None = None
@@ -103,7 +103,8 @@ def diagnose(driver: Driver, seconds: float | None, poll: float = 0.25) -> tuple
         facts = decoder_facts(driver) or (observer.facts() if observer is not None else {})
         if driver.stats.kernel_drops:
             facts["kernel_drops"] = driver.stats.kernel_drops
-        report = diagnostics.report(driver.stats.parse_errors, driver.stats.drops, facts)
+        discarded = driver.stats.to_json()["discarded"]
+        report = diagnostics.report(driver.stats.parse_errors, driver.stats.drops, facts, discarded)
     return diagnostics, report
 
 

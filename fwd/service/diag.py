@@ -92,6 +92,7 @@ class DiagReport:
     out_of_order_frames: int
     driver_drops: int
     parse_errors: dict[str, int]
+    discarded: dict[str, int]
     contacts: int
     timeout_releases: int
     stuck_contacts: int
@@ -141,6 +142,8 @@ class DiagReport:
         )
         errors = ", ".join(f"{k}: {v}" for k, v in sorted(self.parse_errors.items()))
         out.append(f"parse errors: {errors or 'none'}")
+        discarded = ", ".join(f"{k}: {v}" for k, v in sorted(self.discarded.items()))
+        out.append(f"discarded: {discarded or 'none'}")
         out.append(
             f"contacts: {self.contacts}; released by timeout: {self.timeout_releases}; "
             f"stuck: {self.stuck_contacts}; duplicate ids: {self.duplicate_ids}; "
@@ -251,8 +254,10 @@ class Diagnostics:
         parse_errors: Mapping[str, int] | None = None,
         driver_drops: int = 0,
         decoder: Mapping[str, Any] | None = None,
+        discarded: Mapping[str, int] | None = None,
     ) -> DiagReport:
-        """The findings so far, with the driver's counters and the decoder's own facts."""
+        """The findings so far, with the driver's counters (``discarded``: what its decoder
+        threw away, by reason) and the decoder's own facts."""
         parse_errors = dict(parse_errors or {})
         decoder = dict(decoder or {})
         times = np.asarray(self.frame_times, dtype=float)
@@ -282,6 +287,7 @@ class Diagnostics:
             out_of_order_frames=self.out_of_order,
             driver_drops=driver_drops,
             parse_errors=parse_errors,
+            discarded=dict(discarded or {}),
             contacts=len(tracks),
             timeout_releases=timeout_releases,
             stuck_contacts=sum(
@@ -363,6 +369,25 @@ def _time_shares(times: np.ndarray, counts: np.ndarray) -> dict[str, float]:
     return {label: float(held[bins == n].sum() / total) for n, label in enumerate(("0", "1", "2", "3+"))}
 
 
+#: discard reasons that mean something is wrong, and what each says (the others, such as
+#: reports that carry no contacts or duplicates a quirk drops, are the device's normal)
+DISCARD_VERDICTS: dict[str, tuple[Level, str]] = {
+    "too_many_contacts": ("problem", "{n} contacts beyond the per-frame limit were dropped (a broken or "
+                                     "misconfigured sender)"),
+    "too_many_sources": ("problem", "{n} frames from sources beyond the limit were dropped (a broken or "
+                                    "misconfigured sender)"),
+    "out_of_range": ("problem", "{n} positions outside 0..1 were dropped (a broken or misconfigured sender)"),
+    "unknown_report_ids": ("problem", "{n} report(s) with an id the descriptor does not declare were ignored "
+                                      "(a wrong descriptor, or another device's reports)"),
+    "syn_dropped": ("problem", "the kernel's event buffer overflowed {n} time(s) (SYN_DROPPED: fwd read too "
+                               "slowly, or the host is busy); the events up to each next report were dropped"),
+    "out_of_range_slots": ("problem", "{n} contact slot(s) outside the device's range were ignored (a broken "
+                                      "driver or recording)"),
+    "torn_last_lines": ("warning", "the recording's last line was cut off and ignored (the recorder was "
+                                   "interrupted)"),
+}
+
+
 def verdicts(report: DiagReport) -> list[Verdict]:
     """One line per problem found, with what to do about it."""
     found: list[Verdict] = []
@@ -375,7 +400,8 @@ def verdicts(report: DiagReport) -> list[Verdict]:
         return found
     if report.contacts == 0:
         add("problem", "no contacts in any frame: touch the table while diagnosing")
-    if report.frame_rate_hz and report.frame_rate_hz < MIN_FRAME_RATE_HZ and report.duration_s > 0:
+    # compared as printed: a 20.00 ms interval is 50.0 Hz, not a hair under it
+    if report.frame_rate_hz and round(report.frame_rate_hz, 1) < MIN_FRAME_RATE_HZ and report.duration_s > 0:
         rate = report.frame_rate_hz
         add("warning", f"frame rate {rate:.1f} Hz is low for finger walking (want {MIN_FRAME_RATE_HZ:g} Hz or more)")
     nominal = report.nominal_interval_ms
@@ -405,11 +431,9 @@ def verdicts(report: DiagReport) -> list[Verdict]:
                        "were dropped (a lossy network, or two trackers sending as one source)")
     if facts.get("restarts"):
         add("warning", f"the TUIO tracker restarted {facts['restarts']} time(s) (fseq went back to the start)")
-    for key, what in (("too_many_contacts", "contacts beyond the per-frame limit"),
-                      ("too_many_sources", "frames from sources beyond the limit"),
-                      ("out_of_range", "positions outside 0..1")):
-        if facts.get(key):
-            add("problem", f"{facts[key]} {what} were dropped (a broken or misconfigured sender)")
+    for key, (level, text) in DISCARD_VERDICTS.items():
+        if report.discarded.get(key):
+            add(level, text.format(n=report.discarded[key]))
     if report.decoder.get("scan_time_resyncs"):
         add("warning", f"{report.decoder['scan_time_resyncs']} Scan Time resync(s): device time disagreed "
                        "with host time (a wrong Scan Time unit or wrap point, or reports delayed on the way)")

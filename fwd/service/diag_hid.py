@@ -8,6 +8,7 @@ Pure: reports and their times come in as data.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 from fwd.errors import ParseError
@@ -15,10 +16,15 @@ from fwd.model import DeviceInfo
 
 
 class HidObserver:
-    def __init__(self, descriptor: bytes, info: DeviceInfo, device_id: str) -> None:
+    def __init__(
+        self, descriptor: bytes, info: DeviceInfo, device_id: str, settings: Mapping[str, Any] | None = None
+    ) -> None:
+        """``settings``: the driver's decoder settings (its overrides and quirks)."""
         from fwd.drivers.hid.decoder import make_hid_decoder
+        from fwd.drivers.orient import SETTINGS_KEY
 
-        self.decoder = make_hid_decoder(descriptor, info, device_id)
+        overrides = {k: v for k, v in (settings or {}).items() if k != SETTINGS_KEY}  # not the decoder's
+        self.decoder = make_hid_decoder(descriptor, info, device_id, overrides)
         self.hybrid_frames = 0
         self.scan_time_wraps = 0
         self._continued_at_last_frame = 0
@@ -55,9 +61,6 @@ class HidObserver:
             "scan_time_wraps": self.scan_time_wraps,
             "scan_time_resyncs": self.decoder.timebase.resyncs,
             "timeout_releases": stats.timeout_releases,
-            "duplicate_contacts": stats.duplicates,
-            "undecodable_reports": sum(stats.undecodable.values()),
-            "non_contact_reports": sum(stats.other_reports.values()),
             "quirks": ",".join(sorted(self.decoder.quirks)),
             "implementation": self.decoder.implementation,
         }
