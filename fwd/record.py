@@ -108,6 +108,11 @@ def is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
+#: record times are seconds of a host or device clock (since boot, or since 1970): beyond
+#: 2106 is not a recording, and such numbers overflow the arithmetic on times
+MAX_RECORD_TIME_S = 2.0**32
+
+
 def _finite(data: dict[str, Any], key: str, where: str) -> float:
     if key not in data:
         raise KeyError(f"{where}.{key}")
@@ -255,6 +260,8 @@ def _parse_record(path: str, number: int, line: str) -> Frame | RawRecord:
         if not isinstance(data, dict):
             raise ValueError(f"a record must be an object, got {json_kind(data)}")
         t = _finite(data, "t", "record")
+        if not -MAX_RECORD_TIME_S <= t <= MAX_RECORD_TIME_S:
+            raise ValueError(f"record.t {t:g} is out of range (at most {MAX_RECORD_TIME_S:.0f} s either way)")
         if "contacts" in data:
             device = data.get("device") or ""
             if not isinstance(device, str):

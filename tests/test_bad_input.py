@@ -73,10 +73,19 @@ CASES: dict[str, tuple[bytes | None, str]] = {
     "contacts_not_a_list.fwdrec": (fwdrec(header(), '{"t":0.1,"contacts":5}'), r":2: .*'contacts' must be an array"),
     "contact_kind.fwdrec": (fwdrec(header(), '{"t":0.1,"contacts":[{"id":1,"x":1,"y":1,"kind":7}]}'),
                             r":2: .*contacts\[0\]\.kind"),
+    "record_time_1e308.fwdrec": (fwdrec(header(), RECORD, RECORD.replace('"t":0.1', '"t":1e308')),
+                                 r":3: .*record\.t 1e\+308 is out of range"),
     "finger_a_word.fwdrec": (fwdrec(header(labels={"finger_mm": "long"}), RECORD), r":1: .*labels\.finger_mm"),
     "value_too_big.events": ((EVEMU_HEAD + "E: 0.000001 0003 0039 2147483648\n").encode(), r":6: .*value .*out of range"),
     "code_too_big.events": ((EVEMU_HEAD + "E: 0.000001 0003 10000 0001\n").encode(), r":6: .*code .*out of range"),
     "time_not_finite.events": ((EVEMU_HEAD + "E: nan 0003 0039 0001\n").encode(), r":6: .*time"),
+    "time_1e308.events": ((EVEMU_HEAD + "E: 1e308 0000 0000 0000\n").encode(), r":6: .*time 1e308 is out of range"),
+    "time_inf.events": ((EVEMU_HEAD + "E: inf 0000 0000 0000\n").encode(), r":6: .*time 'inf' is not a finite"),
+    "time_negative.events": ((EVEMU_HEAD + "E: -1 0000 0000 0000\n").encode(), r":6: .*time -1 is out of range"),
+    "time_exponent_huge.events": ((EVEMU_HEAD + "E: 1e19 0000 0000 0000\n").encode(), r":6: .*time 1e19 is out"),
+    "time_exponent_overflows.events": ((EVEMU_HEAD + "E: 1e400 0000 0000 0000\n").encode(), r":6: .*not a finite"),
+    "time_goes_back.events": ((EVEMU_HEAD + "E: 0.5 0003 0035 5\nE: 0.25 0000 0000 0000\n").encode(),
+                              r":7: .*time goes back from 0\.500000 to 0\.250000 s"),
     "binary.fwdrec": (bytes(range(256)) * 4, r"binary\.fwdrec:1: "),
     "binary.hid": (bytes(range(256)) * 4, r"binary\.hid:\d+: .*not UTF-8"),
     "binary.events": (bytes(range(256)) * 4, r"binary\.events:\d+: .*not UTF-8"),
@@ -231,3 +240,16 @@ def test_record_of_a_bad_source_leaves_no_empty_recording(tmp_path: Path, capsys
     assert main(["record", str(bad), "-o", str(out)]) == 1
     assert not out.exists()
     assert "device.width_mm" in capsys.readouterr().err
+
+
+def test_an_evemu_time_too_large_to_compute_with_is_one_line_in_fwd_diag(tmp_path: Path) -> None:
+    """As a user runs it: a separate process, its whole output and its exit status."""
+    import subprocess
+    import sys
+
+    path = tmp_path / "huge.events"
+    path.write_text(EVEMU_HEAD + "E: 0.1 0003 0035 5\nE: 1e308 0000 0000 0000\n")
+    done = subprocess.run([sys.executable, "-m", "fwd", "diag", str(path)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 1 and done.stdout == ""
+    assert done.stderr == (f"fwd diag: error: {path}:7: malformed evemu 'E' line (time 1e308 is out of range "
+                           "0..4294967296 s): 'E: 1e308 0000 0000 0000'\n")

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from fwd.errors import RecordingError
-from fwd.record import read_text_lines
+from fwd.record import MAX_RECORD_TIME_S, read_text_lines
 
 #: what fits an input event (type and code u16, value s32) and an absinfo (s32 values)
 U16_MAX = 0xFFFF
@@ -54,6 +54,8 @@ def _event(fields: list[str]) -> tuple[float, int, int, int]:
     t = float(fields[0])
     if not math.isfinite(t):
         raise _OutOfRange(f"time {fields[0]!r} is not a finite number")
+    if not 0.0 <= t <= MAX_RECORD_TIME_S:
+        raise _OutOfRange(f"time {fields[0]} is out of range 0..{MAX_RECORD_TIME_S:.0f} s")
     return (t, _in_range(int(fields[1], 16), 0, U16_MAX, "type"), _in_range(int(fields[2], 16), 0, U16_MAX, "code"),
             _in_range(int(fields[3]), S32_MIN, S32_MAX, "value"))
 
@@ -84,7 +86,10 @@ def parse_evemu(text: str | list[str], path: str = "<evemu>") -> EvemuDevice:
                 code, info = _absinfo(fields)
                 device.absinfo[code] = info
             elif tag == "E":
-                device.events.append(_event(fields))
+                event = _event(fields)
+                if device.events and event[0] < device.events[-1][0]:
+                    raise _OutOfRange(f"time goes back from {device.events[-1][0]:.6f} to {event[0]:.6f} s")
+                device.events.append(event)
         except _OutOfRange as exc:
             raise RecordingError(path, number, f"malformed evemu {tag!r} line ({exc}): {raw.strip()[:60]!r}") from None
         except (ValueError, IndexError):
