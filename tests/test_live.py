@@ -249,9 +249,10 @@ def _landings_and_poses(seen: list[tuple[str, str, dict]]) -> tuple[list[dict], 
     return landings, arrays
 
 
-@pytest.mark.parametrize("kind", ["walk", "sneak", "march"])
-def test_every_footprint_of_a_simulated_walk_is_planted_on_within_a_few_poses(kind: str) -> None:
-    seen = _stream(f"sim:?type={kind}&count=1&seed=11&finger_mm={FINGER:g}")
+@pytest.mark.parametrize(("kind", "seed"), [("walk", 11), ("sneak", 11), ("march", 11), ("jog", 12)])
+def test_every_footprint_of_a_simulated_walk_is_planted_on_within_a_few_poses(kind: str, seed: int) -> None:
+    # jog, seed 12: a finger lands further than the body has come (the body is drawn after it)
+    seen = _stream(f"sim:?type={kind}&count=1&seed={seed}&finger_mm={FINGER:g}")
     landings, poses = _landings_and_poses(seen)
     assert len(landings) >= 7
     frames = []

@@ -194,6 +194,8 @@ class LiveCharacter:
         self._phase_t: float | None = None
         self._last_t = -math.inf
         self._drop = 0.0
+        self._pull = (0.0, 0.0)  # world metres the root is drawn toward an out-of-reach planted foot
+        self._pulling = False  # ... and not there yet (then the pose cannot stand still)
         self._last_joints: list[pose1.Quat] | None = None  # the last pose's, for the speed limit
         self._need = 0.0  # the drop the last solved pose needed
         self._still: _Still | None = None
@@ -278,11 +280,12 @@ class LiveCharacter:
             for i, side in enumerate(SIDES):
                 if raw.planted[side]:
                     foot_rotations[i] = quat.multiply(back, foot_rotations[i])
-        joints, root, feet = self._solve(t, root, yaw, feet, body, foot_rotations)
+        joints, root, feet = self._solve(t, root, yaw, feet, body, foot_rotations, raw.planted)
         self._advance_phase(t)
         self._last_t = t
         pose = LivePose(t, self.locomotion_type, self.confidence, root, feet, joints, raw.planted)
-        self._still = None if still is None or self._held else _Still(*still, self._drop, self._need, pose)
+        held = self._held or self._pulling
+        self._still = None if still is None or held else _Still(*still, self._drop, self._need, pose)
         return pose
 
     def _stillness(self, t: float) -> tuple[float, float] | None:
@@ -549,7 +552,7 @@ class LiveCharacter:
         return np.array([np.interp(s, cum, path.points[:, 0]), np.interp(s, cum, path.points[:, 1])])
 
     def _solve(self, t: float, root: np.ndarray, yaw: float, feet: dict[str, np.ndarray], body: np.ndarray,
-               foot_rotations: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+               foot_rotations: np.ndarray, planted: dict[str, bool]) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         """Joint rotations for the root and feet: FK, a smooth root drop where a foot is out
         of reach, two-bone IK per leg; returns (joints, root, feet) as reached."""
         sampler = self._sampler()
@@ -564,9 +567,10 @@ class LiveCharacter:
         ankle_h = sampler.ankle_height * self.scale
         targets = {side: tuple((_to_world(feet[side]) + np.array([0.0, ankle_h, 0.0])).tolist()) for side in SIDES}
         drop = self._reach_drop(t, global_pos, targets)
-        if drop > 0.0:
-            root_world = (root_world[0], root_world[1] - drop, root_world[2])
-            global_pos = [p if p is None else (p[0], p[1] - drop, p[2]) for p in global_pos]
+        px, pz = self._reach_pull(t, global_pos, targets, planted, drop)
+        if drop > 0.0 or px or pz:
+            root_world = (root_world[0] + px, root_world[1] - drop, root_world[2] + pz)
+            global_pos = [p if p is None else (p[0] + px, p[1] - drop, p[2] + pz) for p in global_pos]
         for i, side in enumerate(SIDES):
             leg = self._legs[side]
             foot = pose1.qmul(facing, tuple(foot_rotations[i].tolist()))
@@ -592,6 +596,40 @@ class LiveCharacter:
         for j, (old, new) in enumerate(zip(previous, rotations)):
             rotations[j] = pose1.limit_turn(old, new, step)
             self._held = self._held or rotations[j] is not new
+
+    def _reach_pull(self, t: float, global_pos: list[tuple[float, float, float]],
+                    targets: dict[str, tuple[float, float, float]], planted: dict[str, bool],
+                    drop: float) -> tuple[float, float]:
+        """How far (world x, z) the root must move toward a planted foot still out of reach
+        once dropped (a finger that landed further than the body had come): the body is
+        drawn after the foot, never the foot off its footprint; the pull follows the need
+        as fast as a leg at the joint speed limit moves and lets go as fast."""
+        need_x = need_z = 0.0
+        for side in SIDES:
+            if not planted[side]:
+                continue
+            leg = self._legs[side]
+            hip = global_pos[leg.hip]
+            target = targets[side]
+            dx, dz = target[0] - hip[0], target[2] - hip[2]
+            horizontal = math.hypot(dx, dz)
+            reach = self._reach[side]
+            vertical = hip[1] - drop - target[1]
+            allowed = math.sqrt(max(reach * reach - vertical * vertical, 0.0))
+            if horizontal > allowed > 0.0:
+                excess = (horizontal - allowed) / horizontal
+                need_x, need_z = need_x + dx * excess, need_z + dz * excess
+        dt = t - self._last_t if math.isfinite(self._last_t) else 0.0
+        speed = JOINT_SPEED_MARGIN * self._sampler().max_joint_speed * self.finger_mm / 1000.0
+        px, pz = self._pull
+        ex, ez = need_x - px, need_z - pz
+        gap = math.hypot(ex, ez)
+        self._pulling = gap > speed * dt
+        if self._pulling and gap > 0.0:
+            k = speed * dt / gap
+            ex, ez = ex * k, ez * k
+        self._pull = (px + ex, pz + ez)
+        return self._pull
 
     def _reach_drop(self, t: float, global_pos: list[tuple[float, float, float]],
                     targets: dict[str, tuple[float, float, float]]) -> float:
