@@ -16,6 +16,7 @@ import queue
 import socket
 import threading
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from collections import OrderedDict
 from importlib import resources
 from typing import Any
 
@@ -25,6 +26,9 @@ from fwd import wire
 
 RELAYED_KINDS = ("device", "contact", "footprint", "performance", "path", "class", "skeleton", "pose")
 REPLAYED_KINDS = ("device", "performance", "path", "class", "skeleton")  # a page that opens late gets the latest
+#: the latest pose of this many characters is replayed too, so a page opened between two poses
+#: draws the characters at once (the page keeps drawing a character's last pose)
+REPLAYED_POSES = 8
 
 
 class Relay:
@@ -35,6 +39,7 @@ class Relay:
         self._context = context or zmq.Context.instance()
         self._pages: list[queue.Queue[str]] = []
         self._latest: dict[tuple[str, str], str] = {}
+        self._poses: OrderedDict[tuple[str, int], str] = OrderedDict()  # (device, performance)
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self.relayed = 0
@@ -52,7 +57,7 @@ class Relay:
     def subscribe(self) -> queue.Queue[str]:
         page: queue.Queue[str] = queue.Queue(maxsize=2000)
         with self._lock:
-            for event in self._latest.values():
+            for event in [*self._latest.values(), *self._poses.values()]:
                 page.put_nowait(event)
             self._pages.append(page)
         return page
@@ -61,6 +66,14 @@ class Relay:
         with self._lock:
             if page in self._pages:
                 self._pages.remove(page)
+
+    def _remember_pose(self, body: dict, event: str) -> None:
+        performance = body.get("performance")
+        key = (str(body.get("device", "")), performance if isinstance(performance, int) else -1)
+        self._poses[key] = event
+        self._poses.move_to_end(key)
+        while len(self._poses) > REPLAYED_POSES:
+            self._poses.popitem(last=False)
 
     def _run(self) -> None:
         socket = self._context.socket(zmq.SUB)
@@ -80,6 +93,8 @@ class Relay:
             kind, _ = wire.parse_topic(topic)
             body = json.loads(payload)
         except (ValueError, UnicodeDecodeError):
+            body = None
+        if not isinstance(body, dict):  # not a fwd message body: counted, never relayed
             self.malformed += 1
             return
         event = json.dumps({"kind": kind, "body": body}, separators=(",", ":"))
@@ -87,6 +102,8 @@ class Relay:
         with self._lock:
             if kind in REPLAYED_KINDS:
                 self._latest[(kind, str(body.get("device", "")))] = event
+            elif kind == "pose":
+                self._remember_pose(body, event)
             pages = list(self._pages)
         for page in pages:
             try:

@@ -11,7 +11,7 @@ import urllib.request
 import zmq
 
 from fwd.publish import Publisher
-from fwd.viewer import RELAYED_KINDS, Relay, allowed_hosts, host_allowed, serve
+from fwd.viewer import RELAYED_KINDS, REPLAYED_POSES, Relay, allowed_hosts, host_allowed, serve
 
 
 def test_page_and_event_stream_relay_published_messages() -> None:
@@ -60,6 +60,26 @@ def test_a_late_page_gets_the_latest_state_first() -> None:
     assert first["kind"] == "device" and first["body"]["state"] == "open"
     assert page.empty()  # contacts are live only, not replayed
     assert relay.malformed == 1
+
+
+def test_a_late_page_draws_the_latest_pose_of_each_recent_character() -> None:
+    relay = Relay("tcp://127.0.0.1:1")
+    for performance in range(REPLAYED_POSES + 2):
+        for frame in range(3):
+            body = {"v": 1, "seq": frame, "device": "sim", "performance": performance, "frame": frame}
+            relay._fan_out(b"fwd.v1.pose.sim.", json.dumps(body).encode())
+    page = relay.subscribe()
+    replayed = [json.loads(page.get_nowait())["body"] for _ in range(page.qsize())]
+    # the last pose of the newest characters only, oldest first
+    assert [(b["performance"], b["frame"]) for b in replayed] == [(p, 2) for p in range(2, REPLAYED_POSES + 2)]
+
+
+def test_a_body_that_is_not_an_object_is_malformed_and_not_relayed() -> None:
+    relay = Relay("tcp://127.0.0.1:1")
+    page = relay.subscribe()
+    relay._fan_out(b"fwd.v1.pose.sim.", b"[1, 2]")
+    relay._fan_out(b"fwd.v1.device.sim.", b"5")
+    assert relay.malformed == 2 and page.empty()
 
 
 def _server(**options: object):
