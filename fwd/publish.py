@@ -23,19 +23,13 @@ counted in ``refused`` by reason (ZeroMQ itself drops a connection whose message
 than a topic could be, before its bytes are stored). The bound is each connection's, so one
 that fills its own locks nobody else out: every connection is given its own User-Id at the
 handshake (:mod:`fwd.zap`), which comes with each of its subscriptions
-(:mod:`fwd.subscribers` keeps the counts). ZeroMQ keeps every subscription it receives,
-refused ones too, until its connection ends: past ``REFUSED_BUDGET`` bytes of refused prefixes
-the publisher rebuilds its socket on the same endpoint (:meth:`Publisher._rebuild`), which
-frees them (ZeroMQ takes a fast sender's in before they are counted: this bounds how long
-they are held, not how many one flood brings in). Peers that speak no ZMTP 3 (raw TCP junk would otherwise count as an old peer
-subscribed to everything) are refused at the handshake: with a ZAP domain set, ZeroMQ accepts
-ZMTP 3 peers only.
+(:mod:`fwd.subscribers` keeps the counts). Peers that speak no ZMTP 3 (raw TCP junk would
+otherwise count as an old peer subscribed to everything) are refused at the handshake: with a
+ZAP domain set, ZeroMQ accepts ZMTP 3 peers only.
 """
 
 from __future__ import annotations
 
-import logging
-import os
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -46,8 +40,6 @@ import zmq
 from fwd import wire, zap
 from fwd.errors import PublishError
 from fwd.subscribers import IN_PROCESS, Subscribers
-
-log = logging.getLogger(__name__)
 
 DEFAULT_ENDPOINT = "tcp://127.0.0.1:5556"
 CACHED_KINDS = ("device", "performance", "skeleton")
@@ -62,20 +54,7 @@ MAX_SUBSCRIPTIONS = 256
 #: ZeroMQ drops a connection sending a longer message (a subscription command carries the
 #: prefix and a few bytes of framing)
 MAX_INBOUND_BYTES = MAX_PREFIX_BYTES + 32
-#: subscription messages queued per connection: ZeroMQ stores each one it takes from a queue,
-#: so a short queue keeps what it stores ahead of the publisher's count short (the rest wait
-#: in the sender's buffers)
-INBOUND_HWM = MAX_SUBSCRIPTIONS
 SNAPSHOT_TOPIC = wire.SNAPSHOT_TOPIC
-#: ZeroMQ keeps every subscription a connection sent, refused ones too (to hand them back when
-#: it ends), in a tree of about 80 bytes per prefix byte, and takes them in faster than they
-#: are counted here: refused prefixes from connections (their length plus one) past this
-#: many bytes make the publisher start a new socket, which frees them. Small, because ZeroMQ
-#: may hold many times what was counted by then (the longest refused prefixes: 33 counted,
-#: tens of MB held); honest mistakes stay far below it (each is refused once per connection)
-REFUSED_BUDGET = 8 * 1024
-#: how long a rebuilt socket tries to bind again while the old one's listener closes
-REBIND_WAIT_S = 2.0
 #: (kind, device) topics kept encoded; past this many they are encoded per message
 MAX_TOPICS = 4096
 #: last values kept for late subscribers (a daemon has a few devices, three cached kinds each)
@@ -94,7 +73,6 @@ class Publisher:
         curve_authorized_keys: frozenset[bytes] | None = None,
         clock: Callable[[], float] = time.monotonic,
         heartbeat_s: float = 1.0,
-        refused_budget: int = REFUSED_BUDGET,
     ) -> None:
         self.endpoint = endpoint
         self.clock = clock
@@ -102,25 +80,22 @@ class Publisher:
         self._context = context or zmq.Context.instance()
         # curve_authorized_keys: the z85 public keys of the CURVE clients allowed (None: any)
         self._gatekeeper, self._zap_domain = zap.join(self._context, curve_authorized_keys)
-        self._options: dict[int, Any] = {zmq.SNDHWM: high_water_mark}
+        self._socket = self._context.socket(zmq.XPUB)
+        self._socket.setsockopt(zmq.XPUB_MANUAL, 1)  # every (un)subscription comes here to be applied
+        self._socket.setsockopt(zmq.MAXMSGSIZE, MAX_INBOUND_BYTES)
+        self._socket.setsockopt(zmq.ZAP_DOMAIN, self._zap_domain)
+        self._socket.setsockopt(zmq.SNDHWM, high_water_mark)
+        self._socket.setsockopt(zmq.LINGER, 200)
         if curve_secret_key is not None:
-            self._options.update({zmq.CURVE_SECRETKEY: curve_secret_key,
-                                  zmq.CURVE_PUBLICKEY: curve_public_key or zmq.curve_public(curve_secret_key),
-                                  zmq.CURVE_SERVER: 1})
-        self._socket = self._new_socket()
+            self._socket.curve_secretkey = curve_secret_key
+            self._socket.curve_publickey = curve_public_key or zmq.curve_public(curve_secret_key)
+            self._socket.curve_server = True
         try:
             self._socket.bind(endpoint)
         except zmq.ZMQError as exc:
             self._socket.close(0)
             zap.leave(self._context, self._zap_domain)
             raise PublishError(f"cannot publish on {endpoint}: {exc.strerror}") from None
-        #: where a rebuilt socket binds again (``tcp://127.0.0.1:*`` resolved to its port)
-        self._bound = self._socket.getsockopt_string(zmq.LAST_ENDPOINT)
-        self._unbound = False  # a rebuilt socket that could not bind yet
-        #: estimated bytes of refused prefixes the socket holds; past this it is rebuilt
-        self.refused_budget = refused_budget
-        self._refused_held = 0
-        self.rebuilds = 0
         self.sent: Counter[str] = Counter()
         self.dropped: Counter[str] = Counter()
         self.subscriptions = 0  # accepted so far
@@ -132,21 +107,10 @@ class Publisher:
         self._started = clock()
         self._last_heartbeat = clock()
 
-    def _new_socket(self) -> zmq.Socket:
-        socket = self._context.socket(zmq.XPUB)
-        socket.setsockopt(zmq.XPUB_MANUAL, 1)  # every (un)subscription comes here to be applied
-        socket.setsockopt(zmq.MAXMSGSIZE, MAX_INBOUND_BYTES)
-        socket.setsockopt(zmq.RCVHWM, INBOUND_HWM)
-        socket.setsockopt(zmq.ZAP_DOMAIN, self._zap_domain)
-        socket.setsockopt(zmq.LINGER, 200)
-        for option, value in self._options.items():
-            socket.setsockopt(option, value)
-        return socket
-
     @property
     def bound_endpoint(self) -> str:
         """The endpoint actually bound (resolves ``tcp://127.0.0.1:*``)."""
-        return self._bound
+        return self._socket.getsockopt_string(zmq.LAST_ENDPOINT)
 
     def publish(self, kind: str, device: str, body: dict[str, Any]) -> bool:
         """Send one message; False if it was dropped. ``body`` must hold ``t``."""
@@ -169,8 +133,7 @@ class Publisher:
         """``stats``: each device's counters, so losses show while they happen."""
         now = self.clock()
         self._last_heartbeat = now
-        body: dict[str, Any] = {"t": now, "uptime": now - self._started, "devices": devices,
-                                "publisher": self.stats()}
+        body: dict[str, Any] = {"t": now, "uptime": now - self._started, "devices": devices}
         if stats is not None:
             body["stats"] = stats
         return self.publish("hb", "fwd", body)
@@ -182,64 +145,19 @@ class Publisher:
     def pump(self, timeout: float = 0.0) -> None:
         """Handle pending (un)subscriptions: apply or refuse each; a new one gets the cache.
 
-        ``timeout`` waits that long for a first one (the daemon never waits; tests do). Past
-        ``refused_budget`` the socket is rebuilt (:meth:`_rebuild`)."""
-        if self._unbound:
-            self._bind_again(0.0)
+        ``timeout`` waits that long for a first one (the daemon never waits; tests do)."""
         if timeout > 0:
             self._socket.poll(int(timeout * 1000), zmq.POLLIN)
         ended: Counter[bytes] = Counter()  # unsubscriptions of connections that ended
         try:
-            # EVENTS asked once (it makes ZeroMQ take in every connection's queued messages,
-            # which it stores): recv takes them in once per 100 messages
-            if self._socket.get(zmq.EVENTS) & zmq.POLLIN:
-                while self._refused_held <= self.refused_budget:
-                    self._handle(self._socket.recv(zmq.NOBLOCK, copy=False), ended)
+            while self._socket.get(zmq.EVENTS) & zmq.POLLIN:  # only when the socket says there are some
+                event = self._socket.recv(zmq.NOBLOCK, copy=False)
+                self._handle(event, ended)
         except zmq.Again:
             pass
         finally:
-            if ended and self._refused_held <= self.refused_budget:
+            if ended:
                 self._subscribers.release(ended)
-        if self._refused_held > self.refused_budget:
-            self._rebuild()
-
-    def _rebuild(self) -> None:
-        """A new socket on the same endpoint: closing the old one frees what ZeroMQ held for
-        its connections, the refused subscriptions too. Subscribers reconnect and subscribe
-        again by themselves, getting the cache as late joiners; seq numbers and the cache go
-        on, the connection records start afresh (every connection has ended)."""
-        try:  # unbound first, so the endpoint is free as soon as the listener has closed
-            self._socket.unbind(self._bound)
-        except zmq.ZMQError:
-            pass
-        self._socket.close(0)
-        self._socket = self._new_socket()
-        self._subscribers = Subscribers(MAX_SUBSCRIPTIONS)
-        self._refused_held = 0
-        self.rebuilds += 1
-        log.warning("publisher: refused subscriptions held past %d bytes; a new socket on %s "
-                    "(its subscribers reconnect)", self.refused_budget, self._bound)
-        self._unbound = True
-        self._bind_again(REBIND_WAIT_S)
-
-    def _bind_again(self, wait_s: float) -> None:
-        """Bind the rebuilt socket, trying for ``wait_s`` while the old listener closes (in
-        ZeroMQ's own thread); if it is still taken, :meth:`pump` tries again every call."""
-        deadline = time.monotonic() + wait_s
-        while True:
-            last = time.monotonic() >= deadline
-            if last or _endpoint_free(self._bound):
-                try:
-                    self._socket.bind(self._bound)
-                except zmq.ZMQError as exc:
-                    if last:
-                        if wait_s > 0:
-                            log.error("publisher: cannot bind %s again yet: %s (trying on)", self._bound, exc.strerror)
-                        return
-                else:
-                    self._unbound = False
-                    return
-            time.sleep(0.005)
 
     def _handle(self, event: zmq.Frame, ended: Counter[bytes]) -> None:
         data = event.bytes
@@ -259,8 +177,7 @@ class Publisher:
         reason = self._refusal(user, prefix)
         if reason:
             self.refused[reason] += 1
-            if self._subscribers.refuse(user, prefix) and user != IN_PROCESS:
-                self._refused_held += len(prefix) + 1  # (in-process peers are the daemon's own code)
+            self._subscribers.refuse(user, prefix)
             return
         self._socket.setsockopt(zmq.SUBSCRIBE, prefix)
         self._subscribers.accept(user, prefix)
@@ -317,12 +234,10 @@ class Publisher:
 
     def stats(self) -> dict[str, Any]:
         """``subscribers``: connections holding a subscription now; ``refused``: subscriptions
-        by reason, and ``unauthorized`` CURVE clients turned away at the handshake;
-        ``rebuilds``: new sockets made to free what refused subscriptions held."""
+        by reason, and ``unauthorized`` CURVE clients turned away at the handshake."""
         refused = self.refused + Counter(unauthorized=self._gatekeeper.denied[self._zap_domain])
         return {"sent": dict(self.sent), "dropped": dict(self.dropped), "subscriptions": self.subscriptions,
-                "subscribers": len(self._subscribers), "refused": dict(refused),
-                "rebuilds": self.rebuilds}
+                "subscribers": len(self._subscribers), "refused": dict(refused)}
 
     def close(self) -> None:
         if not self._socket.closed:
@@ -334,11 +249,3 @@ class Publisher:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def _endpoint_free(endpoint: str) -> bool:
-    """False while a closing ipc listener's file is still there (it removes the file as it
-    closes, which would take a new listener's with it)."""
-    if endpoint.startswith("ipc://") and not endpoint.startswith("ipc://@"):
-        return not os.path.exists(endpoint.removeprefix("ipc://"))
-    return True

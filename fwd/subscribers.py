@@ -55,14 +55,10 @@ class Subscribers:
     def accept(self, user: bytes, prefix: bytes) -> None:
         self._record(user).accepted.add(prefix)
 
-    def refuse(self, user: bytes, prefix: bytes) -> bool:
-        """False if the connection is known to hold ``prefix`` already (ZeroMQ stores it once)."""
+    def refuse(self, user: bytes, prefix: bytes) -> None:
         record = self._record(user)
-        if prefix in record.held:
-            return False
         if len(record.refused) < self.max_prefixes:
             record.refused.add(prefix)
-        return True
 
     def cancel(self, user: bytes, prefix: bytes) -> None:
         """The connection's own unsubscription."""
