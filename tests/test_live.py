@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
+from live_play import play
 
 from fwd import wire
 from fwd.analysis.provisional import provisional_type
@@ -36,23 +38,14 @@ def straight_walk(steps: int = 8, period: float = 0.5, duty: float = 1.1, step_m
 
 def run_character(events, character: LiveCharacter | None = None, until: float | None = None):
     character = character or LiveCharacter(FINGER)
-    landed: list[Footprint] = []
-    poses = []
-    t = events[0][0]
     end = until if until is not None else events[-1][0] + 0.5
-    i = 0
+    return character, list(play(character, events, _frame_times(events[0][0], end)))
+
+
+def _frame_times(t: float, end: float) -> Iterator[float]:
     while t <= end:
-        while i < len(events) and events[i][0] <= t:
-            te, kind, touch, x, y = events[i]
-            if kind == "land":
-                landed.append(Footprint(x, y, te, te, (touch,)))
-                character.land(touch, x, y, te, landed)
-            else:
-                character.lift(touch, te)
-            i += 1
-        poses.append(character.pose(t))
+        yield t
         t += 1.0 / RATE
-    return character, poses
 
 
 def test_a_landing_finger_plants_a_foot_on_its_footprint_by_the_next_pose() -> None:

@@ -12,6 +12,7 @@ A deliberate change of the character's behaviour changes these poses: write them
 
 from __future__ import annotations
 
+import itertools
 import json
 import sys
 from pathlib import Path
@@ -19,6 +20,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from live_play import play
 
 from fwd.daemon import Daemon
 from fwd.live import LiveStage
@@ -54,24 +56,11 @@ CHARACTER_CASES: dict[str, tuple[str, list[tuple], float]] = {
 
 def _character_poses(locomotion_type: str, events: list[tuple], tail: float) -> list[dict[str, Any]]:
     character = LiveCharacter(FINGER, locomotion_type)
-    landed: list[Footprint] = []
-    out, i, k = [], 0, 0
     end = events[-1][0] + tail
-    while (t := events[0][0] + k / RATE) <= end:
-        while i < len(events) and events[i][0] <= t:
-            te, kind, touch, x, y = events[i]
-            if kind == "land":
-                landed.append(Footprint(x, y, te, te, (touch,)))
-                character.land(touch, x, y, te, landed)
-            else:
-                character.lift(touch, te)
-            i += 1
-        pose = character.pose(t)
-        if k % EVERY == 0:
-            out.append({"t": pose.t, "root": _kept(pose.root), "feet": {s: _kept(f) for s, f in pose.feet.items()},
-                        "joints": _kept(pose.joints), "type": pose.locomotion_type})
-        k += 1
-    return out
+    times = itertools.takewhile(lambda t: t <= end, (events[0][0] + k / RATE for k in itertools.count()))
+    return [{"t": pose.t, "root": _kept(pose.root), "feet": {s: _kept(f) for s, f in pose.feet.items()},
+             "joints": _kept(pose.joints), "type": pose.locomotion_type}
+            for k, pose in enumerate(play(character, events, times)) if k % EVERY == 0]
 
 
 def _kept(values: np.ndarray) -> list:

@@ -1,7 +1,7 @@
 """Frame times for HID digitizers: host receive time, refined by the device's Scan Time.
 
-Scan Time counts in 100 us whatever unit the descriptor declares (hid-multitouch does the
-same: NOTES §1.6). Deltas are unwrapped modulo ``logical_max + 1`` and applied to the
+Scan Time counts in 100 us whatever unit the descriptor declares (the Linux kernel's
+hid-multitouch reads it the same way). Deltas are unwrapped modulo ``logical_max + 1`` and applied to the
 previous frame time while they agree with the host clock; after a silence longer than
 :data:`RESYNC_AFTER_S` or a disagreement beyond :data:`MAX_DRIFT_S` fwd resynchronises to
 host time. Time never goes backwards.
