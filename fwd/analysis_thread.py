@@ -24,9 +24,8 @@ from fwd.model import Analysis, Performance
 PerformanceHook = Callable[[Performance], None]
 #: the interpreter's thread switch interval while analyses run beside the loop. Python's 5 ms
 #: default lets a thread that wants the GIL (the loop, woken by a frame) wait up to that long
-#: for a busy analysis to hand it over; at 1 ms the loop's contact messages came 0.6-0.7x as late
-#: at the median and 0.3-0.5x at p99, with no fewer analyses done (bench/analysis_thread.py,
-#: two runs on a loaded 2-core machine; 0.5 ms gained nothing more)
+#: for a busy analysis to hand it over; 1 ms shortens that wait without slowing the analyses,
+#: and shorter gains nothing more (bench/analysis_thread.py compares them)
 SWITCH_INTERVAL_S = 0.001
 
 
