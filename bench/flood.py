@@ -4,10 +4,12 @@
 script creates) with two devices: a TUIO/UDP port on 127.0.0.1 and a simulated walker that
 never waits (`realtime=0`: a source faster than the pipeline). For --seconds it is flooded
 at once by TUIO datagrams sent as fast as one process can, subscribe frames with long
-distinct prefixes, raw TCP connections sending junk, and subscribers that never read.
+distinct prefixes, one connection streaming distinct refused subscriptions for the whole
+flood (reconnecting when it is cut, as ZeroMQ peers do), raw TCP connections sending junk,
+and subscribers that never read.
 It prints a table: RSS before and after, the watchdog ping cadence during the flood,
 heartbeats and the losses they report, and the time from SIGTERM to exit.
-Run: python bench/flood.py [--seconds S] [--prefixes N] [--prefix-kib K] [--stuck N]
+Run: python bench/flood.py [--seconds S] [--prefixes N] [--prefix-kib K] [--refused-bytes B] [--stuck N]
 """
 
 from __future__ import annotations
@@ -115,6 +117,25 @@ def subscribe_flood(context: zmq.Context, endpoint: str, prefixes: int, size: in
     return sub
 
 
+def stream_refused(context: zmq.Context, endpoint: str, until: float, size: int, sent: list[int]) -> None:
+    """Distinct subscriptions no fwd topic matches, as fast as ZeroMQ takes them, until ``until``."""
+    sock = context.socket(zmq.XSUB)
+    sock.setsockopt(zmq.LINGER, 0)
+    sock.setsockopt(zmq.SNDHWM, 1000)
+    sock.connect(endpoint)
+    n = 0
+    try:
+        while time.monotonic() < until:
+            try:
+                sock.send(b"\x01" + (b"refused.%010d." % n).ljust(size, b"r"), zmq.NOBLOCK)
+                n += 1
+            except zmq.Again:
+                time.sleep(0.001)
+    finally:
+        sent[0] = n
+        sock.close(0)
+
+
 def junk_connections(port: int, count: int) -> list[socket.socket]:
     connections = []
     for n in range(count):
@@ -179,11 +200,16 @@ def run(args: argparse.Namespace, directory: Path) -> list[tuple[str, str]]:
         sent = [0]
         udp = threading.Thread(target=flood_udp, args=(tuio_port, until, sent), daemon=True)
         udp.start()
+        streamed = [0]
+        streamer = threading.Thread(target=stream_refused, args=(context, endpoint, until, args.refused_bytes, streamed),
+                                    daemon=True)
+        streamer.start()
         flooder = subscribe_flood(context, endpoint, args.prefixes, args.prefix_kib * 1024)
         junk = junk_connections(publish_port, args.junk)
         stuck = stuck_subscribers(context, endpoint, args.stuck)
         beats = read_heartbeats(reader, until)
         udp.join()
+        streamer.join()
         after = rss_mb(process.pid)
         end = time.monotonic()
         signalled = time.monotonic()
@@ -201,19 +227,25 @@ def run(args: argparse.Namespace, directory: Path) -> list[tuple[str, str]]:
         notifications.stop.set()
         context.destroy(linger=0)
         log.close()
-    return table(args, before, after, notifications.pings(start, end), end - start, beats, sent[0], to_exit, status)
+    return table(args, before, after, notifications.pings(start, end), end - start, beats, sent[0], streamed[0],
+                 to_exit, status)
 
 
 def table(args: argparse.Namespace, before: float, after: float, pings: list[float], seconds: float,
-          beats: list[dict[str, Any]], datagrams: int, to_exit: float, status: int) -> list[tuple[str, str]]:
+          beats: list[dict[str, Any]], datagrams: int, streamed: int, to_exit: float,
+          status: int) -> list[tuple[str, str]]:
     gaps = [b - a for a, b in zip(pings, pings[1:])]
     stats = beats[-1].get("stats", {}) if beats else {}
+    publisher = beats[-1].get("publisher", {}) if beats else {}
     table_stats, fast = stats.get("table", {}), stats.get("fast", {})
     expected = WATCHDOG_USEC / 2e6
     rows = [
         ("flood", f"{seconds:.1f} s"),
         ("TUIO datagrams sent", f"{datagrams} ({datagrams / seconds:.0f}/s)"),
         ("subscribe frames", f"{args.prefixes} x {args.prefix_kib} KiB"),
+        ("refused subscriptions streamed", f"{streamed} x {args.refused_bytes} B"),
+        ("publisher: refused / connections cut",
+         f"{json.dumps(publisher.get('refused', {}))} / {publisher.get('cut', 0)}"),
         ("junk TCP connections / stuck subscribers", f"{args.junk} / {args.stuck}"),
         ("RSS before / after (MB)", f"{before:.0f} / {after:.0f}"),
         ("watchdog pings (every %.2f s due)" % expected, f"{len(pings)} of {seconds / expected:.0f}"),
@@ -235,6 +267,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=10.0, help="how long the flood lasts (default 10)")
     parser.add_argument("--prefixes", type=int, default=200, help="distinct subscription prefixes (default 200)")
     parser.add_argument("--prefix-kib", type=int, default=16, help="size of each prefix in KiB (default 16)")
+    parser.add_argument("--refused-bytes", type=int, default=243,
+                        help="size of each streamed refused subscription (default 243)")
     parser.add_argument("--junk", type=int, default=20, help="raw TCP connections sending junk (default 20)")
     parser.add_argument("--stuck", type=int, default=5, help="subscribers that never read (default 5)")
     args = parser.parse_args(argv)

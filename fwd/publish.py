@@ -26,6 +26,13 @@ handshake (:mod:`fwd.zap`), which comes with each of its subscriptions
 (:mod:`fwd.subscribers` keeps the counts). Peers that speak no ZMTP 3 (raw TCP junk would
 otherwise count as an old peer subscribed to everything) are refused at the handshake: with a
 ZAP domain set, ZeroMQ accepts ZMTP 3 peers only.
+
+ZeroMQ keeps what a connection sent, refused subscriptions too, until the connection ends. So
+when a subscription is refused, every connection that has sent more than an honest one ever
+does (``QUOTA_BYTES``: the handshake and its whole quota of the longest prefixes, each
+subscribed and unsubscribed once) is cut (:mod:`fwd.connections`) and counted in ``cut``: what
+it held is freed, and a peer that reconnects starts from nothing. The kernel's count of what a
+connection sent runs ahead of what the publisher has handled, so a flood is cut early.
 """
 
 from __future__ import annotations
@@ -37,7 +44,7 @@ from typing import Any
 
 import zmq
 
-from fwd import wire, zap
+from fwd import connections, wire, zap
 from fwd.errors import PublishError
 from fwd.subscribers import IN_PROCESS, Subscribers
 
@@ -54,11 +61,23 @@ MAX_SUBSCRIPTIONS = 256
 #: ZeroMQ drops a connection sending a longer message (a subscription command carries the
 #: prefix and a few bytes of framing)
 MAX_INBOUND_BYTES = MAX_PREFIX_BYTES + 32
+#: the most an honest connection sends: its handshake and a whole quota of the longest prefixes,
+#: each subscribed and unsubscribed once (a frame's header is at most 9 bytes)
+QUOTA_BYTES = 1024 + 2 * MAX_SUBSCRIPTIONS * (MAX_INBOUND_BYTES + 9)
+#: while a flood goes on, the connections are looked over at most this often
+CUT_INTERVAL_S = 0.02
 SNAPSHOT_TOPIC = wire.SNAPSHOT_TOPIC
 #: (kind, device) topics kept encoded; past this many they are encoded per message
 MAX_TOPICS = 4096
 #: last values kept for late subscribers (a daemon has a few devices, three cached kinds each)
 MAX_CACHED = 1024
+#: (un)subscriptions handled per :meth:`Publisher.pump`: a flood of them cannot hold up the
+#: work loop that pumps (the rest wait in ZeroMQ for the next pass)
+MAX_EVENTS_PER_PUMP = 256
+#: (un)subscriptions ZeroMQ takes in from one connection ahead of the publisher
+INBOUND_HWM = 100
+#: distinct returned unsubscriptions kept for a connection whose return spans pumps
+MAX_PENDING_ENDED = 65_536
 
 
 class Publisher:
@@ -83,6 +102,7 @@ class Publisher:
         self._socket = self._context.socket(zmq.XPUB)
         self._socket.setsockopt(zmq.XPUB_MANUAL, 1)  # every (un)subscription comes here to be applied
         self._socket.setsockopt(zmq.MAXMSGSIZE, MAX_INBOUND_BYTES)
+        self._socket.setsockopt(zmq.RCVHWM, INBOUND_HWM)
         self._socket.setsockopt(zmq.ZAP_DOMAIN, self._zap_domain)
         self._socket.setsockopt(zmq.SNDHWM, high_water_mark)
         self._socket.setsockopt(zmq.LINGER, 200)
@@ -100,7 +120,12 @@ class Publisher:
         self.dropped: Counter[str] = Counter()
         self.subscriptions = 0  # accepted so far
         self.refused: Counter[str] = Counter()  # by reason: foreign, too_long, too_many
+        self.cut = 0  # connections shut down for flooding
+        # a subscription was refused, or a backlog built up, since the connections were looked over
+        self._flooded = False
+        self._last_cut = float("-inf")
         self._subscribers = Subscribers(MAX_SUBSCRIPTIONS)
+        self._ended: Counter[bytes] = Counter()  # unsubscriptions without a User-Id not yet explained
         self._seq: Counter[bytes] = Counter()
         self._cache: dict[bytes, tuple[dict[str, Any], bytes]] = {}  # topic -> (message, payload), oldest first
         self._topics: dict[tuple[str, str], bytes] = {}
@@ -130,10 +155,12 @@ class Publisher:
         return self._send(kind, topic, payload)
 
     def heartbeat(self, devices: int, stats: dict[str, dict[str, Any]] | None = None) -> bool:
-        """``stats``: each device's counters, so losses show while they happen."""
+        """``stats``: each device's counters, so losses show while they happen; the
+        publisher's own go with them (``publisher``)."""
         now = self.clock()
         self._last_heartbeat = now
-        body: dict[str, Any] = {"t": now, "uptime": now - self._started, "devices": devices}
+        body: dict[str, Any] = {"t": now, "uptime": now - self._started, "devices": devices,
+                                "publisher": self.stats()}
         if stats is not None:
             body["stats"] = stats
         return self.publish("hb", "fwd", body)
@@ -143,21 +170,35 @@ class Publisher:
         return self.clock() - self._last_heartbeat >= self.heartbeat_s
 
     def pump(self, timeout: float = 0.0) -> None:
-        """Handle pending (un)subscriptions: apply or refuse each; a new one gets the cache.
+        """Handle pending (un)subscriptions, at most ``MAX_EVENTS_PER_PUMP``: apply or refuse
+        each; a new one gets the cache.
 
         ``timeout`` waits that long for a first one (the daemon never waits; tests do)."""
         if timeout > 0:
             self._socket.poll(int(timeout * 1000), zmq.POLLIN)
-        ended: Counter[bytes] = Counter()  # unsubscriptions of connections that ended
+        drained = False
         try:
-            while self._socket.get(zmq.EVENTS) & zmq.POLLIN:  # only when the socket says there are some
-                event = self._socket.recv(zmq.NOBLOCK, copy=False)
-                self._handle(event, ended)
+            if self._socket.get(zmq.EVENTS) & zmq.POLLIN:  # only when the socket says there are some
+                for _ in range(MAX_EVENTS_PER_PUMP):
+                    self._handle(self._socket.recv(zmq.NOBLOCK, copy=False), self._ended)
+                self._flooded = True  # a backlog: connections may be sending while it is worked off
+            else:
+                drained = True
         except zmq.Again:
-            pass
+            drained = True
         finally:
-            if ended:
-                self._subscribers.release(ended)
+            if self._ended:
+                self._settle_ended(drained)
+        if self._flooded:
+            self._cut_flooders()
+
+    def _settle_ended(self, drained: bool) -> None:
+        """Forget the connections whose returned unsubscriptions are all in. An ended connection's
+        come together, so once the socket is drained what no connection explains is an
+        in-process peer's; before that, a pump cut short may have seen only part of them."""
+        final = drained or len(self._ended) > MAX_PENDING_ENDED
+        self._subscribers.release(self._ended, final=final)
+        self._ended = Counter() if final else +self._ended
 
     def _handle(self, event: zmq.Frame, ended: Counter[bytes]) -> None:
         data = event.bytes
@@ -178,6 +219,7 @@ class Publisher:
         if reason:
             self.refused[reason] += 1
             self._subscribers.refuse(user, prefix)
+            self._flooded = self._flooded or user != IN_PROCESS
             return
         self._socket.setsockopt(zmq.SUBSCRIBE, prefix)
         self._subscribers.accept(user, prefix)
@@ -194,6 +236,15 @@ class Publisher:
         if not self._subscribers.holds(user, prefix) and self._subscribers.accepted(user) >= MAX_SUBSCRIPTIONS:
             return "too_many"
         return ""
+
+    def _cut_flooders(self) -> None:
+        now = self.clock()
+        if now - self._last_cut < CUT_INTERVAL_S:
+            return
+        self._last_cut, self._flooded = now, False
+        listener = connections.tcp_listener(self.bound_endpoint)
+        if listener is not None:
+            self.cut += connections.cut_heavy_senders(listener, QUOTA_BYTES)
 
     def _unsubscribe(self, user: bytes, prefix: bytes) -> None:
         """A subscriber's own unsubscription (it is the last one received: applied to it)."""
@@ -234,10 +285,11 @@ class Publisher:
 
     def stats(self) -> dict[str, Any]:
         """``subscribers``: connections holding a subscription now; ``refused``: subscriptions
-        by reason, and ``unauthorized`` CURVE clients turned away at the handshake."""
+        by reason, and ``unauthorized`` CURVE clients turned away at the handshake; ``cut``:
+        connections shut down for flooding."""
         refused = self.refused + Counter(unauthorized=self._gatekeeper.denied[self._zap_domain])
         return {"sent": dict(self.sent), "dropped": dict(self.dropped), "subscriptions": self.subscriptions,
-                "subscribers": len(self._subscribers), "refused": dict(refused)}
+                "subscribers": len(self._subscribers), "refused": dict(refused), "cut": self.cut}
 
     def close(self) -> None:
         if not self._socket.closed:

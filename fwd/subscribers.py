@@ -71,11 +71,12 @@ class Subscribers:
         if not record.held:
             del self._by_id[user]
 
-    def release(self, ended: Counter[bytes]) -> None:
+    def release(self, ended: Counter[bytes], final: bool = True) -> None:
         """Forget the connections that ended: ``ended`` counts the unsubscriptions without a
-        User-Id that ZeroMQ returned since the last call (all of an ended connection's come
-        together). The largest fitting record first; what no record explains is an
-        in-process peer's unsubscription, or a refused prefix past the bound."""
+        User-Id that ZeroMQ returned (all of an ended connection's come together); what
+        explains a connection is taken out of it. The largest fitting record first. When
+        ``final``, what no record explains is an in-process peer's unsubscription, or a refused
+        prefix past the bound; else it may still be an ended connection's first part."""
         records = sorted(((r, frozenset(r.held)) for r in {id(r): r for u, r in self._by_id.items()
                                                           if u != IN_PROCESS}.values()),
                          key=lambda item: len(item[1]), reverse=True)
@@ -89,7 +90,7 @@ class Subscribers:
             alike[held].remove(record)
             self._drop(record, twin=alike[held][0] if alike[held] else None)
         shared = self._by_id.get(IN_PROCESS)
-        if shared is not None:
+        if shared is not None and final:
             for prefix, count in ended.items():
                 if count > 0:
                     shared.accepted.discard(prefix)

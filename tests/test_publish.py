@@ -16,7 +16,7 @@ import zmq
 from fwd import wire
 from fwd.daemon import Daemon
 from fwd.errors import PublishError
-from fwd.publish import MAX_SUBSCRIPTIONS, Publisher
+from fwd.publish import MAX_PREFIX_BYTES, MAX_SUBSCRIPTIONS, QUOTA_BYTES, Publisher
 
 FOUNDATION_KINDS = {"contact", "footprint", "performance", "device", "hb"}
 
@@ -480,3 +480,41 @@ def test_publishers_made_one_after_another_in_one_context_each_check_handshakes(
         assert second.stats()["subscribers"] == 1
         sub.close(0)
         second.close()
+
+
+def test_a_connection_flooding_refused_subscriptions_is_cut_and_what_it_held_freed(zmq_context: zmq.Context) -> None:
+    """ZeroMQ keeps every subscription a connection sends until it ends: a connection whose
+    refused subscriptions pass what an honest one ever sends is shut down; the honest stay,
+    a greedy one holding its whole quota of the longest prefixes too."""
+    context = zmq_context
+    publisher = Publisher("tcp://127.0.0.1:*", context=context)
+    endpoint = publisher.bound_endpoint
+    longest = [b"fwd.v1.device."] + [(b"fwd.v1.device.%d." % n).ljust(MAX_PREFIX_BYTES, b"d")
+                                     for n in range(MAX_SUBSCRIPTIONS + 39)]
+    greedy = _hostile(context, endpoint, longest)  # its quota, then 40 refused
+    _pump_until(publisher, lambda: publisher.subscriptions + publisher.refused["too_many"] >= len(longest))
+    assert (publisher.subscriptions, publisher.refused["too_many"]) == (MAX_SUBSCRIPTIONS, 40)
+    honest = subscriber(context, endpoint)
+    _pump_until(publisher, lambda: publisher.subscriptions > MAX_SUBSCRIPTIONS)
+    flood = [b"x%06d" % n + b"." * 200 for n in range(1000)]  # foreign, 211 wire bytes each at least
+    assert sum(len(p) + 3 for p in flood) > QUOTA_BYTES
+    hostile = context.socket(zmq.XSUB)
+    hostile.setsockopt(zmq.LINGER, 0)
+    hostile.setsockopt(zmq.SNDHWM, 0)
+    hostile.setsockopt(zmq.RECONNECT_IVL, -1)  # once cut it stays away, so it is cut once
+    hostile.connect(endpoint)
+    for prefix in flood:
+        hostile.send(b"\x01" + prefix)
+    _pump_until(publisher, lambda: publisher.cut > 0)
+    assert publisher.cut == 1
+    assert 1 <= publisher.refused["foreign"] <= len(flood)  # cut as soon as the kernel had its quota's worth
+    _pump_until(publisher, lambda: publisher.stats()["subscribers"] == 2)
+    assert publisher.stats()["subscribers"] == 2  # the flooder's record went with its connection
+    publisher.publish("device", "d0", {"t": 1.0, "state": "open", "info": {}, "stats": {}})
+    publisher.heartbeat(0)
+    got = drain(honest)
+    assert [k for k, _ in got] == ["device", "hb"] and got[1][1]["publisher"]["cut"] == 1
+    assert greedy.poll(2000) and greedy.recv_multipart()[0] == b"fwd.v1.device.d0."  # still served
+    for sock in (hostile, greedy, honest):
+        sock.close(0)
+    publisher.close()

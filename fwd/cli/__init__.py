@@ -6,14 +6,27 @@ capability brings its own command without editing a central list.
 
 from __future__ import annotations
 
-import argparse
-import importlib
-import pkgutil
 import sys
 from collections.abc import Sequence
 
-from fwd import __version__
-from fwd.errors import FwdError
+from fwd.service import signals
+
+
+def _holds_signals(argv: Sequence[str]) -> bool:
+    """``fwd run`` holds service signals from its first moment: a service manager may send them
+    at any time, and Python's default actions would end it."""
+    return list(argv[:1]) == ["run"]
+
+
+if _holds_signals(sys.argv[1:]):  # before the rest is imported
+    signals.hold()
+
+import argparse  # noqa: E402
+import importlib  # noqa: E402
+import pkgutil  # noqa: E402
+
+from fwd import __version__  # noqa: E402
+from fwd.errors import FwdError  # noqa: E402
 
 DESCRIPTION = """\
 fwd, the finger walking daemon: turns finger walking on a touch table (index and middle
@@ -45,10 +58,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    if (sys.argv[1:] if argv is None else list(argv))[:1] == ["run"]:
-        from fwd.service import signals
-
-        signals.hold()  # before the heavy imports: a service manager may signal at any time
+    if _holds_signals(sys.argv[1:] if argv is None else argv):
+        signals.hold()  # called with arguments of its own (the module's import held for sys.argv)
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
