@@ -1,4 +1,4 @@
-"""The TCP connections a publisher accepted, as the kernel sees them: who sent how much.
+"""The TCP connections a publisher accepted, as the kernel sees them: how many, who sent how much.
 
 libzmq keeps every subscription a connection sends, refused ones too, until that connection
 ends, and offers no way to end one connection of a socket. The kernel can: shutting down an
@@ -19,6 +19,9 @@ import struct
 from collections.abc import Iterator
 from urllib.parse import urlsplit
 
+#: connections a publisher keeps open at once by default (a table has a few subscribers; each
+#: may hold a whole quota of subscriptions, so this bounds what ZeroMQ keeps for them all)
+MAX_CONNECTIONS = 64
 FD_DIR = "/proc/self/fd"
 #: ``struct tcp_info``: ``tcpi_bytes_received`` (Linux 4.1+) is the u64 at this offset
 BYTES_RECEIVED_OFFSET = 128
@@ -54,6 +57,15 @@ def cut_heavy_senders(listener: tuple[str, int], min_bytes: int) -> int:
                 except OSError:  # it ended meanwhile
                     pass
     return cut
+
+
+def count_accepted(listener: tuple[str, int]) -> int:
+    """Connections accepted on ``listener`` and open now."""
+    count = 0
+    for connection in _accepted(listener):
+        connection.close()
+        count += 1
+    return count
 
 
 def _accepted(listener: tuple[str, int]) -> Iterator[socket.socket]:

@@ -71,6 +71,7 @@ SNAPSHOT_TOPIC = wire.SNAPSHOT_TOPIC
 MAX_TOPICS = 4096
 #: last values kept for late subscribers (a daemon has a few devices, three cached kinds each)
 MAX_CACHED = 1024
+HANDSHAKE_MS = 2000
 #: (un)subscriptions handled per :meth:`Publisher.pump`: a flood of them cannot hold up the
 #: work loop that pumps (the rest wait in ZeroMQ for the next pass)
 MAX_EVENTS_PER_PUMP = 256
@@ -92,6 +93,7 @@ class Publisher:
         curve_authorized_keys: frozenset[bytes] | None = None,
         clock: Callable[[], float] = time.monotonic,
         heartbeat_s: float = 1.0,
+        max_connections: int = connections.MAX_CONNECTIONS,
     ) -> None:
         self.endpoint = endpoint
         self.clock = clock
@@ -106,6 +108,9 @@ class Publisher:
         self._socket.setsockopt(zmq.ZAP_DOMAIN, self._zap_domain)
         self._socket.setsockopt(zmq.SNDHWM, high_water_mark)
         self._socket.setsockopt(zmq.LINGER, 200)
+        # a connection counts against max_connections from its accept: one that never finishes
+        # its handshake is dropped soon (an honest peer finishes it in milliseconds)
+        self._socket.setsockopt(zmq.HANDSHAKE_IVL, HANDSHAKE_MS)
         if curve_secret_key is not None:
             self._socket.curve_secretkey = curve_secret_key
             self._socket.curve_publickey = curve_public_key or zmq.curve_public(curve_secret_key)
@@ -116,6 +121,9 @@ class Publisher:
             self._socket.close(0)
             zap.leave(self._context, self._zap_domain)
             raise PublishError(f"cannot publish on {endpoint}: {exc.strerror}") from None
+        self._listener = connections.tcp_listener(self.bound_endpoint)
+        if self._listener is not None:
+            self._gatekeeper.limit(self._zap_domain, self._listener, max_connections)
         self.sent: Counter[str] = Counter()
         self.dropped: Counter[str] = Counter()
         self.subscriptions = 0  # accepted so far
@@ -242,9 +250,8 @@ class Publisher:
         if now - self._last_cut < CUT_INTERVAL_S:
             return
         self._last_cut, self._flooded = now, False
-        listener = connections.tcp_listener(self.bound_endpoint)
-        if listener is not None:
-            self.cut += connections.cut_heavy_senders(listener, QUOTA_BYTES)
+        if self._listener is not None:
+            self.cut += connections.cut_heavy_senders(self._listener, QUOTA_BYTES)
 
     def _unsubscribe(self, user: bytes, prefix: bytes) -> None:
         """A subscriber's own unsubscription (it is the last one received: applied to it)."""
@@ -285,9 +292,11 @@ class Publisher:
 
     def stats(self) -> dict[str, Any]:
         """``subscribers``: connections holding a subscription now; ``refused``: subscriptions
-        by reason, and ``unauthorized`` CURVE clients turned away at the handshake; ``cut``:
+        by reason, and ``unauthorized`` CURVE clients and ``too_many_connections`` turned away
+        at the handshake; ``cut``:
         connections shut down for flooding."""
-        refused = self.refused + Counter(unauthorized=self._gatekeeper.denied[self._zap_domain])
+        refused = self.refused + Counter(unauthorized=self._gatekeeper.denied[self._zap_domain],
+                                         too_many_connections=self._gatekeeper.crowded[self._zap_domain])
         return {"sent": dict(self.sent), "dropped": dict(self.dropped), "subscriptions": self.subscriptions,
                 "subscribers": len(self._subscribers), "refused": dict(refused), "cut": self.cut}
 

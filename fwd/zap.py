@@ -5,7 +5,8 @@ and the User-Id a ZAP handler gives a connection at its handshake is part of tha
 publisher can then bound what each connection holds. libzmq asks the handler bound at
 ``inproc://zeromq.zap.01`` of the socket's context, so there is one :class:`Gatekeeper` per
 context, shared by the publishers in it; each owns a ZAP domain with its own rule (any CURVE
-client, or only the authorized public keys). A thread of its own answers, so a handshake never
+client, or only the authorized public keys, and at most so many connections at once). A
+thread of its own answers, so a handshake never
 waits for the daemon's work loop (a subscriber that connects before it runs is subscribed
 when the loop's first pass looks, as without the check). pyzmq's authenticator is not used
 because it gives every connection of one key (and every NULL connection) the same User-Id.
@@ -20,6 +21,7 @@ from collections import Counter
 import zmq
 from zmq.utils import z85
 
+from fwd import connections
 from fwd.errors import PublishError
 
 ZAP_ENDPOINT = "inproc://zeromq.zap.01"
@@ -53,6 +55,10 @@ class Gatekeeper:
         self._rules: dict[bytes, frozenset[bytes] | None] = {}
         #: domain -> connections turned away (a CURVE key not authorized)
         self.denied: Counter[bytes] = Counter()
+        #: domain -> (its tcp listener, the connections it may have open at once)
+        self._limits: dict[bytes, tuple[tuple[str, int], int]] = {}
+        #: domain -> connections turned away because that many were open
+        self.crowded: Counter[bytes] = Counter()
         self.users = 0
         self._thread = threading.Thread(target=self._serve, name="fwd-zap", daemon=True)
         self._thread.start()
@@ -64,9 +70,15 @@ class Gatekeeper:
         self.users += 1
         return domain
 
+    def limit(self, domain: bytes, listener: tuple[str, int], max_connections: int) -> None:
+        """Turn away a handshake on ``listener`` while ``max_connections`` are open there."""
+        self._limits[domain] = (listener, max_connections)
+
     def forget(self, domain: bytes) -> None:
         self._rules.pop(domain, None)
         self.denied.pop(domain, None)
+        self._limits.pop(domain, None)
+        self.crowded.pop(domain, None)
         self.users -= 1
 
     def _serve(self) -> None:
@@ -96,7 +108,17 @@ class Gatekeeper:
                                            and z85.encode(credentials[0]) in authorized):
             self.denied[domain] += 1
             return [ZAP_VERSION, request_id, b"400", b"key not authorized", b"", b""]
+        if self._crowded(domain):
+            self.crowded[domain] += 1
+            return [ZAP_VERSION, request_id, b"400", b"too many connections", b"", b""]
         return [ZAP_VERSION, request_id, b"200", b"OK", b"%d" % next(self._ids), b""]
+
+    def _crowded(self, domain: bytes) -> bool:
+        """More connections open than allowed (the one asking is among them: it is accepted)."""
+        if domain not in self._limits:
+            return False
+        listener, most = self._limits[domain]
+        return connections.count_accepted(listener) > most
 
     @property
     def running(self) -> bool:

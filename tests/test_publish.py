@@ -518,3 +518,26 @@ def test_a_connection_flooding_refused_subscriptions_is_cut_and_what_it_held_fre
     for sock in (hostile, greedy, honest):
         sock.close(0)
     publisher.close()
+
+
+def test_connections_past_the_bound_are_turned_away_at_the_handshake(zmq_context: zmq.Context) -> None:
+    context = zmq_context
+    publisher = Publisher("tcp://127.0.0.1:*", context=context, max_connections=2)
+    endpoint = publisher.bound_endpoint
+    first = [subscriber(context, endpoint) for _ in range(2)]
+    _pump_until(publisher, lambda: publisher.stats()["subscribers"] == 2)
+    late = subscriber(context, endpoint)
+    _pump_until(publisher, lambda: publisher.stats()["refused"].get("too_many_connections", 0) > 0)
+    assert publisher.stats()["subscribers"] == 2
+    assert publisher.stats()["refused"]["too_many_connections"] == 1  # ZeroMQ does not retry a refused handshake
+    first[0].close(0)  # a place comes free: the next to connect is let in
+    _pump_until(publisher, lambda: publisher.stats()["subscribers"] == 1)
+    again = subscriber(context, endpoint)
+    _pump_until(publisher, lambda: publisher.subscriptions == 3)
+    assert publisher.subscriptions == 3 and publisher.stats()["subscribers"] == 2
+    publisher.publish("device", "d0", {"t": 1.0, "state": "open", "info": {}, "stats": {}})
+    assert [k for k, _ in drain(again)] == ["device"]
+    assert drain(late) == []
+    for sock in (first[1], late, again):
+        sock.close(0)
+    publisher.close()

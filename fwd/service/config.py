@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, Union, get_args, get_origin, get_type_hints
 
+from fwd.connections import MAX_CONNECTIONS
 from fwd.errors import ConfigError, InvalidURI
 from fwd.segment import SegmenterOptions
 from fwd.service.tomlpos import KeyLocator, KeyPath, format_path
@@ -297,6 +298,8 @@ class LiveSettings:
 class PublishSettings:
     endpoint: str = setting("tcp://127.0.0.1:5556", zmq_endpoint)
     heartbeat_s: float = setting(1.0, positive)
+    #: subscriber connections open at once; past it a new one is turned away at its handshake
+    max_connections: int = setting(MAX_CONNECTIONS, between(1, 4096))
     #: CURVE: this server's secret key file (zmq_auth format); enables encryption
     curve_secret_key: Path | None = None
     #: CURVE: folder of client public key files allowed to subscribe

@@ -93,7 +93,8 @@ def make_publisher(publish: PublishSettings) -> Publisher:
             raise ConfigError(f"publish.curve_secret_key: {publish.curve_secret_key} holds no secret key")
     authorized = None if publish.curve_authorized_keys is None else _authorized_keys(publish.curve_authorized_keys)
     return Publisher(publish.endpoint, curve_secret_key=secret, curve_public_key=public,
-                     curve_authorized_keys=authorized, heartbeat_s=publish.heartbeat_s)
+                     curve_authorized_keys=authorized, heartbeat_s=publish.heartbeat_s,
+                     max_connections=publish.max_connections)
 
 
 def _authorized_keys(folder: Path) -> frozenset[bytes]:
