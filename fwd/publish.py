@@ -75,8 +75,9 @@ HANDSHAKE_MS = 2000
 #: (un)subscriptions handled per :meth:`Publisher.pump`: a flood of them cannot hold up the
 #: work loop that pumps (the rest wait in ZeroMQ for the next pass)
 MAX_EVENTS_PER_PUMP = 256
-#: (un)subscriptions ZeroMQ takes in from one connection ahead of the publisher
-INBOUND_HWM = 100
+#: (un)subscriptions ZeroMQ takes in from one connection ahead of the publisher: what it takes
+#: in it also stores (in this thread, at some cost), so under a flood it takes little at a time
+INBOUND_HWM = 16
 #: distinct returned unsubscriptions kept for a connection whose return spans pumps
 MAX_PENDING_ENDED = 65_536
 
@@ -206,7 +207,8 @@ class Publisher:
         in-process peer's; before that, a pump cut short may have seen only part of them."""
         final = drained or len(self._ended) > MAX_PENDING_ENDED
         self._subscribers.release(self._ended, final=final)
-        self._ended = Counter() if final else +self._ended
+        if final:
+            self._ended = Counter()
 
     def _handle(self, event: zmq.Frame, ended: Counter[bytes]) -> None:
         data = event.bytes
