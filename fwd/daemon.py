@@ -30,7 +30,8 @@ No source can starve the loop: each device may have at most ``DEVICE_BACKLOG`` f
 waiting (a recording or the simulator then waits; a live source loses the frames, counted in
 its ``drops``), and one :meth:`Daemon.step` handles at most ``STEP_MESSAGES`` messages or
 ``STEP_BUDGET_S`` seconds of work, so the caller's watchdog, signals and heartbeats keep
-their cadence under any input rate.
+their cadence under any input rate. The garbage collector's full passes wait for a step with
+nothing under way (fwd/collector.py), so none stalls the frames of a performance.
 """
 
 from __future__ import annotations
@@ -48,6 +49,7 @@ from typing import TYPE_CHECKING, Any
 
 from fwd import wire
 from fwd.analysis_thread import AnalysisJob, AnalysisThread
+from fwd.collector import Collector
 from fwd.drivers.base import Driver
 from fwd.drivers.registry import open_driver
 from fwd.errors import DeviceGone, DriverUnavailable, FwdError
@@ -158,8 +160,11 @@ class Daemon:
         numbers: Callable[[], int] | None = None,
         analysis_queue: int = ANALYSIS_QUEUE,
         analysis_wait_s: float = ANALYSIS_WAIT_S,
+        collector: Collector | None = None,
     ) -> None:
         self.publisher = publisher
+        #: the garbage collector's full passes wait for idle times while the daemon runs
+        self.collector = collector if collector is not None else Collector()
         #: the live characters and their pose stream (None: no poses)
         self.live = live
         self.options = options
@@ -194,6 +199,7 @@ class Daemon:
     def start(self) -> None:
         """Construct every driver (bad URIs fail here, before anything runs) and start readers."""
         drivers = [(uri, self.driver_factory(uri)) for uri in self._uris]
+        self.collector.apply()
         self._single = len(drivers) == 1
         for uri, driver in drivers:
             name = self._unique_name(driver.device_id)
@@ -258,6 +264,13 @@ class Daemon:
         if self.publisher is not None:
             if self.publisher.heartbeat_due():
                 self.publisher.heartbeat(len(self.slots), self.device_stats())
+        if not handled and self.idle:
+            self.collector.idle()
+
+    @property
+    def idle(self) -> bool:
+        """Nothing under way: no touch down, no performance open, nothing waiting to be said."""
+        return not (self._unpublished or self._parked) and all(s.pipeline.idle for s in self.slots.values())
 
     def stop(self) -> None:
         self.stop_event.set()
@@ -369,6 +382,7 @@ class Daemon:
                 self._set_state(name, slot, "closed")
         if self._analyses is not None:
             self._analyses.close()
+        self.collector.restore()
 
     @property
     def unpublished(self) -> int:

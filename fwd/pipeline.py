@@ -94,6 +94,11 @@ class Pipeline:
             self.segmenters[device] = segmenter
         return self.segmenters[device]
 
+    @property
+    def idle(self) -> bool:
+        """No touch down and no performance open on any of its devices."""
+        return self.tracker.live_count == 0 and not any(s.under_way for s in self.segmenters.values())
+
     def next_index(self) -> int:
         """Performance numbers unique across this pipeline's devices."""
         return self._numbers()

@@ -136,6 +136,11 @@ class Segmenter:
         self._index_source = owner.next_index  # type: ignore[attr-defined]
 
     @property
+    def under_way(self) -> bool:
+        """A performance is open (it has begun and not ended)."""
+        return bool(self._performers)
+
+    @property
     def active_performances(self) -> list[Performance]:
         return [p.performance for p in self._performers]
 
