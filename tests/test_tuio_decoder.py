@@ -278,3 +278,36 @@ def test_a_flood_of_sources_forgets_idle_ones_and_keeps_busy_ones() -> None:
     decoder.feed(0.02, tuio1_frame(2, {}, source="busy0"))  # busy0 lifts: now idle
     (frame,) = decoder.feed(0.03, tuio1_frame(2, {1: (0.5, 0.5)}, source="newcomer"))
     assert frame.device == "tuio-newcomer"
+
+
+def test_a_session_sample_leaves_nothing_of_its_previous_one() -> None:
+    """A session's placement is written over frame after frame: shape, pressure and hover
+    come from the latest sample alone."""
+    decoder = make()
+    frames = feed_all(decoder, [
+        tuio2_frame(1, {3: (0.5, 0.5)}, radius=0.01, press=0.5),
+        tuio2_frame(2, {3: (0.25, 0.5)}, radius=0.0, press=0.0),  # no shape, no pressure
+        tuio2_frame(3, {3: (0.25, 0.5)}, press=-1.0),  # hovering: no contact
+        tuio2_frame(4, {3: (0.75, 0.5)}, radius=0.02, press=0.25),
+    ])
+    first, plain, hovering, back = frames
+    assert first.contacts[0].major > 0 and first.contacts[0].pressure == 0.5
+    (contact,) = plain.contacts
+    assert contact.x == pytest.approx(100.0)
+    assert math.isnan(contact.major) and math.isnan(contact.minor) and math.isnan(contact.pressure)
+    assert hovering.contacts == ()
+    assert back.contacts[0].x == pytest.approx(300.0) and back.contacts[0].pressure == 0.25
+    assert back.contacts[0].major == pytest.approx(2 * first.contacts[0].major)
+
+
+def test_the_same_alive_list_again_keeps_its_sessions_and_still_refuses_others() -> None:
+    frames = feed_all(make(), [
+        tuio1_frame(1, {1: (0.1, 0.1), 2: (0.2, 0.2)}, source="tracker"),
+        tuio1_frame(2, {1: (0.15, 0.1), 9: (0.9, 0.9)}, alive=[1, 2], source="tracker"),  # 9: stale set
+        tuio1_frame(3, {1: (0.2, 0.1)}, alive=[1, 2], source="tracker"),
+        tuio1_frame(4, {2: (0.3, 0.2)}, alive=[2], source="tracker"),
+        tuio1_frame(5, {1: (0.5, 0.5)}, alive=[1, 2], source="tracker"),  # session 1 again: a new contact
+    ])
+    assert [[c.id for c in f.contacts] for f in frames] == [[0, 1], [0, 1], [0, 1], [1], [1, 2]]
+    assert [round(c.x) for c in frames[2].contacts] == [80, 80]
+    assert round(frames[3].contacts[0].x) == 120

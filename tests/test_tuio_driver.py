@@ -32,6 +32,14 @@ def read_frames(driver: Driver, count: int, timeout: float = 2.0) -> list[Frame]
 
 
 # -- URIs ---------------------------------------------------------------------------------
+def test_the_device_id_names_the_bound_port_once_open() -> None:
+    driver = open_driver("tuio:udp://127.0.0.1:0")
+    assert driver.device_id == "tuio-udp-127-0-0-1-0"
+    with driver:
+        port = driver.address[1]
+        assert port != 0 and driver.device_id == f"tuio-udp-127-0-0-1-{port}"
+
+
 def test_default_uri_listens_on_loopback_3333() -> None:
     driver = open_driver("tuio:")
     assert driver.address == ("127.0.0.1", 3333)

@@ -14,6 +14,7 @@ from collections.abc import Callable
 
 from fwd.drivers.decoding import MAX_CONTACTS
 from fwd.drivers.tuio.geometry import TableGeometry
+from fwd.drivers.tuio.layout import FrameLayout, learn
 from fwd.drivers.tuio.osc import TuioDatagramError, parse_datagram
 from fwd.drivers.tuio.protocol import FrameUpdate, updates_from
 from fwd.drivers.tuio.stream import SourceStream
@@ -26,6 +27,8 @@ DEFAULT_RELEASE_TIMEOUT = 1.0
 DEFAULT_SOURCE = "default"
 #: sources tracked at once; idle ones are forgotten first when a new one appears
 MAX_SOURCES = 64
+#: frame layouts kept (drivers/tuio/layout.py); all are forgotten when one more comes
+MAX_LAYOUTS = 16
 _NOT_ID_CHARS = re.compile(r"[^A-Za-z0-9_-]+")
 #: the counters that count input thrown away (the others count repairs and events)
 DISCARDS = ("late_frames", "too_many_sources", "too_many_contacts", "filtered_sources", "out_of_range",
@@ -61,6 +64,10 @@ class TuioDecoder:
         self.on_error = on_error
         self.counters: Counter[str] = Counter()
         self._streams: dict[tuple[str, str], SourceStream] = {}
+        #: layouts of clean cursor frames read in full, by datagram length (one per source, mostly)
+        self._layouts: dict[int, FrameLayout] = {}
+        #: datagrams read by a layout instead of in full
+        self.layout_reads = 0
 
     def discards(self) -> dict[str, int]:
         """What was thrown away, by reason (only the reasons that happened)."""
@@ -73,11 +80,13 @@ class TuioDecoder:
 
     def feed(self, t: float, data: bytes) -> list[Frame]:
         frames = self.tick(t)
-        try:
-            updates, issues = updates_from(parse_datagram(data))
-        except TuioDatagramError as error:
-            self.counters[f"malformed:{error.kind}"] += 1
-            raise
+        layout = self._layouts.get(len(data))
+        update = layout.read(data) if layout is not None else None
+        if update is not None:  # laid out as a frame read in full: its changing values alone
+            self.layout_reads += 1
+            updates, issues = [update], []
+        else:
+            updates, issues = self._read_in_full(data)
         for issue in issues:
             self._report(issue)
         for update in updates:
@@ -85,6 +94,21 @@ class TuioDecoder:
             if frame is not None:
                 frames.append(frame)
         return frames
+
+    def _read_in_full(self, data: bytes) -> tuple[list[FrameUpdate], list[TuioDatagramError]]:
+        """Every message of ``data`` read and checked; its layout kept if it is a clean cursor frame."""
+        try:
+            datagram = parse_datagram(data)
+            updates, issues = updates_from(datagram)
+        except TuioDatagramError as error:
+            self.counters[f"malformed:{error.kind}"] += 1
+            raise
+        layout = learn(data, datagram, updates, issues)
+        if layout is not None:
+            if len(self._layouts) >= MAX_LAYOUTS:
+                self._layouts.clear()
+            self._layouts[len(data)] = layout
+        return updates, issues
 
     def tick(self, t: float) -> list[Frame]:
         frames: list[Frame] = []
@@ -96,14 +120,18 @@ class TuioDecoder:
 
     # -- internals ----------------------------------------------------------------------
     def _apply(self, t: float, update: FrameUpdate) -> Frame | None:
-        self.counters["ignored_profiles"] += update.ignored
-        self.counters["duplicate_ids"] += update.duplicate_ids
-        self.counters["out_of_range"] += update.out_of_range
+        counters = self.counters
+        # adding nothing to a count that is there changes nothing: a clean frame skips it
+        if update.ignored or update.duplicate_ids or update.out_of_range or "out_of_range" not in counters:
+            counters["ignored_profiles"] += update.ignored
+            counters["duplicate_ids"] += update.duplicate_ids
+            counters["out_of_range"] += update.out_of_range
         source = update.source or DEFAULT_SOURCE
         if not self._wanted(source, update.protocol):
             self.counters["filtered_sources"] += 1
             return None
-        if not update.decodable and (update.protocol, source) not in self._streams:
+        decodable = update.decodable
+        if not decodable and (update.protocol, source) not in self._streams:
             return None  # e.g. a 2Dobj-only bundle: no device to create
         stream = self._stream(update.protocol, source)
         if stream is None:
@@ -117,7 +145,7 @@ class TuioDecoder:
         if verdict == "restart":
             self.counters["restarts"] += 1
             stream.restart()
-        if not update.decodable:
+        if not decodable:
             return None
         frame = stream.apply(t, update)
         if frame is not None and len(frame.contacts) > MAX_CONTACTS:

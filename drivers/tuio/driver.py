@@ -91,6 +91,7 @@ class TuioDriver(Driver):
             transport = TcpTransport(host, port, sock) if self.transport_kind == "tcp" else UdpTransport(host, port, sock)
         self._transport: Transport = transport
         self._pending: deque[Frame] = deque()
+        self._device_id = ""  # known once open
         # wake up often enough to release contacts of a silent sender on time
         self._poll = max(0.01, self.decoder_params["release_timeout"] / 4)
 
@@ -123,8 +124,14 @@ class TuioDriver(Driver):
 
     @property
     def device_id(self) -> str:
+        """Asked for every frame published; fixed once open (the socket is bound by then)."""
+        if self._device_id:
+            return self._device_id
         host, port = self.address
-        return f"tuio-{self.transport_kind}-{host.replace('.', '-').replace(':', '-')}-{port}"
+        name = f"tuio-{self.transport_kind}-{host.replace('.', '-').replace(':', '-')}-{port}"
+        if self._opened:
+            self._device_id = name
+        return name
 
     def _open(self) -> None:
         self._transport.open()

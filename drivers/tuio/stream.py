@@ -54,6 +54,7 @@ class SourceStream:
         self.last_seen = -math.inf
         self._last_t = -math.inf
         self._alive: dict[Profile, frozenset[int]] = {"cursor": frozenset(), "blob": frozenset()}
+        self._alive_ids: dict[Profile, list[int]] = {}  # the alive lists as last received
         self._sessions: dict[int, Session] = {}
         self._next_contact_id = 0
         self._last_frame_empty = True
@@ -65,9 +66,8 @@ class SourceStream:
 
     def apply(self, t: float, update: FrameUpdate) -> Frame | None:
         """Apply one accepted frame; the frame to emit, or None if nothing is to be said."""
-        for profile, ids in update.alive.items():
-            self._alive[profile] = frozenset(ids)
-        self._drop_dead_sessions()
+        if update.alive:
+            self._take_alive(update.alive)
         for profile, samples in update.samples.items():
             self._take_samples(profile, samples)
         frame_t = self._frame_time(t, update.device_time)
@@ -97,6 +97,20 @@ class SourceStream:
     def _reset_sessions(self) -> None:
         self._sessions.clear()
         self._alive = {"cursor": frozenset(), "blob": frozenset()}
+        self._alive_ids.clear()
+
+    def _take_alive(self, alive: dict[Profile, list[int]]) -> None:
+        """New alive lists; sessions they no longer hold end. A list the same as the last
+        one (a sender says alive every frame) changes nothing: the sessions already agree
+        with it, as only sessions it holds were given samples since."""
+        changed = False
+        for profile, ids in alive.items():
+            if ids != self._alive_ids.get(profile):
+                self._alive_ids[profile] = ids
+                self._alive[profile] = frozenset(ids)
+                changed = True
+        if changed:
+            self._drop_dead_sessions()
 
     def _drop_dead_sessions(self) -> None:
         cursors, blobs = self._alive["cursor"], self._alive["blob"]
@@ -118,13 +132,14 @@ class SourceStream:
             if session is None:
                 session = self._sessions[session_id] = Session(self._next_contact_id)
                 self._next_contact_id += 1
-            placement = self._place(sample)
             if profile == "cursor":
-                session.cursor = placement
+                session.cursor = self._place(sample, session.cursor)
             else:
-                session.blob = placement
+                session.blob = self._place(sample, session.blob)
 
-    def _place(self, sample: Sample) -> Placement:
+    def _place(self, sample: Sample, placement: Placement | None) -> Placement:
+        """``sample`` in mm, written over the session's last ``placement`` when it has one:
+        only its session holds a placement, and a contact copies what it needs of it."""
         x, y = self.geometry.point(sample.x, sample.y)
         if math.isfinite(sample.box_width):
             shape = self.geometry.box(sample.box_width, sample.box_height, sample.box_angle)
@@ -132,7 +147,11 @@ class SourceStream:
             shape = self.geometry.circle(sample.radius)
         else:
             shape = NO_SHAPE
-        return Placement(x, y, shape, sample.pressure, sample.hover)
+        if placement is None:
+            return Placement(x, y, shape, sample.pressure, sample.hover)
+        placement.x, placement.y, placement.shape = x, y, shape
+        placement.pressure, placement.hover = sample.pressure, sample.hover
+        return placement
 
     def _frame_time(self, t: float, sender_time: float | None) -> float:
         frame_t = t if sender_time is None else min(t, self.clock.map(sender_time, t))

@@ -1,0 +1,115 @@
+"""A TUIO 1.1 cursor frame laid out as the one before it: only what changes is read.
+
+While the same fingers stay down a tracker sends the same bundle layout frame after frame:
+the same ``source`` and ``alive`` messages, one ``/tuio/2Dcur set`` per cursor, an ``fseq``.
+Once the full reader (osc.py, protocol.py) has read such a frame cleanly, its layout is
+kept: every byte but the time tag, the sets' session ids and values and the frame id must
+come again, at the same places in a datagram of the same length. A datagram that matches
+is read with one ``struct`` call into the update the full reader would make of it; any
+other (a finger landed or lifted, a value the full reader would repair) goes to the full
+reader, which may learn its layout in turn.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Sequence
+
+from fwd.drivers.tuio.osc import BUNDLE_HEADER, BUNDLE_PREFIX, OscDatagram
+from fwd.drivers.tuio.protocol import CURSOR_ADDRESS, FrameUpdate, Sample
+
+_INT32 = struct.Struct(">i")
+
+
+def _osc_string(text: str) -> bytes:
+    raw = text.encode() + b"\x00"
+    return raw + b"\x00" * (-len(raw) % 4)
+
+
+#: a 2Dcur ``set s x y X Y m`` up to its arguments, and the size of those
+SET_HEAD = _osc_string(CURSOR_ADDRESS) + _osc_string(",sifffff") + _osc_string("set")
+SET_ARGS = 24
+#: ``fseq f_id`` up to its argument
+FSEQ_HEAD = _osc_string(CURSOR_ADDRESS) + _osc_string(",si") + _osc_string("fseq")
+#: commands that may come before the sets: the frame's source and its alive list
+LEADING = ("source", "alive")
+#: how one set's arguments are read: session id, x, y; the velocities and acceleration
+#: (X, Y, m) are skipped, as the full reader's update leaves them out too
+_SET_VALUES = "iff12x"
+
+
+class FrameLayout:
+    """The layout of one clean TUIO 1.1 cursor frame; :meth:`read` a datagram laid out alike."""
+
+    def __init__(self, length: int, fixed: Sequence[tuple[int, bytes]], values: str, learned: FrameUpdate,
+                 cursors: int) -> None:
+        self.length = length
+        #: (offset, bytes) that must be the same in every datagram of this layout
+        self.fixed = tuple(fixed)
+        #: from the end of the bundle header: fixed bytes skipped, sets' values and the frame id read
+        self.values = struct.Struct(">" + values)
+        self.cursors = cursors
+        self._source = learned.source
+        self._alive = learned.alive
+        self._alive_duplicates = learned.duplicate_ids  # the sets repeat no session (see learn)
+
+    def read(self, data: bytes) -> FrameUpdate | None:
+        """The update of ``data`` if it has this layout and nothing the full reader would repair."""
+        if len(data) != self.length:
+            return None
+        for offset, chunk in self.fixed:
+            if not data.startswith(chunk, offset):
+                return None
+        values = self.values.unpack_from(data, BUNDLE_HEADER)
+        cursors: dict[int, Sample] = {}
+        for k in range(0, 3 * self.cursors, 3):
+            x, y = values[k + 1], values[k + 2]
+            if not (0.0 <= x <= 1.0 and 0.0 <= y <= 1.0):
+                return None  # the full reader counts and clamps it
+            cursors[values[k]] = Sample(x, y)
+        if len(cursors) != self.cursors:
+            return None  # a session set twice: the full reader counts it
+        return FrameUpdate("tuio", self._source, values[-1], None, dict(self._alive), {"cursor": cursors, "blob": {}},
+                           0, self._alive_duplicates, 0)
+
+
+def learn(data: bytes, datagram: OscDatagram, updates: Sequence[FrameUpdate], issues: Sequence[object]) -> FrameLayout | None:
+    """The layout of ``data`` if the full reader found in it one clean TUIO 1.1 cursor frame
+    (``datagram`` and ``updates`` are what it made of ``data``): a bundle, not nested, of
+    source / alive messages, then one 2Dcur set per cursor, then the fseq."""
+    if issues or len(updates) != 1 or datagram.nesting or not data.startswith(BUNDLE_PREFIX):
+        return None
+    update = updates[0]
+    if update.protocol != "tuio" or update.ignored or update.out_of_range or update.samples["blob"]:
+        return None
+    elements = _elements(data)
+    if elements is None or len(elements) != len(datagram.messages):
+        return None
+    commands = [item.args[0] if item.address == CURSOR_ADDRESS and item.args else None for item in datagram.messages]
+    sets = commands.count("set")
+    leading = len(commands) - sets - 1
+    if not (sets and commands[-1] == "fseq" and all(c in LEADING for c in commands[:leading])
+            and commands[leading:-1] == ["set"] * sets and sets == len(update.samples["cursor"])):
+        return None
+    fixed: list[tuple[int, bytes]] = [(0, BUNDLE_PREFIX)]
+    values = ""
+    for k, (start, stop) in enumerate(elements):
+        head, read = (b"", "") if k < leading else (SET_HEAD, _SET_VALUES) if k < len(elements) - 1 else (FSEQ_HEAD, "i")
+        if head and not (data.startswith(head, start) and stop - start == len(head) + struct.calcsize(">" + read)):
+            return None  # other argument types than TUIO's own: the full reader's alone
+        end = start + len(head) if head else stop
+        fixed.append((start - 4, data[start - 4 : end]))
+        values += f"{end - start + 4}x{read}"
+    return FrameLayout(len(data), fixed, values, update, sets)
+
+
+def _elements(data: bytes) -> list[tuple[int, int]] | None:
+    """(start, stop) of each element of the bundle ``data`` (already read without error)."""
+    elements, index = [], BUNDLE_HEADER
+    while index + 4 <= len(data):
+        (size,) = _INT32.unpack_from(data, index)
+        if size <= 0:
+            return None
+        elements.append((index + 4, index + 4 + size))
+        index += 4 + size
+    return elements if index == len(data) else None
