@@ -254,9 +254,8 @@ class Daemon:
             if handled >= STEP_MESSAGES or self.clock() >= budget_end:
                 self.busy_steps += not self._inbox.empty()
                 break
-            try:
-                message = self._inbox.get_nowait()
-            except queue.Empty:
+            message = self._waiting()
+            if message is None:
                 message = self._waiting_inline(inline)
                 late = message is not None and message.frame is not None  # there already: the loop is behind
         self._tick_idle()
@@ -282,10 +281,11 @@ class Daemon:
         return None
 
     def _waiting(self) -> _DeviceMessage | None:
-        try:
-            return self._inbox.get_nowait()
-        except queue.Empty:
+        """A queued message, if any. Only this thread takes from the inbox, so one it holds
+        stays there until taken; asking first spares the usual case an exception."""
+        if not self._inbox.qsize():
             return None
+        return self._inbox.get_nowait()
 
     def _waiting_inline(self, inline: tuple[str, DeviceSlot] | None) -> _DeviceMessage | None:
         """A frame already waiting in the buffer of the device the loop reads itself."""
@@ -302,8 +302,7 @@ class Daemon:
         except Exception as exc:  # as in the reader thread: the device fails, the loop goes on
             slot.inline = False
             return self._failure(name, driver, exc)
-        if frame is not None:
-            slot.backlog.acquire(blocking=False)  # _handle gives it back, as for a queued frame
+        if frame is not None:  # no room taken in its backlog: it waits in the socket's buffer, not the inbox
             message = slot.inline_message
             assert message is not None
             message.frame = frame  # one message object for all of them: _handle keeps none
@@ -487,7 +486,8 @@ class Daemon:
             else:
                 change()
             return
-        slot.backlog.release()
+        if message is not slot.inline_message:  # a frame the loop read itself took no room in the backlog
+            slot.backlog.release()
         self.frames += 1
         if self.live is not None and late and slot.paced:
             # behind a live source: its frames first, the poses skipped until it is caught up

@@ -111,13 +111,17 @@ class Segmenter:
 
     # -- public ------------------------------------------------------------------------
     def feed(self, event: TouchEvent) -> list[SegmentEvent]:
-        out = self._end_idle(event.contact.t)
-        if event.kind == "down":
-            out += self._on_down(event)
-        elif event.kind == "up":
-            out += self._on_up(event)
+        out = self._end_idle(event.contact.t) if self._performers else []
+        kind = event.kind
+        if kind == "move":  # the usual event: a touch moved
+            said = self._on_move(event)
+        elif kind == "down":
+            said = self._on_down(event)
         else:
-            out += self._on_move(event)
+            said = self._on_up(event)
+        if not out:
+            return said
+        out += said
         return out
 
     def tick(self, t: float) -> list[SegmentEvent]:
@@ -167,11 +171,14 @@ class Segmenter:
         return out
 
     def _on_move(self, event: TouchEvent) -> list[SegmentEvent]:
-        performer = self._touch_owner.get(event.contact.id)
+        contact = event.contact
+        performer = self._touch_owner.get(contact.id)
         if performer is None:
             return []
-        performer.last_activity = event.contact.t
-        return self._provisional_merges(performer, event.contact.t)
+        performer.last_activity = contact.t
+        if len(performer.pending) < 2:
+            return []  # no pair of touches to merge
+        return self._provisional_merges(performer, contact.t)
 
     def _on_up(self, event: TouchEvent) -> list[SegmentEvent]:
         tid = event.contact.id
@@ -253,10 +260,11 @@ class Segmenter:
         return performer
 
     def _end_idle(self, t: float) -> list[SegmentEvent]:
+        gap = self.options.idle_gap
         out: list[SegmentEvent] = []
-        for performer in list(self._performers):
-            if not performer.live and t - performer.last_activity >= self.options.idle_gap:
-                out += self._end(performer)
+        # ending one performer changes no other's state: the idle ones can be picked first
+        for performer in [p for p in self._performers if not p.live and t - p.last_activity >= gap]:
+            out += self._end(performer)
         return out
 
     def _end(self, performer: _Performer) -> list[SegmentEvent]:

@@ -22,7 +22,6 @@ from fwd.model import Contact, Frame, Touch, TouchEvent
 @dataclass(slots=True)
 class _DeviceState:
     live: dict[int, Touch] = field(default_factory=dict)  # device contact id -> touch
-    last_seen: dict[int, float] = field(default_factory=dict)
     last_t: float = float("-inf")
 
 
@@ -47,31 +46,34 @@ class Tracker:
         self.backwards_frames = 0
 
     def feed(self, frame: Frame) -> list[TouchEvent]:
-        state = self._devices.setdefault(frame.device, _DeviceState())
+        state = self._devices.get(frame.device)
+        if state is None:
+            state = self._devices[frame.device] = _DeviceState()
         if frame.t < state.last_t:
             self.backwards_frames += 1  # time never goes backwards in what we emit
             frame = replace(frame, t=state.last_t)
-        state.last_t = frame.t
+        t, device, live = frame.t, frame.device, state.live
+        state.last_t = t
         events: list[TouchEvent] = []
         present: set[int] = set()
         for contact in frame.contacts:
-            if contact.id in present:
+            contact_id = contact.id
+            if contact_id in present:
                 continue  # a duplicate id within one frame: keep the first
-            present.add(contact.id)
-            touch = state.live.get(contact.id)
+            present.add(contact_id)
+            touch = live.get(contact_id)
             if touch is None:
-                touch = Touch(id=self._next_id, device=frame.device)
+                touch = live[contact_id] = Touch(id=self._next_id, device=device)
                 self._next_id += 1
-                state.live[contact.id] = touch
                 kind = "down"
             else:
                 kind = "move"
-            sample = contact.restamped(touch.id, frame.t)
+            sample = contact.restamped(touch.id, t)
             touch.samples.append(sample)
-            state.last_seen[contact.id] = frame.t
-            events.append(TouchEvent(kind, sample, frame.device, touch))
-        for device_id in [i for i in state.live if i not in present]:
-            events.append(self._release(state, frame.device, device_id, frame.t))
+            events.append(TouchEvent(kind, sample, device, touch))
+        if len(present) != len(live):  # some touch was left out: it is up
+            for device_id in [i for i in live if i not in present]:
+                events.append(self._release(state, device, device_id, t))
         return events
 
     def tick(self, t: float) -> list[TouchEvent]:
@@ -100,7 +102,6 @@ class Tracker:
 
     def _release(self, state: _DeviceState, device: str, device_id: int, t: float) -> TouchEvent:
         touch = state.live.pop(device_id)
-        state.last_seen.pop(device_id, None)
         last: Contact = touch.samples[-1]
         if t > last.t:
             # the touch was present until somewhere before t; the frame that lost it is the
