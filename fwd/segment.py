@@ -108,6 +108,9 @@ class Segmenter:
         self._index_source: Callable[[], int] | None = None
         self.excluded: Counter[str] = Counter()
         self.performances_ended = 0
+        #: the latest time no performer was idle long enough to end: until a touch lifts, a
+        #: performer can only become idle by time passing beyond it
+        self._idle_checked = -math.inf
 
     # -- public ------------------------------------------------------------------------
     def feed(self, event: TouchEvent) -> list[SegmentEvent]:
@@ -184,6 +187,8 @@ class Segmenter:
         tid = event.contact.id
         if tid not in self._touch_owner:
             return []
+        # a performer may be left with no touch down: idle from then on, whatever was checked
+        self._idle_checked = -math.inf
         performer = self._touch_owner.pop(tid)
         if performer is None:
             return []  # an excluded touch ended
@@ -260,6 +265,9 @@ class Segmenter:
         return performer
 
     def _end_idle(self, t: float) -> list[SegmentEvent]:
+        if t <= self._idle_checked:
+            return []  # asked again at the same time (every event of a frame): nothing new can be idle
+        self._idle_checked = t
         gap = self.options.idle_gap
         out: list[SegmentEvent] = []
         # ending one performer changes no other's state: the idle ones can be picked first

@@ -190,3 +190,28 @@ def test_segmenter_and_footprint_analysis_apply_the_same_rule() -> None:
         if a_down == a_up or b_down == b_up:
             assert not analysed  # a zero-length contact never merges
     assert decided == {True, False}
+
+
+def test_a_performer_left_idle_ends_at_the_first_event_past_its_gap_even_at_a_time_checked_before() -> None:
+    """Every event of a frame asks whether a performer went idle at the same time; a touch
+    lifting (even one stamped earlier) makes it worth asking again."""
+    segmenter = Segmenter(SegmenterOptions(min_footprints=1))
+    far = Touch(1, "dev", [Contact(1, 0.0, 900.0, 100.0)])
+    near = Touch(2, "dev", [Contact(2, 0.0, 100.0, 100.0)])
+    finished = []
+
+    def feed(kind: str, touch: Touch, t: float) -> None:
+        if kind == "move":
+            touch.samples.append(Contact(touch.id, t, touch.samples[-1].x, 100.0))
+        events = segmenter.feed(TouchEvent(kind, touch.samples[-1], "dev", touch))
+        finished.extend((e.kind, e.performance.index, t) for e in events if e.kind in ("end", "discard"))
+
+    feed("down", far, 0.0)
+    feed("down", near, 0.0)
+    for t in (0.25, 0.5, 1.0, 1.0):
+        feed("move", far, t)
+    near.samples.append(Contact(2, 0.1, 100.0, 100.0))
+    feed("up", near, 0.1)  # stamped before the time last checked: idle for 0.9 s by then
+    assert finished == []
+    feed("move", far, 1.0)
+    assert finished == [("end", 1, 1.0)]
