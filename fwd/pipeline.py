@@ -56,9 +56,11 @@ class Pipeline:
 
     def tick(self, t: float) -> Step:
         step = Step(self.tracker.tick(t))
-        self._segment(step)
+        if step.touch_events:
+            self._segment(step)
         for segmenter in self.segmenters.values():
-            step.segment_events += segmenter.tick(t)
+            if segmenter.under_way:  # only an open performance can end by time passing
+                step.segment_events += segmenter.tick(t)
         return step
 
     def flush(self) -> Step:

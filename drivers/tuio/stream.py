@@ -141,10 +141,13 @@ class SourceStream:
         """``sample`` in mm, written over the session's last ``placement`` when it has one:
         only its session holds a placement, and a contact copies what it needs of it."""
         x, y = self.geometry.point(sample.x, sample.y)
-        if math.isfinite(sample.box_width):
-            shape = self.geometry.box(sample.box_width, sample.box_height, sample.box_angle)
-        elif math.isfinite(sample.radius):
-            shape = self.geometry.circle(sample.radius)
+        box_width, radius = sample.box_width, sample.radius
+        if box_width != box_width and radius != radius:  # both NaN: a bare cursor, the usual sample
+            shape = NO_SHAPE
+        elif math.isfinite(box_width):
+            shape = self.geometry.box(box_width, sample.box_height, sample.box_angle)
+        elif math.isfinite(radius):
+            shape = self.geometry.circle(radius)
         else:
             shape = NO_SHAPE
         if placement is None:
