@@ -565,7 +565,10 @@ class Daemon:
         label = {own: name}
         by_device: dict[str, list] = {}
         for touch_event in step.touch_events:
-            by_device.setdefault(touch_event.device, []).append(touch_event)
+            events = by_device.get(touch_event.device)
+            if events is None:  # not setdefault: it would make a list for every event
+                events = by_device[touch_event.device] = []
+            events.append(touch_event)
         for device, events in by_device.items():
             self._emit("contact", label.get(device, device), wire.contact_body(t, events))
         if self.live is not None:

@@ -31,6 +31,25 @@ def read_frames(driver: Driver, count: int, timeout: float = 2.0) -> list[Frame]
     return frames
 
 
+def test_the_udp_transport_waits_in_poll_on_a_socket_that_never_blocks() -> None:
+    from fwd.drivers.tuio.transport import UdpTransport
+
+    transport = UdpTransport("127.0.0.1", 0)
+    transport.open()
+    try:
+        assert transport.receive(0.0) is None  # nothing there: at once, not a blocking read
+        sock = transport._sock
+        assert sock is not None and not sock.getblocking() and sock.gettimeout() == 0.0
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sender:
+            for data in (b"one", b"two"):
+                sender.sendto(data, transport.address)
+        assert transport.receive(None) == b"one" and transport.receive(5.0) == b"two"
+        assert transport.receive(0.01) is None
+        assert sock.gettimeout() == 0.0  # never switched: no system call per read for it
+    finally:
+        transport.close()
+
+
 # -- URIs ---------------------------------------------------------------------------------
 def test_the_device_id_names_the_bound_port_once_open() -> None:
     driver = open_driver("tuio:udp://127.0.0.1:0")

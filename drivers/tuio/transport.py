@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import select
 import socket
 import struct
 import sys
@@ -81,6 +82,9 @@ class UdpTransport:
         self._host, self._port = host, port
         self._sock = sock
         self._ancillary = 0  # room for the drop count, once the kernel agreed to send it
+        #: waits for the socket, which is non-blocking from the first receive on: switching it
+        #: between a read's timeout and none costs a system call each way, twice per frame
+        self._poller: select.poll | None = None
         self.kernel_drops = 0
         self._bound: tuple[str, int] | None = None
 
@@ -123,7 +127,11 @@ class UdpTransport:
     def receive(self, timeout: float | None) -> bytes | None:
         sock = self._sock
         assert sock is not None, "open() first"
-        _set_timeout(sock, timeout)  # the read itself waits: no readiness check before it
+        poller = self._poller
+        if poller is None:
+            poller = self._poller = _poller_of(sock)
+        if timeout != 0 and not poller.poll(None if timeout is None else max(timeout, 0.0) * 1000.0):
+            return None  # the wait is here: the socket itself never blocks
         try:
             if not self._ancillary:
                 return sock.recv(UDP_BUFFER)
@@ -188,6 +196,14 @@ class TcpTransport:
             raise DeviceGone(f"TUIO server tcp://{self._host}:{self._port} closed the connection")
         self._packets.extend(self._stream.feed(chunk))
         return self._packets.popleft() if self._packets else None
+
+
+def _poller_of(sock: socket.socket) -> select.poll:
+    """A poll object waiting for ``sock`` to be readable; ``sock`` made non-blocking."""
+    sock.setblocking(False)
+    poller = select.poll()
+    poller.register(sock, select.POLLIN)
+    return poller
 
 
 def _set_timeout(sock: socket.socket, timeout: float | None) -> None:
