@@ -4,7 +4,8 @@ Rows are datagram streams; columns are
   python-osc   ``pythonosc.osc_packet.OscPacket(datagram)`` only (no TUIO meaning),
   fwd OSC      ``fwd.drivers.tuio.osc.parse_datagram`` (the same, with the hardening),
   ×            fwd OSC's rate over python-osc's,
-  decode       ``TuioDecoder.feed`` (OSC, TUIO frame assembly, mm conversion),
+  decode       ``TuioDecoder.feed`` (OSC, TUIO frame assembly, mm conversion; a frame laid out
+               like one read in full before is read by its layout),
   +track       decode plus ``fwd.tracker.Tracker.feed`` (down/move/up events),
   driver       ``TuioDriver.read`` on a datagram socket fed by a sender thread, plus tracking.
 Each figure is the best of three passes; the two OSC columns are the best of 15 short
