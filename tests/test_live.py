@@ -17,7 +17,7 @@ from fwd.model import Footprint, Performance
 from fwd.motion import quat
 from fwd.motion.live import JOINT_SPEED_MARGIN, GaitSampler, LiveCharacter
 from fwd.motion.live_measures import first_planted, stance_skate_cm
-from fwd.motion.metrics import joint_speeds
+from fwd.motion.metrics import distance_to_polyline, joint_speeds
 
 FINGER = 75.0
 RATE = 60.0
@@ -245,16 +245,22 @@ def _landings_and_poses(seen: list[tuple[str, str, dict]]) -> tuple[list[dict], 
 @pytest.mark.parametrize(("kind", "seed"), [("walk", 11), ("sneak", 11), ("march", 11), ("jog", 12)])
 def test_every_footprint_of_a_simulated_walk_is_planted_on_within_a_few_poses(kind: str, seed: int) -> None:
     # jog, seed 12: a finger lands further than the body has come (the body is drawn after it)
-    seen = _stream(f"sim:?type={kind}&count=1&seed={seed}&finger_mm={FINGER:g}")
+    frames = _frames_to_planted(_stream(f"sim:?type={kind}&count=1&seed={seed}&finger_mm={FINGER:g}"))
+    assert len(frames) >= 7
+    assert max(frames) <= 8 and np.median(frames) <= 3
+
+
+def _frames_to_planted(seen: list[tuple[str, str, dict]]) -> list[int]:
+    """Per footprint, the poses from its landing to the first with a foot planted on it
+    (every footprint must get one)."""
     landings, poses = _landings_and_poses(seen)
-    assert len(landings) >= 7
     frames = []
     for landing in landings:
         a = poses[landing["performance"]]
         k = first_planted(a["t"], a["frame"], a["feet"], landing["x"], landing["y"], landing["t_down"], FINGER, 1.0)
         assert k is not None, f"footprint at t={landing['t_down']:.3f} never planted on"
         frames.append(round((a["t"][k] - landing["t_down"]) * RATE))
-    assert max(frames) <= 8 and np.median(frames) <= 3
+    return frames
 
 
 def test_joints_stay_within_the_clips_speed_through_type_changes() -> None:
@@ -286,3 +292,79 @@ def test_a_planted_foot_does_not_skate() -> None:
     joints = np.array([p.joints for p in poses])[walking]
     skate = stance_skate_cm(character.skeleton_json(), root, joints, RATE)
     assert len(skate) >= 6 and skate.max() < 1.5
+
+
+def _run_from_standing() -> list[tuple]:
+    # a run along +x (the default heading is up the table, -y): each finger lifts before
+    # the other lands, so the second finger comes down far from the foot standing beside
+    # the first, with nothing to have told the character which way it would go
+    return straight_walk(steps=10, period=0.22, duty=0.6, step_mm=60.0)
+
+
+@pytest.mark.parametrize("uri", ["sim:?type=run&count=2&seed=13", "sim:?type=jog&count=1&seed=12"])
+def test_no_foot_ever_goes_below_the_table(uri: str) -> None:
+    _, poses = run_character(_run_from_standing(), LiveCharacter(FINGER, "run"))
+    lowest = min(min(float(f[2]) for f in p.feet.values()) for p in poses)
+    assert lowest >= -1e-9  # a leg catching up under the speed limit lifts the body instead
+    _, streams = _landings_and_poses(_stream(f"{uri}&finger_mm={FINGER:g}"))
+    assert min(float(a["feet"][..., 2].min()) for a in streams.values()) >= 0.0
+
+
+def test_every_footprint_of_a_simulated_run_is_planted_on() -> None:
+    # the bench's run: the second finger of each performance lands far from the foot that
+    # stood beside the first, in a stance of a few frames
+    frames = _frames_to_planted(_stream(f"sim:?type=run&count=2&seed=13&finger_mm={FINGER:g}"))
+    assert len(frames) >= 20 and np.median(frames) <= 3
+
+
+@pytest.mark.parametrize(("kind", "seed"), [("jog", 12), ("march", 15)])
+def test_the_live_root_keeps_to_the_final_path(kind: str, seed: int) -> None:
+    seen = _stream(f"sim:?type={kind}&count=2&seed={seed}&finger_mm={FINGER:g}")
+    paths = {b["performance"]: np.asarray(b["points"], dtype=float).reshape(-1, 2) for k, _, b in seen if k == "path"}
+    _, poses = _landings_and_poses(seen)
+    distances = np.concatenate([distance_to_polyline(a["root"][:, :2], paths[perf]) for perf, a in poses.items()])
+    assert np.median(distances) < 0.1 * FINGER
+
+
+def test_a_run_that_stops_in_the_air_comes_to_rest_on_its_last_footprint() -> None:
+    events = _run_from_standing()
+    character, poses = run_character(events, LiveCharacter(FINGER, "run"), until=events[-1][0] + 2.0)
+    last = character.steps.plants[-1]
+    assert character.steps.stopped_at is not None
+    rest = poses[-1]
+    # no landing is made up a step beyond: one foot back on the last footprint, the other
+    # beside it, the root between them
+    assert math.hypot(rest.feet[last.side][0] - last.x, rest.feet[last.side][1] - last.y) < 0.05 * FINGER
+    assert abs(rest.root[0] - last.x) < 0.1 * FINGER
+    assert np.all(np.diff([p.root[0] for p in poses if p.t > last.t_down + 0.3]) < 1.0)  # settles, no stride on
+
+
+def test_a_landing_a_step_after_the_last_goes_to_the_other_foot_on_a_tight_curve() -> None:
+    from test_pose_pinned import _walk
+
+    # jogging fingers (each lifts before the other lands) turning 0.15 rad a step: the
+    # next landing lies off the recent strides' centre line, yet it came a step's time after
+    # the last, so it is the other foot's, not a missed step
+    character, _ = run_character(_walk(12, 0.45, 0.5, 50.0, 0.15), LiveCharacter(FINGER, "jog"))
+    sides = [p.side for p in character.steps.plants]
+    assert all(a != b for a, b in zip(sides, sides[1:])), sides
+
+
+def test_a_missed_step_still_lands_the_same_foot_twice() -> None:
+    events = [e for e in straight_walk(steps=9, period=0.45, duty=0.5, step_mm=40.0) if e[2] != 5]
+    character, _ = run_character(events, LiveCharacter(FINGER, "jog"))
+    sides = [p.side for p in character.steps.plants]
+    assert sides[4] == sides[5] != sides[3]  # touch 6 comes two periods after touch 4, on its side
+
+
+def test_a_first_foot_still_down_keeps_the_heading_it_landed_with() -> None:
+    character = LiveCharacter(FINGER)
+    character.land(0, 100.0, 308.0, 1.0)
+    landed_yaw = character.steps.plants[0].yaw
+    character.land(1, 140.0, 292.0, 1.5)  # the direction is known now, the first finger still down
+    assert character.steps.plants[0].yaw == landed_yaw  # turning on the ground would slide its toe
+    lifted = LiveCharacter(FINGER)
+    lifted.land(0, 100.0, 308.0, 1.0)
+    lifted.lift(0, 1.3)
+    lifted.land(1, 140.0, 292.0, 1.5)
+    assert lifted.steps.plants[0].yaw == pytest.approx(lifted.steps.plants[1].yaw)

@@ -9,11 +9,14 @@ and asked for poses at increasing times (``pose``). What it does:
   second, so the foot is down at once and no joint jumps;
 - root: on the central path the default estimator draws through the footprints so far,
   re-estimated at every landing; the root's progress along it is interpolated between the
-  landings (midway between the feet at each touch-down) and continues at the walk's pace
-  through airborne phases until the next landing is due;
+  landings (midway between the feet at each touch-down) and, past the last footprint, heads
+  at the walk's pace for the midpoint of it and the next one as the step model predicts it
+  (through airborne phases too) until that landing is due;
 - body: the canonical clip of the current type, sampled at the gait phase the landings set
   (jumps: crouch, flight and landing mapped onto the contact timing); the legs are solved
-  by two-bone IK to reach the feet, the root lowered (smoothly) where a foot is out of reach;
+  by two-bone IK to reach the feet, the root lowered (smoothly) where a foot is out of reach,
+  and lifted where a leg held by the joint speed limit has not come down as far as the body
+  (no foot goes through the table);
 - type: the current guess; a change fades from the old gait's pose to the new one's.
 
 Positions are table millimetres (x, y as contacts, z up) at finger scale; rotations are in
@@ -169,6 +172,9 @@ class _Path:
     cumulative: np.ndarray = field(default_factory=lambda: np.zeros(0))
     knot_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     knot_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: unit direction the root goes on in past the path's end, toward where it will be when
+    #: the next footprint lands (None: the end's own direction)
+    beyond: np.ndarray | None = None
 
 
 class LiveCharacter:
@@ -482,7 +488,22 @@ class LiveCharacter:
         knot_s = np.concatenate([[arcs[0] - half], 0.5 * (arcs[1:] + arcs[:-1]), [arcs[-1] + half]])
         knot_t = np.concatenate([[times[0]], times[1:], [times[-1] + self.steps.period()]])
         knot_t = np.maximum.accumulate(knot_t)
-        self._path = _Path(points, cumulative, knot_t, knot_s)
+        self._path = _Path(points, cumulative, knot_t, knot_s, self._beyond(points, cumulative))
+
+    def _beyond(self, points: np.ndarray, cumulative: np.ndarray) -> np.ndarray | None:
+        """Past the last footprint the root heads for the midpoint between it and the next
+        one as the step model predicts it (a curve's strides turn on), not straight along
+        the estimate's end: half a step on, by the next landing, is where it will be."""
+        plants = self.steps.plants
+        if len(plants) < 3 or len(points) < 2 or cumulative[-1] < 1e-6:
+            return None
+        last = plants[-1]
+        ahead = 0.5 * (last.xy + self.steps.predict("right" if last.side == "left" else "left")[0]) - points[-1]
+        norm = float(np.linalg.norm(ahead))
+        end = _end_direction(points, cumulative, start=False)
+        if norm < 1e-6 or float(np.dot(ahead, end)) <= 0.0:
+            return None
+        return ahead / norm
 
     def _two_footprint_path(self, footprints: Sequence[Footprint]) -> tuple[np.ndarray, np.ndarray]:
         """Two footprints of opposite feet: the line between the feet, along the heading the
@@ -496,6 +517,8 @@ class LiveCharacter:
 
     def _stop(self, t: float) -> None:
         """The walk stopped: the root comes to rest between the feet's final places."""
+        # no next landing to head for: past its end the path goes on along its own direction
+        self._path.beyond = None
         s_now = self._root_arc(t)
         self.steps.stop(t)
         centre = self.steps.resting_centre()
@@ -514,12 +537,15 @@ class LiveCharacter:
         if len(path.points) < 2 or path.cumulative[-1] < 1e-6:
             origin = path.points[0] if len(path.points) else xy
             return float(np.dot(xy - origin, self.steps.heading()))
-        end = _end_direction(path.points, path.cumulative, start=False)
-        beyond = float(np.dot(xy - path.points[-1], end))
+        beyond = float(np.dot(xy - path.points[-1], self._beyond_end()))
         if beyond > 0.0:
             return float(path.cumulative[-1]) + beyond
         nearest = int(np.argmin(np.sum((path.points - xy) ** 2, axis=1)))
         return float(path.cumulative[nearest])
+
+    def _beyond_end(self) -> np.ndarray:
+        path = self._path
+        return path.beyond if path.beyond is not None else _end_direction(path.points, path.cumulative, start=False)
 
     def _root_arc(self, t: float) -> float:
         path = self._path
@@ -548,7 +574,7 @@ class LiveCharacter:
         if s <= 0.0:
             return path.points[0] + _end_direction(path.points, cum, start=True) * s
         if s >= cum[-1]:
-            return path.points[-1] + _end_direction(path.points, cum, start=False) * (s - cum[-1])
+            return path.points[-1] + self._beyond_end() * (s - cum[-1])
         return np.array([np.interp(s, cum, path.points[:, 0]), np.interp(s, cum, path.points[:, 1])])
 
     def _solve(self, t: float, root: np.ndarray, yaw: float, feet: dict[str, np.ndarray], body: np.ndarray,
@@ -578,10 +604,12 @@ class LiveCharacter:
                             targets[side], foot)
         self._limit_speed(t, rotations)
         _, reached = pose1.forward(sk.parents, offsets, rotations, root_world, self._leg_joints)
-        out_feet = {}
-        for side in SIDES:
-            ankle = reached[self._legs[side].ankle]
-            out_feet[side] = _to_table(np.array([ankle[0], ankle[1] - ankle_h, ankle[2]]))
+        ankles = {side: reached[self._legs[side].ankle] for side in SIDES}
+        # a leg still catching up under the speed limit may not have come down as far as
+        # the body did: the body stands on it instead of the foot going through the table
+        below = max(0.0, -min(ankle[1] - ankle_h for ankle in ankles.values()))
+        root_world = (root_world[0], root_world[1] + below, root_world[2])
+        out_feet = {side: _to_table(np.array([a[0], a[1] - ankle_h + below, a[2]])) for side, a in ankles.items()}
         return np.array(rotations), _to_table(np.array(root_world)), out_feet
 
     def _limit_speed(self, t: float, rotations: list[pose1.Quat]) -> None:

@@ -33,6 +33,7 @@ MAX_TURN_RAD = 0.5  # a predicted stride turns on by at most this per step perio
 DEFAULT_HEADING = (0.0, -1.0)  # with one footprint: away from the user, up the table
 RECENT = 4  # landings that set cadence and stride
 SIDE_CLEAR_FL = 0.5  # a landing this far (in half foot spacings) off the centre line tells its side
+MISSED_STEP_PERIODS = 1.5  # ... when it comes this late: sooner, it is the other foot's step
 STOP_PERIODS = 1.5  # no landing for this many step periods: the walk has stopped
 AIRBORNE_GRACE_PERIODS = 0.25  # ... in the air, this long after a landing was due
 
@@ -85,7 +86,7 @@ class StepModel:
 
     # -- events ------------------------------------------------------------------------
     def land(self, touch: int, x: float, y: float, t: float) -> Plant:
-        plant = Plant(touch, float(x), float(y), float(t), self._side_for_landing(np.array([x, y], dtype=float)))
+        plant = Plant(touch, float(x), float(y), float(t), self._side_for_landing(np.array([x, y], dtype=float), float(t)))
         self.stopped_at = None  # a landing: walking (again)
         self._rest = {}
         self.plants.append(plant)
@@ -94,7 +95,9 @@ class StepModel:
             self._check_sides()
         heading = self.heading()
         plant.yaw = math.atan2(heading[0], heading[1])
-        if len(self.plants) == 2:  # the first foot landed before any direction was known
+        if len(self.plants) == 2 and self.plants[0].t_up is not None:
+            # the first foot landed before any direction was known; a foot still down keeps
+            # the heading it landed with (turning on the ground would slide its toe)
             self.plants[0].yaw = plant.yaw
         return plant
 
@@ -131,17 +134,17 @@ class StepModel:
         return t > due + AIRBORNE_GRACE_PERIODS * period
 
     def stop(self, t: float) -> None:
-        """The walk has stopped: one foot (one that is down, else the one due to land
-        first) comes to rest where it is or was going, the other closes beside it (feet a
-        stride apart would be out of reach)."""
+        """The walk has stopped: one foot (one that is down, else the one that was down
+        last) comes to rest on its footprint, the other closes beside it (feet a stride
+        apart would be out of reach). In the air, the landing that did not come is not
+        made up: the fingers left off at the last footprint, and so does the character."""
         latest = self._latest_by_side()
         down = [side for side in SIDES if side in latest and (latest[side].t_up is None or latest[side].t_up > t)]
         if down:
             anchor = down[0] if len(down) == 1 else max(down, key=lambda side: latest[side].t_down)
-            place, when = latest[anchor].xy, t
         else:
-            anchor = min(SIDES, key=lambda side: self.predict(side)[1])
-            place, when = self.predict(anchor)
+            anchor = self.plants[-1].side
+        place, when = latest[anchor].xy, t
         other = "right" if anchor == "left" else "left"
         sign = 1.0 if other == "left" else -1.0
         beside = place + left_of(self.heading()) * sign * 2 * LATERAL_FL * self.finger_mm
@@ -157,20 +160,25 @@ class StepModel:
     def owns(self, touch: int) -> bool:
         return touch in self._by_touch
 
-    def _side_for_landing(self, xy: np.ndarray) -> str:
+    def _side_for_landing(self, xy: np.ndarray, t: float) -> str:
         """The foot that is not down; with both free, the side of the walk's centre line
-        the landing is on (a missed step lands the same foot twice), else the foot that
-        did not land last."""
+        the landing is on (a missed step lands the same foot twice, the time of two steps
+        after its last landing), else the foot that did not land last."""
         down = {p.side for p in self._latest_by_side().values() if p.t_up is None}
         if len(down) == 1:
             return "right" if "left" in down else "left"
         if not self.plants:
             return "left"
         alternate = "right" if self.plants[-1].side == "left" else "left"
-        if len(self.plants) >= 3 and not down:
+        if len(self.plants) >= 3 and not down and t - self.plants[-1].t_down > MISSED_STEP_PERIODS * self.period():
             a, b = self.plants[-2], self.plants[-1]
-            if a.side != b.side:
-                lateral = float(np.dot(xy - 0.5 * (a.xy + b.xy), left_of(self.heading())))
+            stride = self.stride()
+            length = float(np.linalg.norm(stride))
+            if a.side != b.side and length > 1e-6:
+                # the centre line runs on from between the last two along the predicted
+                # stride (on a curve it has turned on from the recent strides' mean): the
+                # alternate foot lands a stride on from the other's plant, on its side
+                lateral = float(np.dot(xy - 0.5 * (a.xy + b.xy), left_of(stride / length)))
                 if abs(lateral) > SIDE_CLEAR_FL * LATERAL_FL * self.finger_mm:
                     return "left" if lateral > 0 else "right"
         return alternate
