@@ -32,7 +32,7 @@ class GcModule(Protocol):
 
 class Collector:
     """Defers full collections while applied (:meth:`apply` .. :meth:`restore`) and runs
-    one when told the daemon is idle, if young passes promoted objects since the last.
+    one when told the daemon is idle, once young passes promoted enough since the last.
 
     Several collectors may be applied at once (daemons side by side): the interpreter's
     thresholds come back when the last of them is restored.
@@ -70,9 +70,15 @@ class Collector:
         self.applied = False
 
     def idle(self) -> bool:
-        """The daemon has nothing under way: a full pass now stalls no frame. True if run."""
-        if not self.applied or self._gc.get_count()[2] == 0:
-            return False  # nothing was promoted since the last full pass: it would find nothing new
+        """The daemon has nothing under way: a full pass now stalls no frame. True if run.
+
+        It runs once as many young passes have promoted objects as the interpreter would
+        have waited for before its own full pass: as often as it would, only not mid-stream."""
+        if not self.applied:
+            return False
+        saved, _ = self._holders[id(self._gc)]
+        if self._gc.get_count()[2] < max(saved[2], 1):
+            return False
         self._gc.collect()
         self.idle_collections += 1
         return True

@@ -48,14 +48,16 @@ def test_applied_collectors_defer_full_passes_and_the_last_one_restores_them() -
     assert fake.threshold == (700, 10, 10)
 
 
-def test_an_idle_collection_runs_only_when_applied_and_something_was_promoted() -> None:
+def test_an_idle_collection_runs_only_when_applied_and_enough_was_promoted() -> None:
     fake = FakeGc()
     collector = Collector(fake)
-    fake.promoted = 3
+    fake.promoted = 10
     assert not collector.idle()  # not applied: the interpreter's own policy rules
     collector.apply()
     assert collector.idle() and fake.promoted == 0
     assert not collector.idle()  # nothing new since
+    fake.promoted = 9
+    assert not collector.idle()  # fewer young passes than the interpreter itself waits for
     assert collector.idle_collections == 1 and len(fake.collections) == 1
 
 
@@ -106,7 +108,7 @@ def test_the_daemon_collects_only_while_no_performance_is_under_way() -> None:
     def on_event(kind: str, device: str, body: dict[str, Any]) -> None:
         events.append((kind, body))
         fake.said = len(events)
-        fake.promoted = 1  # saying something allocated: there is something to collect
+        fake.promoted += 1  # saying something allocated: young passes promote
 
     daemon = Daemon(["steps:"], None, clock=lambda: script.now, on_event=on_event, collector=Collector(fake),
                     driver_factory=lambda uri: Steps(DeviceURI.parse(uri), script))
