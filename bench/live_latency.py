@@ -1,6 +1,6 @@
 """Live motion through the daemon: how soon the character's foot is down, and how well it moves.
 
-    python bench/live_latency.py [--types walk run ...] [--count 2] [--corpus ../shared/corpus] [--unpaced]
+    python bench/live_latency.py [--types walk run ...] [--count 2] [--seed 11] [--corpus ../shared/corpus] [--unpaced]
 
 For each type, ``fwd run`` serves the simulator in real time (``realtime=1``) and this
 process subscribes to everything it publishes. Per footprint (every finger landing, the
@@ -262,6 +262,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--types", nargs="*", default=list(LOCOMOTION_TYPES), choices=LOCOMOTION_TYPES)
     parser.add_argument("--count", type=int, default=2, help="performances per type (default 2)")
+    parser.add_argument("--seed", type=int, default=11, help="simulator seed of the first type, the others' "
+                        "following in type order (default 11)")
     parser.add_argument("--corpus", type=Path, default=ROOT.parent / "shared" / "corpus")
     parser.add_argument("--unpaced", action="store_true",
                         help="run the daemon in this process on the simulator unpaced: the stream-time figures "
@@ -272,7 +274,7 @@ def main(argv: list[str] | None = None) -> int:
     print(HEADER, flush=True)
     for kind in args.types:
         number = LOCOMOTION_TYPES.index(kind)  # the same seed per type whichever are chosen
-        uri = f"sim:?type={kind}&count={args.count}{paced}&seed={11 + number}&finger_mm={FINGER_MM:g}"
+        uri = f"sim:?type={kind}&count={args.count}{paced}&seed={args.seed + number}&finger_mm={FINGER_MM:g}"
         print(type_row(kind, run(uri), args.corpus), flush=True)
     two = run(f"sim:?type=walk&count={args.count}{paced}&seed=5&performers=2&finger_mm={FINGER_MM:g}")
     rates, delays = pose_rate(two)
