@@ -112,11 +112,14 @@ def test_decoding_with_layouts_equals_decoding_in_full(corpus: Path, monkeypatch
     rng = random.Random(11)
     walked = [walk(k, cursors=2 + k // 40, y=rng.random()) for k in range(200)]
     mutated = []
-    for data in walked[:100]:
+    for k in range(600):  # each after an unchanged frame of its layout, so the layout is there to match
+        data = walked[k % len(walked)]
         raw = bytearray(data)
-        raw[rng.randrange(16, len(raw))] ^= 1 << rng.randrange(8)
+        for _ in range(rng.choice((1, 1, 2, 3))):
+            at = rng.randrange(len(raw))
+            raw[at] = raw[at] ^ (1 << rng.randrange(8)) if rng.random() < 0.7 else rng.randrange(256)
         mutated += [data, bytes(raw)]
     stream = datagrams + walked + mutated
     with_layouts = decode(stream)
-    assert with_layouts[2] > 200
+    assert with_layouts[2] > 600
     assert decode(stream, monkeypatch)[:2] == with_layouts[:2]
