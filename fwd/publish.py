@@ -67,6 +67,9 @@ QUOTA_BYTES = 1024 + 2 * MAX_SUBSCRIPTIONS * (MAX_INBOUND_BYTES + 9)
 #: while a flood goes on, the connections are looked over at most this often
 CUT_INTERVAL_S = 0.02
 SNAPSHOT_TOPIC = wire.SNAPSHOT_TOPIC
+# pyzmq's flags as plain ints: an operation on its enum members costs a microsecond each time
+_EVENTS, _POLLIN = int(zmq.EVENTS), int(zmq.POLLIN)
+_NOBLOCK, _MORE_NOBLOCK = int(zmq.NOBLOCK), int(zmq.SNDMORE | zmq.NOBLOCK)
 #: (kind, device) topics kept encoded; past this many they are encoded per message
 MAX_TOPICS = 4096
 #: last values kept for late subscribers (a daemon has a few devices, three cached kinds each)
@@ -153,8 +156,8 @@ class Publisher:
             topic = wire.topic(kind, device)
             if len(self._topics) < MAX_TOPICS:
                 self._topics[(kind, device)] = topic
-        self._seq[topic] += 1
-        message = {"v": wire.MINOR, "seq": self._seq[topic], "device": device, **body}
+        seq = self._seq[topic] = self._seq[topic] + 1
+        message = {"v": wire.MINOR, "seq": seq, "device": device, **body}
         payload = wire.encode(message)
         if kind in CACHED_KINDS:
             self._cache.pop(topic, None)  # re-inserted last: the cache stays in update order
@@ -187,9 +190,9 @@ class Publisher:
             self._socket.poll(int(timeout * 1000), zmq.POLLIN)
         drained = False
         try:
-            if self._socket.get(zmq.EVENTS) & zmq.POLLIN:  # only when the socket says there are some
+            if self._socket.getsockopt(_EVENTS) & _POLLIN:  # only when the socket says there are some
                 for _ in range(MAX_EVENTS_PER_PUMP):
-                    self._handle(self._socket.recv(zmq.NOBLOCK, copy=False), self._ended)
+                    self._handle(self._socket.recv(_NOBLOCK, copy=False), self._ended)
                 self._flooded = True  # a backlog: connections may be sending while it is worked off
             else:
                 drained = True
@@ -284,7 +287,7 @@ class Publisher:
 
     def _send(self, kind: str, topic: bytes, payload: bytes) -> bool:
         try:  # the two frames by hand: send_multipart's generality costs a third more per message
-            self._socket.send(topic, zmq.SNDMORE | zmq.NOBLOCK)
+            self._socket.send(topic, _MORE_NOBLOCK)
             self._socket.send(payload)  # never blocks: the high-water mark was checked at the first part
         except zmq.Again:
             self.dropped[kind] += 1
