@@ -74,7 +74,7 @@ def test_the_page_draws_the_live_character_and_it_moves() -> None:
     assert BROWSER is not None, "FWD_REQUIRE_CHROMIUM=1 but no chromium on PATH"
     endpoint = f"tcp://127.0.0.1:{free_port()}"
     daemon = subprocess.Popen(
-        [sys.executable, "-m", "fwd", "run", "--device", "sim:?type=walk&count=0&realtime=1&gap=1.0&steps=14",
+        [sys.executable, "-m", "fwd", "run", "--device", "sim:?type=walk&count=0&realtime=1&gap=1.0&steps=40",
          "--publish", endpoint, "--quiet"],
         cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )
@@ -83,6 +83,8 @@ def test_the_page_draws_the_live_character_and_it_moves() -> None:
     threading.Thread(target=server.serve_forever, daemon=True).start()
     url = f"http://127.0.0.1:{server.server_address[1]}/"
     page = relay.subscribe()  # what a page sees, to know when the character has walked on
+    # 40 steps take longer than both screenshots however slowly the browser starts, so both
+    # show the first performance (a new one would start where it started)
     deadline = time.monotonic() + 60
     try:
         with tempfile.TemporaryDirectory() as tmp:
