@@ -301,13 +301,29 @@ def _run_from_standing() -> list[tuple]:
     return straight_walk(steps=10, period=0.22, duty=0.6, step_mm=60.0)
 
 
-@pytest.mark.parametrize("uri", ["sim:?type=run&count=2&seed=13", "sim:?type=jog&count=1&seed=12"])
-def test_no_foot_ever_goes_below_the_table(uri: str) -> None:
-    _, poses = run_character(_run_from_standing(), LiveCharacter(FINGER, "run"))
-    lowest = min(min(float(f[2]) for f in p.feet.values()) for p in poses)
-    assert lowest >= -1e-9  # a leg catching up under the speed limit lifts the body instead
-    _, streams = _landings_and_poses(_stream(f"{uri}&finger_mm={FINGER:g}"))
-    assert min(float(a["feet"][..., 2].min()) for a in streams.values()) >= 0.0
+def _simulated(uri: str) -> list[tuple]:
+    """(t, kind, touch, x, y) events of the first simulated performance of ``uri``."""
+    from fwd.pipeline import performances_from_source
+
+    perf = performances_from_source(uri)[0]
+    events = []
+    for i, f in enumerate(perf.footprints):
+        events += [(f.t_down, "land", i, f.x, f.y), (f.t_up, "lift", i, f.x, f.y)]
+    return sorted(events, key=lambda e: (e[0], e[1] == "land"))
+
+
+@pytest.mark.parametrize(("kind", "events"), [
+    ("run", _run_from_standing()),
+    ("run", _simulated(f"sim:?type=run&seed=13&finger_mm={FINGER:g}")),
+    ("jog", _simulated(f"sim:?type=jog&seed=12&finger_mm={FINGER:g}")),
+    ("walk", _simulated(f"sim:?type=walk&seed=5&performers=2&finger_mm={FINGER:g}")),
+])
+def test_a_planted_foot_never_goes_below_the_table(kind: str, events: list[tuple]) -> None:
+    _, poses = run_character(events, LiveCharacter(FINGER, kind))
+    planted = [float(p.feet[side][2]) for p in poses for side in p.feet if p.planted[side]]
+    assert len(planted) > 50
+    # a leg catching up under the speed limit lifts the body instead
+    assert min(planted) >= -1e-9
 
 
 def test_every_footprint_of_a_simulated_run_is_planted_on() -> None:

@@ -607,7 +607,10 @@ class LiveCharacter:
         ankles = {side: reached[self._legs[side].ankle] for side in SIDES}
         # a leg still catching up under the speed limit may not have come down as far as
         # the body did: the body stands on it instead of the foot going through the table
-        below = max(0.0, -min(ankle[1] - ankle_h for ankle in ankles.values()))
+        # (a foot that is down before one in the air: lifting the body for a swing leg that
+        # lags would take the stance foot off the table)
+        bearing = [side for side in SIDES if planted[side]] or list(SIDES)
+        below = max(0.0, -min(ankles[side][1] - ankle_h for side in bearing))
         root_world = (root_world[0], root_world[1] + below, root_world[2])
         out_feet = {side: _to_table(np.array([a[0], a[1] - ankle_h + below, a[2]])) for side, a in ankles.items()}
         return np.array(rotations), _to_table(np.array(root_world)), out_feet
