@@ -90,8 +90,13 @@ def _socket_handle(fd: int) -> socket.socket | None:
     try:
         if not stat.S_ISSOCK(os.fstat(fd).st_mode):
             return None
-        handle = socket.socket(fileno=os.dup(fd))
+        duplicate = os.dup(fd)
     except OSError:
+        return None
+    try:
+        handle = socket.socket(fileno=duplicate)
+    except OSError:  # the number was reused for something else meanwhile
+        os.close(duplicate)
         return None
     if handle.family not in (socket.AF_INET, socket.AF_INET6) or handle.type != socket.SOCK_STREAM:
         handle.close()

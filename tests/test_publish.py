@@ -541,3 +541,32 @@ def test_connections_past_the_bound_are_turned_away_at_the_handshake(zmq_context
     for sock in (first[1], late, again):
         sock.close(0)
     publisher.close()
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self/fd"), reason="connections are looked over through /proc (Linux)")
+def test_looking_over_connections_leaves_no_descriptor_open_and_cuts_only_heavy_senders() -> None:
+    import select
+    import socket as sockets
+
+    from fwd import connections
+
+    with sockets.socket() as listener:
+        listener.bind(("127.0.0.1", 0))
+        listener.listen()
+        port = listener.getsockname()[1]
+        light, heavy = sockets.create_connection(("127.0.0.1", port)), sockets.create_connection(("127.0.0.1", port))
+        accepted = [listener.accept()[0] for _ in range(2)]
+        light.sendall(b"x" * 10)
+        heavy.sendall(b"x" * 5000)
+        for end in accepted:  # both have their bytes (the counts below are the kernel's)
+            assert select.select([end], [], [], 5)[0] == [end]
+        before = len(os.listdir("/proc/self/fd"))
+        assert connections.count_accepted(("127.0.0.1", port)) == 2
+        assert connections.count_accepted(("127.0.0.1", port + 1 if port < 65535 else 1)) == 0
+        assert connections.cut_heavy_senders(("127.0.0.1", port), 4096) == 1
+        assert len(os.listdir("/proc/self/fd")) == before
+        heavy.settimeout(2)
+        assert heavy.recv(1) == b""  # its peer shut it down
+        light.sendall(b"still open")
+        for s in (light, heavy, *accepted):
+            s.close()
