@@ -270,9 +270,49 @@ def test_joints_stay_within_the_clips_speed_through_type_changes() -> None:
     (a,) = poses.values()
     assert len(set(a["type"])) >= 2  # the guess changed on the way (walk first)
     speeds = joint_speeds(a["joints"], RATE, skeleton["end_sites"])
-    for kind, speed in zip(a["type"][1:], speeds):
-        assert speed <= JOINT_SPEED_MARGIN * GaitSampler.of(kind).max_joint_speed * 1.01  # 5-decimal rounding
+    fastest_limit = JOINT_SPEED_MARGIN * max(GaitSampler.of(kind).max_joint_speed for kind in ("jog", "run", "walk"))
+    assert speeds.max() <= fastest_limit * 1.01  # 5-decimal rounding
     assert speeds.max() <= 1.5 * GaitSampler.of("jog").max_joint_speed
+
+
+@pytest.mark.parametrize(("kind", "seed"), [("jog", 6), ("sneak", 73)])
+def test_a_faster_guess_than_the_steps_come_does_not_speed_up_the_joints(kind: str, seed: int) -> None:
+    # a jog guessed a run for a while, a sneak a run: the contact timing holds the joints
+    # to the final type's pace (they turned at the guess's limit, 1.9 and 2.0 times its clip)
+    seen = _stream(f"sim:?type={kind}&count=3&seed={seed}&finger_mm={FINGER:g}")
+    skeleton = next(b for k, _, b in seen if k == "skeleton")
+    _, poses = _landings_and_poses(seen)
+    guessed = set().union(*(a["type"] for a in poses.values()))
+    assert guessed - {kind, "walk"}, guessed  # a faster guess came on the way
+    fastest = max(joint_speeds(a["joints"], RATE, skeleton["end_sites"]).max() for a in poses.values())
+    assert fastest <= 1.5 * GaitSampler.of(kind).max_joint_speed
+
+
+def test_the_joint_speed_limit_follows_the_contact_timing() -> None:
+    character = LiveCharacter(FINGER)
+    character.land(0, 100.0, 300.0, 1.0)
+    assert character.speed_gait() == "walk"  # one footprint: no timing
+    character.lift(0, 1.14)
+    character.land(1, 160.0, 290.0, 1.22)  # after a flight, 0.22 s on: running fingers
+    assert (character.locomotion_type, character.speed_gait()) == ("walk", "run")
+    together = LiveCharacter(FINGER)
+    together.land(0, 100.0, 300.0, 1.0)
+    together.land(1, 103.0, 285.0, 1.18)  # the first still down: fingers put down together
+    assert together.speed_gait() == "walk"
+    walking = LiveCharacter(FINGER)
+    for i, t in enumerate((1.0, 1.5, 2.0, 2.5)):
+        walking.land(i, 100.0 + 40.0 * i, 300.0 + (8.0 if i % 2 else -8.0), t)
+        walking.lift(i, t + 0.55)
+    walking.set_type("jog", 0.3, 2.6)  # a walk's steps guessed a jog: a walk's speed
+    assert walking.speed_gait() == "walk"
+    walking.set_type("march", 0.3, 2.7)  # a gait of a walk's pace keeps its own
+    assert walking.speed_gait() == "march"
+    running = LiveCharacter(FINGER, "jog")
+    running.confidence = 0.4
+    for i in range(4):
+        running.land(i, 100.0 + 60.0 * i, 300.0 + (8.0 if i % 2 else -8.0), 1.0 + 0.22 * i)
+        running.lift(i, 1.14 + 0.22 * i)
+    assert running.speed_gait() == "jog"  # a guess slower than the timing, past the default, holds
 
 
 def test_a_planted_foot_does_not_skate() -> None:
@@ -326,11 +366,25 @@ def test_a_planted_foot_never_goes_below_the_table(kind: str, events: list[tuple
     assert min(planted) >= -1e-9
 
 
-def test_every_footprint_of_a_simulated_run_is_planted_on() -> None:
-    # the bench's run: the second finger of each performance lands far from the foot that
-    # stood beside the first, in a stance of a few frames
-    frames = _frames_to_planted(_stream(f"sim:?type=run&count=2&seed=13&finger_mm={FINGER:g}"))
-    assert len(frames) >= 20 and np.median(frames) <= 3
+@pytest.mark.parametrize("seed", [13, 42, 72])
+def test_every_footprint_of_a_simulated_run_is_planted_on(seed: int) -> None:
+    # the second finger of each performance lands about a leg's length from the foot that
+    # stood beside the first, in a stance of a few frames (seeds 42 and 72: the walk's
+    # joint speed limit of the default type left one of them unplanted)
+    frames = _frames_to_planted(_stream(f"sim:?type=run&count=3&seed={seed}&finger_mm={FINGER:g}"))
+    assert len(frames) >= 30 and np.median(frames) <= 3
+
+
+@pytest.mark.parametrize(("kind", "seed", "mocap_cm"), [("jog", 41, 1.69), ("march", 6, 2.77), ("jump_long", 16, 4.45)])
+def test_a_leg_catching_up_at_a_landing_does_not_slide_its_foot_along_the_table(kind: str, seed: int,
+                                                                                 mocap_cm: float) -> None:
+    # the corpus motion capture of the type skates mocap_cm on average; these performances'
+    # feet slid along the table to their footprints while the legs caught up (1.98, 3.60, 8.57)
+    seen = _stream(f"sim:?type={kind}&count=3&seed={seed}&finger_mm={FINGER:g}")
+    skeleton = next(b for k, _, b in seen if k == "skeleton")
+    _, poses = _landings_and_poses(seen)
+    skate = np.concatenate([stance_skate_cm(skeleton, a["root"], a["joints"], RATE) for a in poses.values()])
+    assert len(skate) >= 10 and skate.mean() < mocap_cm
 
 
 @pytest.mark.parametrize(("kind", "seed"), [("jog", 12), ("march", 15)])

@@ -16,7 +16,9 @@ and asked for poses at increasing times (``pose``). What it does:
   (jumps: crouch, flight and landing mapped onto the contact timing); the legs are solved
   by two-bone IK to reach the feet, the root lowered (smoothly) where a foot is out of reach,
   and lifted where a leg held by the joint speed limit has not come down as far as the body
-  (no foot goes through the table);
+  (no foot goes through the table); the limit is the type's, held to what the contact
+  timing reads (no faster gait's than the cadence); a planted foot whose leg is catching
+  up comes down onto its footprint from above instead of sliding along the table to it;
 - type: the current guess; a change fades from the old gait's pose to the new one's.
 
 Positions are table millimetres (x, y as contacts, z up) at finger scale; rotations are in
@@ -33,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from fwd.analysis.provisional import MIN_FOOTPRINTS
 from fwd.errors import MotionError
 from fwd.model import Footprint
 from fwd.motion import pose1, quat
@@ -60,6 +63,16 @@ MAX_DROP_FL = 0.25  # deeper than this the character does not crouch: the foot f
 # correction too large for one frame (a foot planted far from where it swung, a gait
 # change) is caught up at that speed instead of popping
 JOINT_SPEED_MARGIN = 1.3
+# ... and of no faster gait than the contact timing reads: finger steps (seconds from one
+# landing to the next) shorter than these read as a jog and as a run (the fingers' walks
+# step about every 0.53 s, their jogs 0.35 and their runs 0.22: much faster than a
+# full-body run's 0.33)
+CADENCE_GAITS = ((0.28, "run"), (0.43, "jog"))
+CADENCE_RANK = {"walk": 0, "march": 0, "sneak": 0, "jog": 1, "run": 2}  # how fast a gait's steps come
+# a planted foot whose leg is still catching up aims above its footprint by this part of
+# the horizontal distance left beyond CATCH_UP_FREE_FL finger lengths (down as it gets there)
+CATCH_UP_RISE = 0.3
+CATCH_UP_FREE_FL = 0.2
 # A character standing still (both feet down, no fade under way, no joint catching up)
 # whose gait phase, root arc and root drop moved less than this since its last computed
 # pose keeps that pose: the fastest canonical clip turns a joint 0.53 rad a frame, so
@@ -204,6 +217,7 @@ class LiveCharacter:
         self._pulling = False  # ... and not there yet (then the pose cannot stand still)
         self._last_joints: list[pose1.Quat] | None = None  # the last pose's, for the speed limit
         self._need = 0.0  # the drop the last solved pose needed
+        self._ankles: dict[str, tuple[float, float, float]] = {}  # world ankle positions the last pose reached
         self._still: _Still | None = None
         self._held = False
         self._flat_feet: dict[int, tuple[tuple[str, int, float], np.ndarray]] = {}
@@ -591,7 +605,8 @@ class LiveCharacter:
         root_world = tuple(_to_world(root).tolist())
         global_rot, global_pos = pose1.forward(sk.parents, offsets, rotations, root_world, self._leg_joints)
         ankle_h = sampler.ankle_height * self.scale
-        targets = {side: tuple((_to_world(feet[side]) + np.array([0.0, ankle_h, 0.0])).tolist()) for side in SIDES}
+        targets = {side: self._catch_up(side, _to_world(feet[side]) + np.array([0.0, ankle_h, 0.0]), planted[side])
+                   for side in SIDES}
         drop = self._reach_drop(t, global_pos, targets)
         px, pz = self._reach_pull(t, global_pos, targets, planted, drop)
         if drop > 0.0 or px or pz:
@@ -605,6 +620,7 @@ class LiveCharacter:
         self._limit_speed(t, rotations)
         _, reached = pose1.forward(sk.parents, offsets, rotations, root_world, self._leg_joints)
         ankles = {side: reached[self._legs[side].ankle] for side in SIDES}
+        self._ankles = ankles
         # a leg still catching up under the speed limit may not have come down as far as
         # the body did: the body stands on it instead of the foot going through the table
         # (a foot that is down before one in the air: lifting the body for a swing leg that
@@ -623,10 +639,50 @@ class LiveCharacter:
         self._held = False  # whether a joint is still catching up (then the pose cannot stand still)
         if previous is None or not math.isfinite(self._last_t):
             return
-        step = JOINT_SPEED_MARGIN * self._sampler().max_joint_speed * (t - self._last_t)
+        step = self._joint_speed_limit() * (t - self._last_t)
         for j, (old, new) in enumerate(zip(previous, rotations)):
             rotations[j] = pose1.limit_turn(old, new, step)
             self._held = self._held or rotations[j] is not new
+
+    def _catch_up(self, side: str, target: np.ndarray, planted: bool) -> tuple[float, float, float]:
+        """The ankle's target: a planted foot's leg still catching up (the last pose's ankle
+        away from it) aims above its footprint by a part of the distance left, so the foot
+        comes down onto the footprint instead of sliding along the table to it."""
+        last = self._ankles.get(side)
+        if planted and last is not None:
+            away = math.hypot(target[0] - last[0], target[2] - last[2])
+            target[1] += CATCH_UP_RISE * max(away - CATCH_UP_FREE_FL * self.finger_mm / 1000.0, 0.0)
+        return (float(target[0]), float(target[1]), float(target[2]))
+
+    def _joint_speed_limit(self) -> float:
+        """Radians per second no joint may exceed: ``JOINT_SPEED_MARGIN`` times the fastest
+        turn of the clip of :meth:`speed_gait`."""
+        return JOINT_SPEED_MARGIN * GaitSampler.of(self.speed_gait()).max_joint_speed
+
+    def speed_gait(self) -> str:
+        """The gait whose joint speed limit holds: the type's, but no faster gait's than the
+        contact timing reads (a walk guessed a jog for a while turns no faster than a walk),
+        and the timing's own while the type is the default of too few footprints for a guess
+        and they had a flight between them (a run's second finger lands a leg's length away
+        for a stance of a few frames, too far for a walk's legs). Jumps and a single
+        footprint: the type's."""
+        kind = self.locomotion_type
+        if kind not in CADENCE_RANK or len(self.steps.plants) < 2:
+            return kind
+        period = self.steps.period()
+        timing = next((gait for shorter, gait in CADENCE_GAITS if period < shorter), "walk")
+        faster, slower = CADENCE_RANK[kind] > CADENCE_RANK[timing], CADENCE_RANK[kind] < CADENCE_RANK[timing]
+        return timing if faster or (slower and self._default_in_flight()) else kind
+
+    def _default_in_flight(self) -> bool:
+        """Too few footprints for a guess, and a flight between them: the first finger lifted
+        before the next landed, as jogging and running fingers do (fingers that came down
+        nearly together, or a walk's overlapping steps, say nothing faster)."""
+        plants = self.steps.plants
+        if len(plants) >= MIN_FOOTPRINTS:
+            return False
+        first_up = plants[0].t_up
+        return first_up is not None and first_up <= plants[-1].t_down
 
     def _reach_pull(self, t: float, global_pos: list[tuple[float, float, float]],
                     targets: dict[str, tuple[float, float, float]], planted: dict[str, bool],
@@ -651,7 +707,7 @@ class LiveCharacter:
                 excess = (horizontal - allowed) / horizontal
                 need_x, need_z = need_x + dx * excess, need_z + dz * excess
         dt = t - self._last_t if math.isfinite(self._last_t) else 0.0
-        speed = JOINT_SPEED_MARGIN * self._sampler().max_joint_speed * self.finger_mm / 1000.0
+        speed = self._joint_speed_limit() * self.finger_mm / 1000.0
         px, pz = self._pull
         ex, ez = need_x - px, need_z - pz
         gap = math.hypot(ex, ez)
