@@ -277,6 +277,8 @@ class Performance:
 
 def json_value(value: Any) -> Any:
     """Make a value JSON-safe: NaN and infinities become None, tuples become lists."""
+    if type(value) is float:  # the usual case first: finite exactly when value - value is 0.0
+        return value if value - value == 0.0 else None
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, (list, tuple)):

@@ -192,7 +192,7 @@ class Publisher:
         try:
             if self._socket.getsockopt(_EVENTS) & _POLLIN:  # only when the socket says there are some
                 for _ in range(MAX_EVENTS_PER_PUMP):
-                    self._handle(self._socket.recv(_NOBLOCK, copy=False), self._ended)
+                    self._handle(self._socket.recv(_NOBLOCK, copy=False))
                 self._flooded = True  # a backlog: connections may be sending while it is worked off
             else:
                 drained = True
@@ -213,7 +213,7 @@ class Publisher:
         if final:
             self._ended = Counter()
 
-    def _handle(self, event: zmq.Frame, ended: Counter[bytes]) -> None:
+    def _handle(self, event: zmq.Frame) -> None:
         data = event.bytes
         try:
             user = event.get("User-Id").encode()
@@ -224,7 +224,7 @@ class Publisher:
         elif data[:1] == b"\x00" and user is not None:
             self._unsubscribe(user, data[1:])
         elif data[:1] == b"\x00":
-            ended[data[1:]] += 1  # an in-process peer's own, or an ended connection's: release sorts them out
+            self._ended[data[1:]] += 1  # an in-process peer's own, or an ended connection's: release sorts them out
 
     def _subscribe(self, user: bytes, prefix: bytes) -> None:
         """Apply one subscription (it is the last one received, so ZeroMQ knows whose)."""
@@ -298,8 +298,7 @@ class Publisher:
     def stats(self) -> dict[str, Any]:
         """``subscribers``: connections holding a subscription now; ``refused``: subscriptions
         by reason, and ``unauthorized`` CURVE clients and ``too_many_connections`` turned away
-        at the handshake; ``cut``:
-        connections shut down for flooding."""
+        at the handshake; ``cut``: connections shut down for flooding."""
         refused = self.refused + Counter(unauthorized=self._gatekeeper.denied[self._zap_domain],
                                          too_many_connections=self._gatekeeper.crowded[self._zap_domain])
         return {"sent": dict(self.sent), "dropped": dict(self.dropped), "subscriptions": self.subscriptions,

@@ -190,18 +190,10 @@ def _skeleton_problems(body: dict[str, Any]) -> list[str]:
 def contact_json(event: TouchEvent) -> dict[str, Any]:
     c: Contact = event.contact
     return {
-        "event": event.kind, "id": c.id, "x": c.x, "y": c.y, "major": _finite_or_none(c.major),
-        "minor": _finite_or_none(c.minor), "angle": _finite_or_none(c.angle),
-        "pressure": _finite_or_none(c.pressure), "confidence": c.confidence,
+        "event": event.kind, "id": c.id, "x": c.x, "y": c.y, "major": json_value(c.major),
+        "minor": json_value(c.minor), "angle": json_value(c.angle),
+        "pressure": json_value(c.pressure), "confidence": c.confidence,
     }
-
-
-def _finite_or_none(value: Any) -> Any:
-    """``json_value(value)`` for a contact's number, with one test for a float (``value -
-    value`` is 0.0 only when it is finite): ten contacts a frame call it forty times."""
-    if type(value) is float:
-        return value if value - value == 0.0 else None
-    return json_value(value)
 
 
 def contact_body(t: float, events: list[TouchEvent]) -> dict[str, Any]:

@@ -6,9 +6,9 @@ publisher can then bound what each connection holds. libzmq asks the handler bou
 ``inproc://zeromq.zap.01`` of the socket's context, so there is one :class:`Gatekeeper` per
 context, shared by the publishers in it; each owns a ZAP domain with its own rule (any CURVE
 client, or only the authorized public keys, and at most so many connections at once). A
-thread of its own answers, so a handshake never
-waits for the daemon's work loop (a subscriber that connects before it runs is subscribed
-when the loop's first pass looks, as without the check). pyzmq's authenticator is not used
+thread of its own answers, so a handshake never waits for the daemon's work loop (a
+subscriber that connects before it runs is subscribed when the loop's first pass looks, as
+without the check). pyzmq's authenticator is not used
 because it gives every connection of one key (and every NULL connection) the same User-Id.
 """
 
