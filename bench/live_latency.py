@@ -1,6 +1,7 @@
 """Live motion through the daemon: how soon the character's foot is down, and how well it moves.
 
     python bench/live_latency.py [--types walk run ...] [--count 2] [--seed 11] [--corpus ../shared/corpus] [--unpaced]
+    python bench/live_latency.py --unpaced --count 3 --seeds 1-10,40,70 [--types ...]
 
 For each type, ``fwd run`` serves the simulator in real time (``realtime=1``) and this
 process subscribes to everything it publishes. Per footprint (every finger landing, the
@@ -17,6 +18,10 @@ For comparison, "clip after lift" is when the whole-clip ``animation`` message a
 the last finger lifted (the only motion before live poses; the paper's is offline), for the
 performances that ended by their idle gap (the last of a run ends as the simulator closes).
 Medians and 95th percentiles; one run on a shared machine, so timings are noisy.
+With ``--seeds`` each seed runs in turn (its rows labelled with it) and a summary per type
+follows: footprints planted and missed, the per-seed skate mean (its mean, its worst and in
+how many seeds it is above the mocap), the worst joint speed ratio and in how many seeds it
+is above 1.5, the worst 95th percentile touch-down to planted and the worst root median.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -234,21 +240,54 @@ def mp(values: list[float] | np.ndarray, scale: float = 1.0, digits: int = 0) ->
     return f"{np.median(v):.{digits}f} / {np.percentile(v, 95):.{digits}f}"
 
 
-def type_row(kind: str, got: Capture, corpus: Path) -> str:
+@dataclass
+class TypeFigures:
+    """One type's figures from one daemon run."""
+
+    total: int
+    missed: int
+    stream_lat: list[float]
+    wall_lat: list[float]
+    delays: list[float]
+    rates: list[float]
+    root: list[float]
+    skate: list[float]
+    mocap: float | None
+    speeds: np.ndarray
+    canonical: float
+    clip: float
+    problems: int
+
+    @property
+    def ratio(self) -> float:
+        return float(self.speeds.max()) / self.canonical if len(self.speeds) else float("nan")
+
+    @property
+    def skate_mean(self) -> float:
+        return float(np.mean(self.skate)) if self.skate else float("nan")
+
+
+@lru_cache(maxsize=None)
+def mocap_skate_cached(corpus: Path, kind: str) -> float | None:
+    # every seed of a sweep compares with the same clips: read them once
+    return mocap_skate_cm(corpus, kind) if corpus.exists() else None
+
+
+def figures(kind: str, got: Capture, corpus: Path) -> TypeFigures:
     stream_lat, wall_lat, missed = planted_latencies(got)
-    total = len(got.landings)
     rates, delays = pose_rate(got)
-    skate = live_skate_cm(got)
-    mocap = mocap_skate_cm(corpus, kind) if corpus.exists() else None
-    speeds = live_angular_speeds(got)
-    canonical = canonical_max_speed(kind)
-    ratio = float(speeds.max()) / canonical if len(speeds) else float("nan")
-    clip = np.median(got.clip_after_lift) if got.clip_after_lift else float("nan")
-    return (f"{kind:<11}{total:>4} {100.0 * (total - missed) / max(total, 1):>6.0f}% {mp(stream_lat, 1000):>11} "
-            f"{mp(wall_lat, 1000):>11} {mp(delays, 1000, 1):>11} {np.median(rates) if rates else 0:>6.1f} "
-            f"{mp(root_path_fl(got), 1, 3):>13} {np.mean(skate) if skate else float('nan'):>7.2f} "
-            f"{mocap if mocap is not None else float('nan'):>6.2f} {mp(speeds):>11} {canonical:>6.0f} {ratio:>5.2f} "
-            f"{clip:>6.2f} {got.problems:>4}")
+    clip = float(np.median(got.clip_after_lift)) if got.clip_after_lift else float("nan")
+    return TypeFigures(len(got.landings), missed, stream_lat, wall_lat, delays, rates, root_path_fl(got),
+                       live_skate_cm(got), mocap_skate_cached(corpus, kind), live_angular_speeds(got),
+                       canonical_max_speed(kind), clip, got.problems)
+
+
+def type_row(label: str, f: TypeFigures) -> str:
+    mocap = f.mocap if f.mocap is not None else float("nan")
+    return (f"{label:<11}{f.total:>4} {100.0 * (f.total - f.missed) / max(f.total, 1):>6.0f}% "
+            f"{mp(f.stream_lat, 1000):>11} {mp(f.wall_lat, 1000):>11} {mp(f.delays, 1000, 1):>11} "
+            f"{np.median(f.rates) if f.rates else 0:>6.1f} {mp(f.root, 1, 3):>13} {f.skate_mean:>7.2f} "
+            f"{mocap:>6.2f} {mp(f.speeds):>11} {f.canonical:>6.0f} {f.ratio:>5.2f} {f.clip:>6.2f} {f.problems:>4}")
 
 
 HEADER = (f"{'type':<11}{'fps':>4} {'planted':>7} {'down->plant':>11} {'as recvd':>11} {'pose delay':>11} "
@@ -258,29 +297,88 @@ HEADER = (f"{'type':<11}{'fps':>4} {'planted':>7} {'down->plant':>11} {'as recvd
           f"{'med / p95':>13} {'cm':>7} {'cm':>6} {'med / p95':>11} {'max':>6} {'max':>5} {'lift':>6} {'msgs':>4}")
 
 
+SWEEP_HEADER = (f"{'type':<11}{'seeds':>5} {'planted':>7} {'missed':>6} {'skate cm':>8} {'worst':>6} "
+                f"{'>mocap':>6} {'mocap':>6} {'ratio':>5} {'>1.5':>4} {'p95 ms':>6} {'root fl':>7}\n"
+                f"{'':<11}{'':>5} {'prints':>7} {'prints':>6} {'mean':>8} {'seed':>6} {'seeds':>6} {'cm':>6} "
+                f"{'worst':>5} {'seeds':>4} {'worst':>6} {'med wst':>7}")
+
+
+def sweep_row(kind: str, runs: list[TypeFigures]) -> str:
+    """Over seeds: planted footprints, the per-seed skate mean (and how many seeds are above the
+    mocap), the worst joint speed ratio, the worst p95 touch-down to planted and root median."""
+    skates = np.array([f.skate_mean for f in runs])
+    mocap = runs[0].mocap if runs[0].mocap is not None else float("nan")
+    ratios = np.array([f.ratio for f in runs])
+    p95 = [float(np.percentile(f.stream_lat, 95)) * 1000 for f in runs if f.stream_lat]
+    roots = [float(np.median(f.root)) for f in runs if f.root]
+    return (f"{kind:<11}{len(runs):>5} {sum(f.total for f in runs):>7} {sum(f.missed for f in runs):>6} "
+            f"{np.nanmean(skates):>8.2f} {np.nanmax(skates):>6.2f} {int(np.sum(skates > mocap)):>6} {mocap:>6.2f} "
+            f"{np.nanmax(ratios):>5.2f} {int(np.sum(ratios > 1.5)):>4} {max(p95, default=float('nan')):>6.0f} "
+            f"{max(roots, default=float('nan')):>7.3f}")
+
+
+def seed_list(text: str) -> list[int]:
+    """"1-10,40,70" -> [1, 2, ..., 10, 40, 70]."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        first, _, last = part.partition("-")
+        seeds += list(range(int(first), int(last or first) + 1))
+    return seeds
+
+
+def type_uri(kind: str, seed: int, args: argparse.Namespace) -> str:
+    number = LOCOMOTION_TYPES.index(kind)  # the same seed per type whichever are chosen
+    paced = "" if args.unpaced else "&realtime=1"
+    return f"sim:?type={kind}&count={args.count}{paced}&seed={seed + number}&finger_mm={FINGER_MM:g}"
+
+
+def run_types(seed: int, args: argparse.Namespace, label: str = "") -> dict[str, TypeFigures]:
+    run = capture_unpaced if args.unpaced else capture
+    out = {}
+    for kind in args.types:
+        out[kind] = figures(kind, run(type_uri(kind, seed, args)), args.corpus)
+        print(type_row(kind + label, out[kind]), flush=True)
+    return out
+
+
+def two_performers(args: argparse.Namespace) -> None:
+    run = capture_unpaced if args.unpaced else capture
+    paced = "" if args.unpaced else "&realtime=1"
+    two = run(f"sim:?type=walk&count={args.count}{paced}&seed=5&performers=2&finger_mm={FINGER_MM:g}")
+    rates, delays = pose_rate(two)
+    print(f"\ntwo performers (walk): {len(two.poses)} performances; pose rate per performance "
+          f"{', '.join(f'{r:.1f}' for r in rates)} Hz; pose delay med/p95 {mp(delays, 1000, 1)} ms; "
+          f"planted {mp(planted_latencies(two)[0], 1000)} ms")
+
+
+def sweep(seeds: list[int], args: argparse.Namespace) -> None:
+    """Every seed's rows as they come (the type labelled with its seed), then one summary row per type."""
+    per_seed = [run_types(seed, args, f" s{seed}") for seed in seeds]
+    print(f"\nover seeds {','.join(map(str, seeds))}\n{SWEEP_HEADER}")
+    for kind in args.types:
+        print(sweep_row(kind, [figs[kind] for figs in per_seed]), flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--types", nargs="*", default=list(LOCOMOTION_TYPES), choices=LOCOMOTION_TYPES)
     parser.add_argument("--count", type=int, default=2, help="performances per type (default 2)")
     parser.add_argument("--seed", type=int, default=11, help="simulator seed of the first type, the others' "
                         "following in type order (default 11)")
+    parser.add_argument("--seeds", type=seed_list, default=None,
+                        help="a sweep, e.g. 1-10,40,70: each seed as --seed, then a summary per type over them "
+                             "(no two-performer run)")
     parser.add_argument("--corpus", type=Path, default=ROOT.parent / "shared" / "corpus")
     parser.add_argument("--unpaced", action="store_true",
                         help="run the daemon in this process on the simulator unpaced: the stream-time figures "
                              "(planted, root, skate, joint speed) in seconds; no delays or clip timing")
     args = parser.parse_args(argv)
-    run = capture_unpaced if args.unpaced else capture
-    paced = "" if args.unpaced else "&realtime=1"
     print(HEADER, flush=True)
-    for kind in args.types:
-        number = LOCOMOTION_TYPES.index(kind)  # the same seed per type whichever are chosen
-        uri = f"sim:?type={kind}&count={args.count}{paced}&seed={args.seed + number}&finger_mm={FINGER_MM:g}"
-        print(type_row(kind, run(uri), args.corpus), flush=True)
-    two = run(f"sim:?type=walk&count={args.count}{paced}&seed=5&performers=2&finger_mm={FINGER_MM:g}")
-    rates, delays = pose_rate(two)
-    print(f"\ntwo performers (walk): {len(two.poses)} performances; pose rate per performance "
-          f"{', '.join(f'{r:.1f}' for r in rates)} Hz; pose delay med/p95 {mp(delays, 1000, 1)} ms; "
-          f"planted {mp(planted_latencies(two)[0], 1000)} ms")
+    if args.seeds:
+        sweep(args.seeds, args)
+        return 0
+    run_types(args.seed, args)
+    two_performers(args)
     return 0
 
 
