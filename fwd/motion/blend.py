@@ -50,28 +50,45 @@ class RotationOffset:
         self._value = quat.identity((joints,))
         self._start = 0.0
         self._duration = 0.0
+        # the slerp from no rotation to the value, and its end's product matrices, made
+        # at the first pose that needs them (every pose of a fade reads them)
+        self._slerp: tuple[quat.SlerpTable, np.ndarray] | None = None
 
     def at(self, t: float) -> np.ndarray:
         w = fade(t, self._start, self._duration)
         if w == 0.0:
             return quat.identity(self._value.shape[:-1])
-        return quat.slerp(quat.identity(self._value.shape[:-1]), self._value, np.full(self._value.shape[:-1], w))
+        return self._table()[0].at(w)
 
     def active(self, t: float) -> bool:
         """Still fading at ``t``."""
         return fade(t, self._start, self._duration) > 0.0
 
     def apply(self, t: float, rotations: np.ndarray) -> np.ndarray:
-        if not self.active(t):
+        w = fade(t, self._start, self._duration)
+        if w == 0.0:
             return rotations  # nothing left to fade (most poses): the identity would change nothing
-        return quat.multiply(self.at(t), rotations)
+        # the slerp is sin((1 - w) a) / sin(a) of no rotation plus sin(w a) / sin(a) of the
+        # value: its product with the rotations is the same weights of the rotations and of
+        # the value's product with them
+        table, end = self._table()
+        product = np.matmul(end, rotations[..., None])[..., 0]
+        return np.sin((1.0 - w) * table.angle) * table.start[..., :1] * rotations + np.sin(w * table.angle) * product
 
     def clear(self, index: int) -> None:
         """No offset on joint ``index`` from now on (it takes its target at once)."""
         self._value[index] = quat.identity(())
+        self._slerp = None
 
     def fold(self, t: float, before: np.ndarray, after: np.ndarray, duration: float) -> None:
         """Keep the output at ``t`` where it was: ``before`` (old) becomes ``after`` (new)."""
         current = quat.multiply(self.at(t), before)
         self._value = quat.normalize(quat.multiply(current, quat.conjugate(after)))
         self._start, self._duration = t, duration
+        self._slerp = None
+
+    def _table(self) -> tuple[quat.SlerpTable, np.ndarray]:
+        if self._slerp is None:
+            table = quat.SlerpTable.of(quat.identity(self._value.shape[:-1]), self._value)
+            self._slerp = table, quat.left_matrix(table.end)
+        return self._slerp

@@ -43,7 +43,7 @@ from fwd.motion.blend import RotationOffset, VectorOffset
 from fwd.motion.contacts import ClipGeometry, flights, foot_contacts
 from fwd.motion.gaits import CYCLIC_TYPES, LOCOMOTION_TYPES, canonical_clip
 from fwd.motion.ik import MAX_REACH
-from fwd.motion.live_steps import SIDES, FootState, StepModel, left_of
+from fwd.motion.live_steps import SIDES, FootState, StepModel
 from fwd.motion.metrics import joint_speeds
 from fwd.motion.skeleton import Clip, Skeleton, find_legs
 
@@ -80,6 +80,7 @@ CATCH_UP_FREE_FL = 0.2
 STILL_FRAMES = 2e-6
 STILL_ARC_MM = 1e-6
 STILL_DROP_M = 1e-9
+UP = (0.0, 1.0, 0.0)  # the animation world's vertical
 
 
 @dataclass(frozen=True)
@@ -97,6 +98,8 @@ class GaitSampler:
     stance_rotations: np.ndarray  # (2, 4) each ankle's global rotation when its foot strikes
     max_joint_speed: float  # radians per second: the clip's fastest joint turn
     sampled: np.ndarray  # (F, J + 2, 4) the clip's local rotations, then ankle_rotations, per frame
+    slerp: tuple[quat.SlerpTable, ...]  # sampled's slerp from each frame to the next (the last: to itself)
+    root_track: tuple[tuple[float, float, float], ...]  # the root's local position per frame
 
     @classmethod
     def of(cls, locomotion_type: str) -> GaitSampler:
@@ -111,13 +114,12 @@ class GaitSampler:
         the root's local position (3,) at a fractional ``frame``."""
         last = self.clip.frame_count - 1
         f = min(max(frame, 0.0), float(last))
-        lo = int(math.floor(f))
+        lo = int(f)
         hi = min(lo + 1, last)
         w = f - lo
-        a, b = self.sampled[lo], self.sampled[hi]
-        rotations = quat.slerp(a, b, np.full(len(a), w))
-        root = self.clip.positions[lo, 0] * (1 - w) + self.clip.positions[hi, 0] * w
-        return rotations, root
+        (ax, ay, az), (bx, by, bz) = self.root_track[lo], self.root_track[hi]
+        root = (ax * (1.0 - w) + bx * w, ay * (1.0 - w) + by * w, az * (1.0 - w) + bz * w)
+        return self.slerp[lo].at(w), root
 
 
 @lru_cache(maxsize=None)
@@ -136,9 +138,12 @@ def _sampler(locomotion_type: str) -> GaitSampler:
     strikes = [0, cycle // 2] if locomotion_type in CYCLIC_TYPES else [flight[1], flight[1]]
     stance = np.stack([ankles[strikes[i], i] for i in range(2)])
     fastest = float(joint_speeds(clip.rotations, clip.fps, clip.skeleton.end_sites).max())
+    sampled = np.concatenate([clip.rotations, ankles], axis=1)
+    slerps = quat.SlerpTable.of(sampled, np.concatenate([sampled[1:], sampled[-1:]]))
+    root_track = tuple(tuple(p) for p in clip.positions[:, 0].tolist())
     return GaitSampler(locomotion_type, clip, ankles, cycle, geometry.leg, floor,
                        float((heights.max() - floor) / geometry.leg), flight, stance, fastest,
-                       np.concatenate([clip.rotations, ankles], axis=1))
+                       sampled, tuple(slerps[i] for i in range(len(sampled))), root_track)
 
 
 @dataclass(frozen=True)
@@ -188,6 +193,30 @@ class _Path:
     #: unit direction the root goes on in past the path's end, toward where it will be when
     #: the next footprint lands (None: the end's own direction)
     beyond: np.ndarray | None = None
+    _floats: _PathFloats | None = field(default=None, repr=False, compare=False)
+
+    def floats(self) -> _PathFloats:
+        """The path in plain floats (made once: every pose looks points up on it several
+        times, where numpy's cost per call outweighs the arithmetic)."""
+        if self._floats is None:
+            ends = ((0.0, -1.0), (0.0, -1.0))
+            if len(self.points) >= 2:
+                ends = tuple(tuple(_end_direction(self.points, self.cumulative, start).tolist())  # type: ignore[assignment]
+                             for start in (True, False))
+            self._floats = _PathFloats(self.cumulative.tolist(), self.points[:, 0].tolist(), self.points[:, 1].tolist(),
+                                       *ends, self.knot_t.tolist(), self.knot_s.tolist())
+        return self._floats
+
+
+@dataclass(frozen=True)
+class _PathFloats:
+    cumulative: list[float]
+    xs: list[float]
+    ys: list[float]
+    start: tuple[float, float]  # unit direction at each end (paths of two points or more)
+    end: tuple[float, float]
+    knot_t: list[float]
+    knot_s: list[float]
 
 
 class LiveCharacter:
@@ -220,10 +249,10 @@ class LiveCharacter:
         self._ankles: dict[str, tuple[float, float, float]] = {}  # world ankle positions the last pose reached
         self._still: _Still | None = None
         self._held = False
-        self._flat_feet: dict[int, tuple[tuple[str, int, float], np.ndarray]] = {}
+        self._flat_feet: dict[int, tuple[tuple[str, int, float], pose1.Quat]] = {}
         self._legs = find_legs(skeleton)  # as ClipGeometry finds them, without its whole-clip kinematics
         # what solving the legs reads: the joints from the root down to each ankle
-        self._leg_joints = frozenset(j for leg in self._legs.values() for j in _ancestors(skeleton.parents, leg.ankle))
+        self._leg_joints = sorted({j for leg in self._legs.values() for j in _ancestors(skeleton.parents, leg.ankle)})
         offsets = skeleton.offsets * self.scale
         self._offsets = [tuple(o) for o in offsets.tolist()]
         self._reach = {side: MAX_REACH * float(np.linalg.norm(offsets[leg.knee]) + np.linalg.norm(offsets[leg.ankle]))
@@ -296,10 +325,10 @@ class LiveCharacter:
         foot_rotations = self._foot_rotation_offset.apply(t, raw.foot_rotations)
         turn = yaw - raw.yaw
         if turn != 0.0:  # a planted foot keeps its heading while the facing's correction fades
-            back = quat.yaw(np.array(-turn))
+            back = pose1.axis_angle(UP, -turn)
             for i, side in enumerate(SIDES):
                 if raw.planted[side]:
-                    foot_rotations[i] = quat.multiply(back, foot_rotations[i])
+                    foot_rotations[i] = pose1.qmul(back, foot_rotations[i].tolist())
         joints, root, feet = self._solve(t, root, yaw, feet, body, foot_rotations, raw.planted)
         self._advance_phase(t)
         self._last_t = t
@@ -418,11 +447,12 @@ class LiveCharacter:
         sampler = self._sampler()
         rotations, root_local = sampler.at(self._frame_at(t, sampler))
         joints = self.skeleton.joint_count
-        body, clip_feet = rotations[:joints], rotations[joints:]
+        body, clip_feet = rotations[:joints], rotations[joints:].tolist()
         mm_per_clip_m = self.finger_mm / sampler.leg
-        point, heading = self._path_at(self._root_arc(t))
-        xy = point + left_of(heading) * root_local[0] * mm_per_clip_m  # the clip's +X is its left
-        root = np.array([xy[0], xy[1], root_local[1] * mm_per_clip_m])
+        (x, y), heading = self._path_at(self._root_arc(t))
+        # the clip's +X is its left (live_steps.left_of the heading)
+        root = np.array([x + heading[1] * root_local[0] * mm_per_clip_m, y - heading[0] * root_local[0] * mm_per_clip_m,
+                         root_local[1] * mm_per_clip_m])
         yaw = math.atan2(heading[0], heading[1])
         feet, planted, foot_rotations = {}, {}, []
         for i, side in enumerate(SIDES):
@@ -432,7 +462,7 @@ class LiveCharacter:
         return _Raw(root, yaw, feet, planted, body, np.array(foot_rotations))
 
     def _foot_rotation(self, sampler: GaitSampler, index: int, state: FootState, t: float, yaw: float,
-                       clip_rotation: np.ndarray) -> np.ndarray:
+                       clip_rotation: pose1.Quat) -> pose1.Quat:
         """A planted foot keeps the heading it landed with and the clip's flat stance
         rotation (a turning or pitching foot would slide its toe); a swinging one takes
         the clip's rotation, turning over ``FOOT_TURN_S`` after lift-off and only as it
@@ -445,15 +475,16 @@ class LiveCharacter:
         if state.planted or plant.t_up is None:
             return flat
         w = min(max((t - plant.t_up) / FOOT_TURN_S, 0.0), 1.0, state.position[2] / (FOOT_TURN_HEIGHT_FL * self.finger_mm))
-        return quat.slerp(flat, clip_rotation, np.array(w * w * (3.0 - 2.0 * w)))
+        return pose1.slerp(flat, clip_rotation, w * w * (3.0 - 2.0 * w))
 
-    def _flat_foot(self, sampler: GaitSampler, index: int, turn: float) -> np.ndarray:
+    def _flat_foot(self, sampler: GaitSampler, index: int, turn: float) -> pose1.Quat:
         """The clip's stance rotation of foot ``index`` turned by ``turn`` about the vertical
         (the same for every pose while the foot is down and the root path holds)."""
         key = (sampler.locomotion_type, index, turn)
         kept = self._flat_feet.get(index)
         if kept is None or kept[0] != key:
-            kept = self._flat_feet[index] = (key, quat.multiply(quat.yaw(np.array(turn)), sampler.stance_rotations[index]))
+            stance = sampler.stance_rotations[index].tolist()
+            kept = self._flat_feet[index] = (key, pose1.qmul(pose1.axis_angle(UP, turn), stance))
         return kept[1]
 
     def _jump_frame(self, t: float, sampler: GaitSampler) -> float:
@@ -565,31 +596,35 @@ class LiveCharacter:
         path = self._path
         if len(path.knot_t) == 0:
             return 0.0
-        return float(np.interp(t, path.knot_t, path.knot_s))
+        floats = path.floats()
+        return pose1.interp(t, floats.knot_t, floats.knot_s)
 
-    def _path_at(self, s: float) -> tuple[np.ndarray, np.ndarray]:
+    def _path_at(self, s: float) -> tuple[tuple[float, float], tuple[float, float]]:
         """Point and unit heading of the root path at arc length ``s`` (continued straight
         beyond its ends)."""
         span = HEADING_SPAN_FL * self.finger_mm
-        ahead, behind = self._point(s + span), self._point(s - span)
-        direction = ahead - behind
-        norm = float(np.linalg.norm(direction))
-        heading = direction / norm if norm > 1e-6 else self.steps.heading()
+        (ax, ay), (bx, by) = self._point(s + span), self._point(s - span)
+        dx, dy = ax - bx, ay - by
+        norm = math.sqrt(dx * dx + dy * dy)
+        heading = (dx / norm, dy / norm) if norm > 1e-6 else _pair(self.steps.heading())
         return self._point(s), heading
 
-    def _point(self, s: float) -> np.ndarray:
+    def _point(self, s: float) -> tuple[float, float]:
         path = self._path
         if len(path.points) == 0:
             origin = self.steps.plants[0].xy if self.steps.plants else np.zeros(2)
-            return origin + self.steps.heading() * s
+            return _pair(origin + self.steps.heading() * s)
         if len(path.points) == 1 or path.cumulative[-1] < 1e-6:
-            return path.points[0] + self.steps.heading() * s
-        cum = path.cumulative
+            return _pair(path.points[0] + self.steps.heading() * s)
+        floats = path.floats()
+        cum = floats.cumulative
         if s <= 0.0:
-            return path.points[0] + _end_direction(path.points, cum, start=True) * s
+            dx, dy = floats.start
+            return floats.xs[0] + dx * s, floats.ys[0] + dy * s
         if s >= cum[-1]:
-            return path.points[-1] + self._beyond_end() * (s - cum[-1])
-        return np.array([np.interp(s, cum, path.points[:, 0]), np.interp(s, cum, path.points[:, 1])])
+            dx, dy = floats.end if path.beyond is None else _pair(path.beyond)
+            return floats.xs[-1] + dx * (s - cum[-1]), floats.ys[-1] + dy * (s - cum[-1])
+        return pose1.interp(s, cum, floats.xs), pose1.interp(s, cum, floats.ys)
 
     def _solve(self, t: float, root: np.ndarray, yaw: float, feet: dict[str, np.ndarray], body: np.ndarray,
                foot_rotations: np.ndarray, planted: dict[str, bool]) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
@@ -599,14 +634,13 @@ class LiveCharacter:
         sk = self.skeleton
         count = sk.joint_count
         facing = (math.cos(0.5 * yaw), 0.0, math.sin(0.5 * yaw), 0.0)
-        rotations = [tuple(q) for q in body[:count].tolist()]
+        rotations: list[pose1.Quat] = list(map(tuple, body[:count].tolist()))
         rotations[0] = pose1.qmul(facing, rotations[0])
         offsets = self._offsets
-        root_world = tuple(_to_world(root).tolist())
+        root_world = tuple(_to_world(root))
         global_rot, global_pos = pose1.forward(sk.parents, offsets, rotations, root_world, self._leg_joints)
         ankle_h = sampler.ankle_height * self.scale
-        targets = {side: self._catch_up(side, _to_world(feet[side]) + np.array([0.0, ankle_h, 0.0]), planted[side])
-                   for side in SIDES}
+        targets = {side: self._catch_up(side, _to_world(feet[side], ankle_h), planted[side]) for side in SIDES}
         drop = self._reach_drop(t, global_pos, targets)
         px, pz = self._reach_pull(t, global_pos, targets, planted, drop)
         if drop > 0.0 or px or pz:
@@ -628,8 +662,8 @@ class LiveCharacter:
         bearing = [side for side in SIDES if planted[side]] or list(SIDES)
         below = max(0.0, -min(ankles[side][1] - ankle_h for side in bearing))
         root_world = (root_world[0], root_world[1] + below, root_world[2])
-        out_feet = {side: _to_table(np.array([a[0], a[1] - ankle_h + below, a[2]])) for side, a in ankles.items()}
-        return np.array(rotations), _to_table(np.array(root_world)), out_feet
+        out_feet = {side: _to_table((a[0], a[1] - ankle_h + below, a[2])) for side, a in ankles.items()}
+        return np.array(rotations), _to_table(root_world), out_feet
 
     def _limit_speed(self, t: float, rotations: list[pose1.Quat]) -> None:
         """Hold every joint (in place) within ``JOINT_SPEED_MARGIN`` times the clip's
@@ -639,12 +673,9 @@ class LiveCharacter:
         self._held = False  # whether a joint is still catching up (then the pose cannot stand still)
         if previous is None or not math.isfinite(self._last_t):
             return
-        step = self._joint_speed_limit() * (t - self._last_t)
-        for j, (old, new) in enumerate(zip(previous, rotations)):
-            rotations[j] = pose1.limit_turn(old, new, step)
-            self._held = self._held or rotations[j] is not new
+        self._held = pose1.limit_turns(previous, rotations, self._joint_speed_limit() * (t - self._last_t))
 
-    def _catch_up(self, side: str, target: np.ndarray, planted: bool) -> tuple[float, float, float]:
+    def _catch_up(self, side: str, target: list[float], planted: bool) -> tuple[float, float, float]:
         """The ankle's target: a planted foot's leg still catching up (the last pose's ankle
         away from it) aims above its footprint by a part of the distance left, so the foot
         comes down onto the footprint instead of sliding along the table to it."""
@@ -757,10 +788,18 @@ def _end_direction(points: np.ndarray, cumulative: np.ndarray, start: bool) -> n
     return direction / norm if norm > 1e-9 else np.array([0.0, -1.0])
 
 
-def _to_world(table_mm: np.ndarray) -> np.ndarray:
-    """Table mm (x, y, z up) -> animation world metres (X = x, Y up, Z = y)."""
-    return np.array([table_mm[0], table_mm[2], table_mm[1]]) / 1000.0
+def _pair(xy: np.ndarray) -> tuple[float, float]:
+    x, y = xy.tolist()
+    return x, y
 
 
-def _to_table(world_m: np.ndarray) -> np.ndarray:
-    return np.array([world_m[0], world_m[2], world_m[1]]) * 1000.0
+def _to_world(table_mm: np.ndarray, up: float = 0.0) -> list[float]:
+    """Table mm (x, y, z up) -> animation world metres (X = x, Y up, Z = y), ``up`` metres
+    higher (plain floats: a pose converts a handful of points, where numpy's cost per
+    call outweighs the arithmetic)."""
+    x, y, z = table_mm.tolist()
+    return [x / 1000.0, z / 1000.0 + up, y / 1000.0]
+
+
+def _to_table(world_m: Sequence[float]) -> np.ndarray:
+    return np.array([world_m[0] * 1000.0, world_m[2] * 1000.0, world_m[1] * 1000.0])

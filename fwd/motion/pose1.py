@@ -1,16 +1,18 @@
-"""Kinematics of one pose in plain floats: forward kinematics and two-bone leg IK.
+"""Kinematics of one pose in plain floats: forward kinematics, two-bone leg IK, the joint
+speed limit, and the small interpolations a pose reads.
 
 The live character needs one pose 60 times a second; numpy's cost per call (a few us)
 times the ~200 small operations of one frame's FK and IK is ~20 ms, while the same
 arithmetic on Python floats takes well under 1 ms. :mod:`fwd.motion.ik` and
 :func:`fwd.motion.skeleton.forward_kinematics` remain the vectorised forms for whole clips;
-the tests check that both agree.
+tests/test_pose_kernels.py checks that both agree.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Container, Sequence
+from bisect import bisect_right
+from collections.abc import Sequence
 
 from fwd.motion.ik import MAX_REACH
 
@@ -43,6 +45,34 @@ def qrot(q: Quat, v: Vec) -> Vec:
 def axis_angle(axis: Vec, angle: float) -> Quat:
     s = math.sin(0.5 * angle)
     return (math.cos(0.5 * angle), axis[0] * s, axis[1] * s, axis[2] * s)
+
+
+def slerp(a: Quat, b: Quat, t: float) -> Quat:
+    """The shorter way from ``a`` to ``b`` (the normalised lerp where they nearly agree),
+    as :func:`fwd.motion.quat.slerp` for one pair."""
+    d = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3]
+    if d < 0.0:
+        b, d = (-b[0], -b[1], -b[2], -b[3]), -d
+    theta = math.acos(min(d, 1.0))
+    sin = math.sin(theta)
+    if sin < 1e-6:
+        wa, wb = 1.0 - t, t
+    else:
+        wa, wb = math.sin((1.0 - t) * theta) / sin, math.sin(t * theta) / sin
+    return qnormalize((wa * a[0] + wb * b[0], wa * a[1] + wb * b[1], wa * a[2] + wb * b[2], wa * a[3] + wb * b[3]))
+
+
+def interp(x: float, xp: Sequence[float], fp: Sequence[float]) -> float:
+    """``np.interp(x, xp, fp)`` of one value, with its arithmetic, on lists (a tenth of
+    its cost per call)."""
+    if x < xp[0]:
+        return fp[0]
+    if x >= xp[-1]:
+        return fp[-1]
+    j = bisect_right(xp, x) - 1  # xp[j] <= x < xp[j + 1], as numpy finds it
+    if xp[j] == x:
+        return fp[j]
+    return (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j]) * (x - xp[j]) + fp[j]
 
 
 def sub(a: Vec, b: Vec) -> Vec:
@@ -86,21 +116,27 @@ def between(a: Vec, b: Vec) -> Quat:
 
 
 def forward(parents: Sequence[int], offsets: Sequence[Vec], rotations: Sequence[Quat],
-            root: Vec, only: Container[int] | None = None) -> tuple[list[Quat], list[Vec]]:
+            root: Vec, only: Sequence[int] | None = None) -> tuple[list[Quat], list[Vec]]:
     """Global rotations and positions of every joint (the root translated to ``root``);
-    ``only``: of these joints alone (each with its parent; the others are None)."""
-    rot: list[Quat] = []
-    pos: list[Vec] = []
-    for j, p in enumerate(parents):
-        if only is not None and j not in only:
-            rot.append(None)  # type: ignore[arg-type]
-            pos.append(None)  # type: ignore[arg-type]
-        elif p < 0:
-            rot.append(rotations[j])
-            pos.append(root)
-        else:
-            rot.append(qmul(rot[p], rotations[j]))
-            pos.append(add(pos[p], qrot(rot[p], offsets[j])))
+    ``only``: of these joints alone, in skeleton order, each with its parent (the others
+    are None)."""
+    rot: list[Quat] = [None] * len(parents)  # type: ignore[list-item]
+    pos: list[Vec] = [None] * len(parents)  # type: ignore[list-item]
+    for j in range(len(parents)) if only is None else only:
+        p = parents[j]
+        if p < 0:
+            rot[j], pos[j] = rotations[j], root
+            continue
+        # qmul and qrot written out: this runs for every joint of every pose
+        aw, ax, ay, az = rot[p]
+        bw, bx, by, bz = rotations[j]
+        rot[j] = (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                  aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+        vx, vy, vz = offsets[j]
+        tx, ty, tz = 2.0 * (ay * vz - az * vy), 2.0 * (az * vx - ax * vz), 2.0 * (ax * vy - ay * vx)
+        px, py, pz = pos[p]
+        pos[j] = (px + (vx + aw * tx + (ay * tz - az * ty)), py + (vy + aw * ty + (az * tx - ax * tz)),
+                  pz + (vz + aw * tz + (ax * ty - ay * tx)))
     return rot, pos
 
 
@@ -109,29 +145,50 @@ def solve_leg(rotations: list[Quat], parents: Sequence[int], hip: int, knee: int
     """Set the hip, knee and ankle local rotations (in ``rotations``, in place) so the
     ankle reaches ``target`` with global rotation ``foot``; the knee keeps its bend plane.
     The same construction as :func:`fwd.motion.ik.solve_leg`."""
-    h, k, a = global_pos[hip], global_pos[knee], global_pos[ankle]
     hip_rot, knee_rot = global_rot[hip], global_rot[knee]
-    thigh, shin = norm(sub(k, h)), norm(sub(a, k))
-    want = min(max(norm(sub(target, h)), 1e-9), MAX_REACH * (thigh + shin))
+    thigh_v, shin_v, goal = _leg_vectors(global_pos[hip], global_pos[knee], global_pos[ankle], target)
+    axis, hip_turn, knee_turn = _bend(thigh_v, shin_v, goal)
+    if axis is None:  # a straight leg: bend about the hip's own x axis
+        axis = qrot(hip_rot, (1.0, 0.0, 0.0))
+    r_hip = axis_angle(axis, hip_turn)
+    r_knee = axis_angle(axis, knee_turn)
+    r_swing = between(qrot(r_hip, add(thigh_v, qrot(r_knee, shin_v))), goal)
+    # the new global rotations are hip: swing * r_hip * hip_rot, knee: swing * r_hip *
+    # r_knee * knee_rot; each local one is its parent's old global rotation (the joints
+    # in between held rigid) undone from that, which cancels to these products
+    swing_hip = qmul(r_swing, r_hip)
+    rotations[hip] = qmul(qconj(global_rot[parents[hip]]), qmul(swing_hip, hip_rot))
+    rotations[knee] = qmul(qconj(global_rot[parents[knee]]), qmul(r_knee, knee_rot))
+    rotations[ankle] = qnormalize(qmul(qconj(global_rot[parents[ankle]]), qmul(qconj(qmul(swing_hip, r_knee)), foot)))
+
+
+def _leg_vectors(h: Vec, k: Vec, a: Vec, target: Vec) -> tuple[Vec, Vec, Vec]:
+    """Thigh (hip to knee), shin (knee to ankle) and goal (hip to target)."""
+    hx, hy, hz = h
+    kx, ky, kz = k
+    return (kx - hx, ky - hy, kz - hz), (a[0] - kx, a[1] - ky, a[2] - kz), (target[0] - hx, target[1] - hy, target[2] - hz)
+
+
+def _bend(thigh_v: Vec, shin_v: Vec, goal: Vec) -> tuple[Vec | None, float, float]:
+    """The bend plane's unit normal (None: the leg is straight) and how far hip and knee
+    turn about it for the hip-to-ankle distance to become the goal's (within reach).
+    Written out in floats: it runs for both legs of every pose."""
+    tx, ty, tz = thigh_v
+    sx, sy, sz = shin_v
+    lx, ly, lz = tx + sx, ty + sy, tz + sz  # hip to ankle
+    thigh, shin = math.sqrt(tx * tx + ty * ty + tz * tz), math.sqrt(sx * sx + sy * sy + sz * sz)
+    leg = math.sqrt(lx * lx + ly * ly + lz * lz)
+    want = min(max(math.sqrt(goal[0] * goal[0] + goal[1] * goal[1] + goal[2] * goal[2]), 1e-9), MAX_REACH * (thigh + shin))
     want = max(want, abs(thigh - shin) + 1e-9)
-    hip_now = _angle(sub(a, h), sub(k, h))
-    knee_now = _angle(sub(h, k), sub(a, k))
+    t_, s_, l_ = max(thigh, 1e-12), max(shin, 1e-12), max(leg, 1e-12)
+    hip_now = math.acos(min(max((lx * tx + ly * ty + lz * tz) / (l_ * t_), -1.0), 1.0))
+    knee_now = math.acos(min(max(-(tx * sx + ty * sy + tz * sz) / (t_ * s_), -1.0), 1.0))
     hip_angle = math.acos(min(max((shin * shin - thigh * thigh - want * want) / (-2.0 * thigh * want), -1.0), 1.0))
     knee_angle = math.acos(min(max((want * want - thigh * thigh - shin * shin) / (-2.0 * thigh * shin), -1.0), 1.0))
-    axis = cross(sub(a, h), sub(k, h))
-    n = norm(axis)
-    axis = (axis[0] / n, axis[1] / n, axis[2] / n) if n > 1e-6 else qrot(hip_rot, (1.0, 0.0, 0.0))
-    r_hip = axis_angle(axis, hip_angle - hip_now)
-    r_knee = axis_angle(axis, knee_angle - knee_now)
-    new_ankle = add(h, qrot(r_hip, add(sub(k, h), qrot(r_knee, sub(a, k)))))
-    r_swing = between(sub(new_ankle, h), sub(target, h))
-    hip_global = qmul(r_swing, qmul(r_hip, hip_rot))
-    knee_global = qmul(r_swing, qmul(r_hip, qmul(r_knee, knee_rot)))
-    rotations[hip] = qmul(qconj(global_rot[parents[hip]]), hip_global)
-    between_rot = qmul(qconj(hip_rot), global_rot[parents[knee]])
-    rotations[knee] = qmul(qconj(qmul(hip_global, between_rot)), knee_global)
-    chain = qmul(qconj(knee_rot), global_rot[parents[ankle]])
-    rotations[ankle] = qnormalize(qmul(qconj(qmul(knee_global, chain)), foot))
+    nx, ny, nz = ly * tz - lz * ty, lz * tx - lx * tz, lx * ty - ly * tx
+    n = math.sqrt(nx * nx + ny * ny + nz * nz)
+    axis = (nx / n, ny / n, nz / n) if n > 1e-6 else None
+    return axis, hip_angle - hip_now, knee_angle - knee_now
 
 
 def limit_turn(previous: Quat, target: Quat, max_angle: float) -> Quat:
@@ -145,3 +202,17 @@ def limit_turn(previous: Quat, target: Quat, max_angle: float) -> Quat:
         return target
     f = math.sin(0.5 * max_angle) / s
     return qmul(previous, (math.cos(0.5 * max_angle), x * f, y * f, z * f))
+
+
+def limit_turns(previous: Sequence[Quat], rotations: list[Quat], max_angle: float) -> bool:
+    """:func:`limit_turn` of every joint (``rotations`` in place); whether any was held.
+    Most joints turn well within the limit: the cosine of half their turn (the dot
+    product) tells so without the whole relative rotation."""
+    within = math.cos(0.5 * max_angle) + 1e-12  # one at the limit to rounding: limit_turn decides
+    held = False
+    for j, (old, new) in enumerate(zip(previous, rotations)):
+        if abs(old[0] * new[0] + old[1] * new[1] + old[2] * new[2] + old[3] * new[3]) >= within:
+            continue
+        rotations[j] = limit_turn(old, new, max_angle)
+        held = held or rotations[j] is not new
+    return held

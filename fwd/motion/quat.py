@@ -6,6 +6,8 @@ intrinsic rotations BVH means by "Zrotation Xrotation Yrotation" (compose in lis
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -92,6 +94,44 @@ def slerp(a: Array, b: Array, t: Array) -> Array:
     wa = np.where(near, 1.0 - t, np.sin((1.0 - t) * theta) / safe)
     wb = np.where(near, t, np.sin(t * theta) / safe)
     return normalize(wa * a + wb * b)
+
+
+@dataclass(frozen=True)
+class SlerpTable:
+    """:func:`slerp` from fixed quaternions ``a`` to fixed ``b`` (..., 4) at any weight,
+    with what depends on them alone worked out once: a weight's slerp is then a few
+    operations (where they nearly agree it is the normalised lerp, as in :func:`slerp`;
+    the result is unit to rounding, not normalised again)."""
+
+    angle: Array  # (..., 1) the angle between a and b as 4-vectors
+    start: Array  # (..., 4) a over the angle's sine
+    end: Array  # (..., 4) b, in a's hemisphere, over the angle's sine
+
+    @classmethod
+    def of(cls, a: Array, b: Array) -> SlerpTable:
+        dot = (a * b).sum(axis=-1, keepdims=True)
+        b = np.where(dot < 0.0, -b, b)
+        theta = np.arccos(np.minimum(np.abs(dot), 1.0))
+        # at this angle the sine ratios are the lerp's weights to within 1e-12
+        theta = np.where(np.sin(theta) < 1e-6, 1e-6, theta)
+        sin = np.sin(theta)
+        return cls(theta, a / sin, b / sin)
+
+    def at(self, t: float) -> Array:
+        theta = self.angle
+        return np.sin((1.0 - t) * theta) * self.start + np.sin(t * theta) * self.end
+
+    def __getitem__(self, index: int) -> SlerpTable:
+        """The table of ``a[index]`` to ``b[index]`` (one frame of a clip's)."""
+        return SlerpTable(self.angle[index], self.start[index], self.end[index])
+
+
+def left_matrix(q: Array) -> Array:
+    """(..., 4, 4) matrices M with ``M @ r == multiply(q, r)`` (one matmul for a product
+    whose left factor is used again)."""
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack([np.stack([w, -x, -y, -z], axis=-1), np.stack([x, w, -z, y], axis=-1),
+                     np.stack([y, z, w, -x], axis=-1), np.stack([z, -y, x, w], axis=-1)], axis=-2)
 
 
 def angle(q: Array) -> Array:
