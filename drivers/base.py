@@ -7,6 +7,7 @@ with ``None`` and is called again until the deadline passes.
 
 from __future__ import annotations
 
+import math
 import time
 from abc import ABC, abstractmethod
 from collections import Counter
@@ -138,6 +139,18 @@ class Driver(ABC):
         return False
 
     @property
+    def descriptor(self) -> int | None:
+        """A file descriptor that turns readable when input for :meth:`read` arrives, for a
+        loop that sleeps on it among other things and then reads with no timeout; None (the
+        default) when there is none, and the loop waits in ``read`` itself."""
+        return None
+
+    def due(self) -> float:
+        """When (on ``clock``) a read with no timeout gives a frame that needs no new input:
+        ``-inf`` when one is buffered already, ``inf`` (the default) when time alone makes none."""
+        return math.inf
+
+    @property
     def paced(self) -> bool:
         """True when frames come as the stream's time passes (a live device, a paced replay),
         so host time since the last frame is stream time too; False for a source read as
@@ -238,6 +251,13 @@ class WrappingDriver(Driver):
     @property
     def reads_from_a_buffer(self) -> bool:
         return self.inner.reads_from_a_buffer
+
+    @property
+    def descriptor(self) -> int | None:
+        return self.inner.descriptor
+
+    def due(self) -> float:
+        return self.inner.due()
 
     @property
     def hid_descriptor(self) -> bytes | None:

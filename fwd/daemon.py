@@ -38,7 +38,9 @@ from __future__ import annotations
 
 import itertools
 import logging
+import math
 import queue
+import select
 import threading
 import time
 from collections import Counter, deque
@@ -57,6 +59,7 @@ from fwd.model import DeviceInfo, Frame, Performance
 from fwd.pipeline import Pipeline, Step
 from fwd.publish import Publisher
 from fwd.segment import SegmenterOptions
+from fwd.service.waiting import Waiter
 
 if TYPE_CHECKING:
     from fwd.live import LiveStage
@@ -72,8 +75,9 @@ ANALYSIS_QUEUE = 8
 #: how long stopping waits, in all, for analyses under way (host seconds): well within the
 #: unit's WatchdogSec and TimeoutStopSec (10 s), which a reload and a stop must not run past
 ANALYSIS_WAIT_S = 3.0
-#: how often a loop that reads its device itself looks for finished analyses
-ANALYSIS_POLL_S = 0.01
+#: the longest wait inside the read of a device the loop reads itself but cannot sleep on
+#: (it has no descriptor): nothing else wakes that wait
+READ_WAIT_S = 0.05
 #: the attribute on log records that repeat a device state change already sent to ``on_event``
 DEVICE_STATE_RECORD = "device_state"
 PerformanceHook = Callable[[Performance], None]
@@ -133,6 +137,9 @@ class DeviceSlot:
     #: read by the work loop itself, not by a reader thread (see Daemon.step)
     inline: bool = False
     inline_message: _DeviceMessage | None = None
+    #: the inline driver's descriptor, and a poll of it alone (None: it has none)
+    descriptor: int | None = None
+    readable: select.poll | None = None
     #: what waits for an analysis: an ended performance first, then what was said after it
     outbox: deque[_Ended | Callable[[], None]] = field(default_factory=deque)
     #: messages of a held source (see Daemon._holds) that came while its outbox waited; its
@@ -161,8 +168,13 @@ class Daemon:
         analysis_queue: int = ANALYSIS_QUEUE,
         analysis_wait_s: float = ANALYSIS_WAIT_S,
         collector: Collector | None = None,
+        waiter: Waiter | None = None,
     ) -> None:
         self.publisher = publisher
+        #: where the loop sleeps until something is due (the service shares one, which signals wake)
+        self._owns_waiter = waiter is None
+        self.waiter = waiter if waiter is not None else Waiter()
+        self._publisher_fd: tuple[int, ...] = () if publisher is None else (publisher.descriptor,)
         #: the garbage collector's full passes wait for idle times while the daemon runs
         self.collector = collector if collector is not None else Collector()
         #: the live characters and their pose stream (None: no poses)
@@ -213,9 +225,10 @@ class Daemon:
             self.start()
         deadline = None if seconds is None else self.clock() + seconds
         while not self.stop_event.is_set():
-            if deadline is not None and self.clock() >= deadline:
+            now = self.clock()
+            if deadline is not None and now >= deadline:
                 break
-            self.step(0.05)
+            self.step(math.inf if deadline is None else deadline - now)
             if all(s.state in ENDED_STATES for s in self.slots.values()) and self._inbox.empty():
                 break
         self.shutdown()
@@ -233,16 +246,8 @@ class Daemon:
         if self._unpublished:
             self._publish_analysed()
         inline = self._inline_slot()
-        wait = 0.0 if self._releasable() else self._wait(timeout)
-        if inline is None:
-            try:
-                message: _DeviceMessage | None = self._inbox.get(timeout=wait)
-            except queue.Empty:
-                message = None
-        else:
-            if self._unpublished:  # the analysis thread's wake-up goes to the inbox, not here
-                wait = min(wait, ANALYSIS_POLL_S)
-            message = self._waiting() or self._read_inline(*inline, wait)
+        wait = 0.0 if self._releasable() else self._wait(timeout, inline)
+        message = self._first_message(inline, wait)
         if self.publisher is not None:  # subscriptions first: a new one gets the cache, then news
             self.publisher.pump()
         budget_end = self.clock() + STEP_BUDGET_S
@@ -273,6 +278,33 @@ class Daemon:
 
     def stop(self) -> None:
         self.stop_event.set()
+        self.waiter.wake()
+
+    def _first_message(self, inline: tuple[str, DeviceSlot] | None, wait: float) -> _DeviceMessage | None:
+        """A step's first message, after sleeping up to ``wait`` for it or for whatever else
+        wakes the loop (a subscription, a signal, a finished analysis)."""
+        if inline is not None and inline[1].descriptor is None:  # only its own read can wait for it
+            return self._waiting() or self._read_inline(*inline, min(wait, READ_WAIT_S))
+        watch = self._publisher_fd if inline is None else (*self._publisher_fd, inline[1].descriptor)
+        waiter = self.waiter
+        waiter.asleep = True  # before looking at the inbox: a message put after the look wakes the sleep
+        try:
+            ready = waiter.sleep(0.0 if self._inbox.qsize() else wait, watch)
+        finally:
+            waiter.asleep = False
+        message = self._waiting()
+        if message is None and inline is not None:
+            driver = inline[1].driver
+            assert driver is not None
+            if inline[1].descriptor in ready or driver.due() <= driver.clock():
+                message = self._read_inline(*inline, 0.0)
+        return message
+
+    def _post(self, message: _DeviceMessage) -> None:
+        """From any thread: queue a message for the loop, waking it if it sleeps."""
+        self._inbox.put(message)
+        if self.waiter.asleep:
+            self.waiter.wake()
 
     def _inline_slot(self) -> tuple[str, DeviceSlot] | None:
         for name, slot in self.slots.items():
@@ -291,6 +323,12 @@ class Daemon:
         """A frame already waiting in the buffer of the device the loop reads itself."""
         if inline is None or not inline[1].inline or self.stop_event.is_set():
             return None
+        slot = inline[1]
+        if slot.readable is not None:  # nothing there: asking costs one poll, not a whole read
+            driver = slot.driver
+            assert driver is not None
+            if not slot.readable.poll(0) and driver.due() > driver.clock():
+                return None
         return self._read_inline(*inline, 0.0)
 
     def _read_inline(self, name: str, slot: DeviceSlot, timeout: float) -> _DeviceMessage | None:
@@ -354,7 +392,7 @@ class Daemon:
     def _start_reader(self, name: str, slot: DeviceSlot) -> None:
         assert slot.driver is not None
         slot.stop = threading.Event()
-        slot.driver.on_problem = lambda error: self._inbox.put(_DeviceMessage(name, error=error))
+        slot.driver.on_problem = lambda error: self._post(_DeviceMessage(name, error=error))
         slot.thread = threading.Thread(
             target=self._reader, args=(name, slot.driver, slot.stop, slot.backlog), daemon=True, name=f"fwd-{name}"
         )
@@ -382,6 +420,8 @@ class Daemon:
         if self._analyses is not None:
             self._analyses.close()
         self.collector.restore()
+        if self._owns_waiter:
+            self.waiter.close()
 
     @property
     def unpublished(self) -> int:
@@ -397,22 +437,32 @@ class Daemon:
     def _reader(self, name: str, driver: Driver, stop: threading.Event, backlog: threading.BoundedSemaphore) -> None:
         try:
             driver.open()
-            self._inbox.put(_DeviceMessage(name, state="open"))
+            self._post(_DeviceMessage(name, state="open"))  # handled before any frame the loop reads
             if self._single and driver.reads_from_a_buffer:
-                slot = self.slots[name]
-                slot.inline_message = _DeviceMessage(name)
-                slot.inline = True  # the work loop reads it from now on (see step)
+                self._read_by_the_loop(self.slots[name], _DeviceMessage(name))
                 return
             while not self.stop_event.is_set() and not stop.is_set():
                 frame = driver.read(0.1)
                 if frame is not None:
                     if self._make_room(driver, stop, backlog):
-                        self._inbox.put(_DeviceMessage(name, frame))
+                        self._post(_DeviceMessage(name, frame))
                 elif driver.exhausted:
-                    self._inbox.put(_DeviceMessage(name, state="closed"))
+                    self._post(_DeviceMessage(name, state="closed"))
                     return
         except Exception as exc:
-            self._inbox.put(self._failure(name, driver, exc))
+            self._post(self._failure(name, driver, exc))
+
+    @staticmethod
+    def _read_by_the_loop(slot: DeviceSlot, message: _DeviceMessage) -> None:
+        """Hand an opened device to the work loop (see step); its reader thread ends."""
+        driver = slot.driver
+        assert driver is not None
+        slot.inline_message = message
+        slot.descriptor = driver.descriptor
+        if slot.descriptor is not None:
+            slot.readable = select.poll()
+            slot.readable.register(slot.descriptor, select.POLLIN)
+        slot.inline = True  # last: the loop reads it from now on
 
     @staticmethod
     def _failure(name: str, driver: Driver, exc: Exception) -> _DeviceMessage:
@@ -509,15 +559,27 @@ class Daemon:
             return None
         return slot.last_frame_t + (now - slot.last_frame_host)
 
-    def _wait(self, timeout: float) -> float:
-        """How long the loop may wait for frames: no longer than the next pose is due."""
-        if self.live is None:
-            return timeout
+    def _wait(self, timeout: float, inline: tuple[str, DeviceSlot] | None) -> float:
+        """How long the loop may sleep, at most ``timeout``: until the first thing due, as its
+        owner says (a pose, a tick that can release a touch or end a performance, the inline
+        driver's own deadline, the publisher's heartbeat or waiting subscriptions)."""
         now = self.clock()
+        live = self.live
         for name, slot in self.slots.items():
-            due, stream_now = self.live.next_due(name), self._stream_now(slot, now)
-            if due is not None and stream_now is not None and slot.paced:
-                timeout = min(timeout, max(due - stream_now, 0.0))
+            if slot.last_frame_t is None or not slot.paced:
+                continue  # a source read faster than real time: only its frames move its time
+            due = slot.pipeline.next_tick()
+            pose = None if live is None else live.next_due(name)
+            if pose is not None and pose < due:
+                due = pose
+            if due < math.inf:
+                timeout = min(timeout, max(due - (slot.last_frame_t + now - slot.last_frame_host), 0.0))
+        if inline is not None and inline[1].descriptor is not None:
+            driver = inline[1].driver
+            assert driver is not None
+            timeout = min(timeout, max(driver.due() - driver.clock(), 0.0))
+        if self.publisher is not None:
+            timeout = min(timeout, self.publisher.due_in())
         return timeout
 
     def _live_poses(self) -> None:
@@ -717,7 +779,7 @@ class Daemon:
 
     def _wake(self) -> None:
         """Called on the analysis thread when a job is done: the loop publishes it."""
-        self._inbox.put(_ANALYSED)
+        self._post(_ANALYSED)
 
     def _set_state(self, name: str, slot: DeviceSlot, state: str, error: str = "") -> None:
         changed = state != slot.state

@@ -63,6 +63,15 @@ class Pipeline:
                 step.segment_events += segmenter.tick(t)
         return step
 
+    def next_tick(self) -> float:
+        """The stream time from which :meth:`tick` can decide something (a silent device's
+        touches released, an idle performance ended); inf while time alone can end nothing."""
+        due = self.tracker.next_release()
+        for segmenter in self.segmenters.values():
+            if segmenter.under_way:
+                due = min(due, segmenter.next_end())
+        return due
+
     def flush(self) -> Step:
         """End of stream (or end on request): release touches, end performances."""
         step = Step(self.tracker.flush())

@@ -68,7 +68,7 @@ QUOTA_BYTES = 1024 + 2 * MAX_SUBSCRIPTIONS * (MAX_INBOUND_BYTES + 9)
 CUT_INTERVAL_S = 0.02
 SNAPSHOT_TOPIC = wire.SNAPSHOT_TOPIC
 # pyzmq's flags as plain ints: an operation on its enum members costs a microsecond each time
-_EVENTS, _POLLIN = int(zmq.EVENTS), int(zmq.POLLIN)
+_EVENTS, _POLLIN, _FD = int(zmq.EVENTS), int(zmq.POLLIN), int(zmq.FD)
 _NOBLOCK, _MORE_NOBLOCK = int(zmq.NOBLOCK), int(zmq.SNDMORE | zmq.NOBLOCK)
 #: (kind, device) topics kept encoded; past this many they are encoded per message
 MAX_TOPICS = 4096
@@ -180,6 +180,23 @@ class Publisher:
     def heartbeat_due(self) -> bool:
         """Every ``heartbeat_s``, however busy: under load the stats it carries matter most."""
         return self.clock() - self._last_heartbeat >= self.heartbeat_s
+
+    @property
+    def descriptor(self) -> int:
+        """ZeroMQ's descriptor of the socket: readable when its state may have changed (e.g. a
+        subscription came); :meth:`due_in` then says whether there is something to pump."""
+        return self._socket.getsockopt(_FD)
+
+    def due_in(self) -> float:
+        """Seconds until the publisher needs its loop: 0 while subscriptions wait (asking also
+        re-arms :attr:`descriptor`), the flood check's or the heartbeat's time otherwise."""
+        if self._socket.getsockopt(_EVENTS) & _POLLIN:
+            return 0.0
+        now = self.clock()
+        due = self._last_heartbeat + self.heartbeat_s
+        if self._flooded:
+            due = min(due, self._last_cut + CUT_INTERVAL_S)
+        return max(due - now, 0.0)
 
     def pump(self, timeout: float = 0.0) -> None:
         """Handle pending (un)subscriptions, at most ``MAX_EVENTS_PER_PUMP``: apply or refuse

@@ -131,6 +131,16 @@ class Segmenter:
         """Time has passed: end performances idle for ``idle_gap``."""
         return self._end_idle(t)
 
+    def next_end(self) -> float:
+        """The time from which :meth:`tick` ends an idle performance; inf while none can end
+        by time alone (every performer has a touch down)."""
+        gap = self.options.idle_gap
+        due = math.inf
+        for performer in self._performers:
+            if not performer.live:
+                due = min(due, performer.last_activity + gap)
+        return due
+
     def flush(self) -> list[SegmentEvent]:
         """End every performance now (end of stream, or on request)."""
         out: list[SegmentEvent] = []

@@ -14,6 +14,7 @@ the touches of a device that sent nothing for ``release_timeout``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 from fwd.model import Contact, Frame, Touch, TouchEvent
@@ -87,6 +88,15 @@ class Tracker:
                     self.timeout_releases += 1
                     events.append(self._release(state, device, device_id, state.last_t))
         return events
+
+    def next_release(self) -> float:
+        """The time from which :meth:`tick` releases a silent device's touches; inf if none can be."""
+        due = math.inf
+        if self.release_timeout is not None:
+            for state in self._devices.values():
+                if state.live:
+                    due = min(due, state.last_t + self.release_timeout)
+        return due
 
     def flush(self) -> list[TouchEvent]:
         """End of stream: release every live touch at its device's last time."""

@@ -8,6 +8,7 @@ Every ``(protocol, source)`` pair is its own device: ``tuio-<source>`` for TUIO 
 
 from __future__ import annotations
 
+import math
 import re
 from collections import Counter
 from collections.abc import Callable
@@ -117,6 +118,14 @@ class TuioDecoder:
                 self.counters["timeout_releases"] += 1
                 frames.append(stream.release(t))
         return frames
+
+    def next_release(self) -> float:
+        """The ``t`` from which :meth:`tick` releases a silent source's contacts; inf if none are down."""
+        due = math.inf
+        for stream in self._streams.values():
+            if stream.has_contacts:
+                due = min(due, stream.last_seen + self.release_timeout)
+        return due
 
     # -- internals ----------------------------------------------------------------------
     def _apply(self, t: float, update: FrameUpdate) -> Frame | None:

@@ -8,6 +8,7 @@ and ``release_timeout`` (seconds of sender silence after which its contacts are 
 
 from __future__ import annotations
 
+import math
 import socket
 import time
 from collections import deque
@@ -116,6 +117,16 @@ class TuioDriver(Driver):
     @property
     def reads_from_a_buffer(self) -> bool:
         return True  # the socket's receive buffer
+
+    @property
+    def descriptor(self) -> int | None:
+        # a transport without a socket (a test's packets) is read with timeouts instead
+        return getattr(self._transport, "descriptor", None)
+
+    def due(self) -> float:
+        if self._pending or getattr(self._transport, "buffered", False):
+            return -math.inf
+        return self.decoder.next_release()
 
     @property
     def decoder_settings(self) -> dict[str, Any]:

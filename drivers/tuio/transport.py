@@ -31,6 +31,16 @@ class Transport(Protocol):
         """Packets the kernel dropped before they were read (0 where it does not tell)."""
         ...
 
+    @property
+    def descriptor(self) -> int | None:
+        """The socket's descriptor once open (None before): readable when a packet comes."""
+        ...
+
+    @property
+    def buffered(self) -> bool:
+        """A packet is waiting here already, not in the socket."""
+        ...
+
     def open(self) -> None: ...
 
     def close(self) -> None: ...
@@ -99,6 +109,14 @@ class UdpTransport:
             return name[0], name[1]
         return self._host, self._port
 
+    @property
+    def descriptor(self) -> int | None:
+        return None if self._sock is None else self._sock.fileno()
+
+    @property
+    def buffered(self) -> bool:
+        return False  # a datagram waits in the kernel alone
+
     def open(self) -> None:
         if self._sock is None:
             family = socket.AF_INET6 if ":" in self._host else socket.AF_INET
@@ -165,6 +183,14 @@ class TcpTransport:
     @property
     def kernel_drops(self) -> int:
         return 0  # TCP loses nothing: a slow reader slows the sender down
+
+    @property
+    def descriptor(self) -> int | None:
+        return None if self._sock is None else self._sock.fileno()
+
+    @property
+    def buffered(self) -> bool:
+        return bool(self._packets)  # one read of the stream may carry several packets
 
     def open(self) -> None:
         if self._sock is not None:

@@ -7,6 +7,7 @@ with ``@`` is in the abstract namespace (a leading NUL byte). Without ``$NOTIFY_
 
 from __future__ import annotations
 
+import math
 import os
 import socket
 from collections.abc import Callable, Mapping
@@ -98,6 +99,14 @@ class WatchdogPinger:
         self.clock = clock
         self._last: float | None = None
         self.pings = 0
+
+    def due_in(self) -> float:
+        """Seconds until :meth:`alive` sends the next ping (inf: no watchdog)."""
+        if self.interval is None:
+            return math.inf
+        if self._last is None:
+            return 0.0
+        return max(self._last + self.interval - self.clock(), 0.0)
 
     def alive(self) -> bool:
         """Called by the work loop; sends a ping when one is due. True if it sent one."""

@@ -16,6 +16,7 @@ from __future__ import annotations
 import itertools
 import gc
 import logging
+import math
 import os
 import random
 import signal
@@ -41,12 +42,11 @@ from fwd.service.config import DeviceSettings, PublishSettings, Settings, load_s
 from fwd.service.devices import DriverFactory, configured_driver_factory
 from fwd.service.notify import Notifier, WatchdogPinger, watchdog_interval
 from fwd.service.stages import live_stage
+from fwd.service.waiting import Waiter
 
 log = logging.getLogger("fwd.service")
 ENDED_STATES = ("closed", "failed", "lost")
 DEFAULT_STATE_DIRECTORY = Path("/var/lib/fwd")
-#: one pass of the work loop waits at most this long for frames
-STEP_S = 0.05
 
 PerformanceHookFactory = Callable[[Settings], PerformanceHook | None]
 PublisherFactory = Callable[[PublishSettings], Publisher]
@@ -164,6 +164,9 @@ class Service:
         self.clock = clock
         self.stop_event = threading.Event()
         self.reload_event = threading.Event()
+        #: where the work loop sleeps between passes: frames, subscriptions and signals wake it
+        self.waiter = Waiter()
+        self._wakeup_fd: int | None = None  # the one signals wrote to before install_signals
         self.publisher: Publisher | None = None
         self.daemon: Daemon | None = None
         self.backoffs: dict[str, Backoff] = {}
@@ -185,6 +188,8 @@ class Service:
         signal.signal(signal.SIGTERM, self._on_stop_signal)
         signal.signal(signal.SIGINT, self._on_stop_signal)
         signal.signal(signal.SIGHUP, self._on_reload_signal)
+        # a signal may land on any thread: this wakes the loop's sleep wherever it lands
+        self._wakeup_fd = signal.set_wakeup_fd(self.waiter.wake_fd, warn_on_full_buffer=False)
         for signum in held_signals.take():  # arrived while starting
             if signum == signal.SIGHUP:
                 log.info("SIGHUP while starting: the configuration was just read, nothing to reload")
@@ -192,13 +197,19 @@ class Service:
                 self.stop_event.set()
 
     def _on_stop_signal(self, signum: int, frame: FrameType | None) -> None:
-        self.stop_event.set()
+        self.stop()
 
     def _on_reload_signal(self, signum: int, frame: FrameType | None) -> None:
-        self.reload_event.set()
+        self.reload()
 
     def stop(self) -> None:
         self.stop_event.set()
+        self.waiter.wake()
+
+    def reload(self) -> None:
+        """Re-read the configuration file at the loop's next pass (what SIGHUP does)."""
+        self.reload_event.set()
+        self.waiter.wake()
 
     # -- the loop ------------------------------------------------------------------
     def run(self, seconds: float | None = None) -> int:
@@ -228,9 +239,16 @@ class Service:
                 self._stop_daemon()
             self.publisher.close()
             self.notifier.close()
+            self._close_waiter()
         log.info("stopped after %d frames, %d performances (%d analysed, %d discarded)",
                  self.frames, self.performances + self.discarded, self.performances, self.discarded)
         return self._exit_status()
+
+    def _close_waiter(self) -> None:
+        if self._wakeup_fd is not None:
+            signal.set_wakeup_fd(self._wakeup_fd)
+            self._wakeup_fd = None
+        self.waiter.close()
 
     def _exit_status(self) -> int:
         """0; 1 when a run that does not reconnect (``fwd run --once``) had a device that
@@ -249,13 +267,35 @@ class Service:
         while not self.stop_event.is_set():
             if deadline is not None and self.clock() >= deadline:
                 return
-            self.daemon.step(STEP_S)
+            self.daemon.step(self._sleep_limit(deadline))
             self.pinger.alive()
             if self._supervise():
                 return
             if self.reload_event.is_set():
                 self._reload()
             self._refresh_status()
+
+    def _sleep_limit(self, deadline: float | None) -> float:
+        """How long the loop may sleep for the service's own deadlines: the watchdog's ping,
+        the status line, a device's retry or silence timeout, the end of the run. The daemon
+        adds its own; frames, subscriptions, signals and reloads wake it sooner."""
+        now = self.clock()
+        limit = min(self.pinger.due_in(), self._status_due - now)
+        if deadline is not None:
+            limit = min(limit, deadline - now)
+        for backoff in self.backoffs.values():
+            if backoff.retry_at is not None:
+                limit = min(limit, backoff.retry_at - now)
+        for name, (_, since) in self._activity.items():
+            timeout = self._silence_timeout(name)
+            if timeout is not None:
+                limit = min(limit, since + timeout - now)
+        return max(limit, 0.0)
+
+    def _silence_timeout(self, name: str) -> float | None:
+        assert self.daemon is not None
+        slot = self.daemon.slots.get(name)
+        return None if slot is None else self._device_settings(slot).silence_timeout_s
 
     def _make_hook(self, settings: Settings) -> PerformanceHook | None:
         return self.performance_hook(settings) if self.performance_hook else None
@@ -269,6 +309,7 @@ class Service:
             [d.uri for d in settings.enabled_devices], self.publisher,
             options=segmenter_options(settings), on_performance=hook, on_event=self.on_event,
             clock=self.clock, driver_factory=factory, live=live_stage(settings), numbers=self.numbers,
+            waiter=self.waiter,
         )
         daemon.start()
         self.backoffs = {}
