@@ -88,8 +88,11 @@ class Orienter:
         return replace(info, width_mm=self.out_width, height_mm=self.out_height, name=name or info.name)
 
     def frame(self, frame: Frame, device: str | None = None) -> Frame:
-        contacts = frame.contacts if self.orientation.identity else tuple(self.contact(c) for c in frame.contacts)
-        return replace(frame, contacts=contacts, device=device or frame.device)
+        device = device or frame.device
+        if self.orientation.identity:
+            # every frame of an unturned device: frames are values, so the same one serves
+            return frame if device == frame.device else Frame(frame.t, device, frame.contacts)
+        return Frame(frame.t, device, tuple(self.contact(c) for c in frame.contacts))
 
     def contact(self, c: Contact) -> Contact:
         x, y = c.x * self.scale_x, c.y * self.scale_y

@@ -205,6 +205,7 @@ class Daemon:
         self.analysis_wait_s = analysis_wait_s
         self._analyses = AnalysisThread(on_performance, analysis_queue, self._wake) if on_performance else None
         self._unpublished = 0  # ended performances in outboxes
+        self._pump = True  # whether this step pumps the publisher's subscriptions
         self._parked = 0  # messages in parked queues
 
     # -- lifecycle ---------------------------------------------------------------------
@@ -246,9 +247,10 @@ class Daemon:
         if self._unpublished:
             self._publish_analysed()
         inline = self._inline_slot()
+        self._pump = True  # unless the sleep shows there is nothing to pump (see _wait)
         wait = 0.0 if self._releasable() else self._wait(timeout, inline)
         message = self._first_message(inline, wait)
-        if self.publisher is not None:  # subscriptions first: a new one gets the cache, then news
+        if self.publisher is not None and self._pump:  # subscriptions first: a new one gets the cache, then news
             self.publisher.pump()
         budget_end = self.clock() + STEP_BUDGET_S
         handled = self._release_parked(STEP_MESSAGES, budget_end) if self._parked else 0
@@ -284,6 +286,7 @@ class Daemon:
         """A step's first message, after sleeping up to ``wait`` for it or for whatever else
         wakes the loop (a subscription, a signal, a finished analysis)."""
         if inline is not None and inline[1].descriptor is None:  # only its own read can wait for it
+            self._pump = True  # nothing watched the publisher meanwhile
             return self._waiting() or self._read_inline(*inline, min(wait, READ_WAIT_S))
         watch = self._publisher_fd if inline is None else (*self._publisher_fd, inline[1].descriptor)
         waiter = self.waiter
@@ -292,6 +295,8 @@ class Daemon:
             ready = waiter.sleep(0.0 if self._inbox.qsize() else wait, watch)
         finally:
             waiter.asleep = False
+        if self._publisher_fd and self._publisher_fd[0] in ready:
+            self._pump = True
         message = self._waiting()
         if message is None and inline is not None:
             driver = inline[1].driver
@@ -579,7 +584,11 @@ class Daemon:
             assert driver is not None
             timeout = min(timeout, max(driver.due() - driver.clock(), 0.0))
         if self.publisher is not None:
-            timeout = min(timeout, self.publisher.due_in())
+            # nothing waits in the publisher now, so until its descriptor wakes the sleep
+            # nothing will: the step need not pump
+            due = self.publisher.due_in()
+            self._pump = due == 0.0
+            timeout = min(timeout, due)
         return timeout
 
     def _live_poses(self) -> None:
@@ -597,7 +606,20 @@ class Daemon:
         for name, slot in self.slots.items():
             if slot.last_frame_t is not None and slot.paced:
                 stream_now = self._decision_time(slot)
-                self._dispatch(name, slot, slot.pipeline.tick(stream_now), stream_now)
+                if stream_now < slot.pipeline.next_tick():
+                    self._said_at(slot, stream_now)  # the tick would decide nothing but that
+                else:
+                    self._dispatch(name, slot, slot.pipeline.tick(stream_now), stream_now)
+
+    @staticmethod
+    def _said_at(slot: DeviceSlot, t: float) -> float:
+        """What a device decides at stream time ``t`` is said at ``t``, or at the time of
+        what it said last if that is later (a tick estimated ahead of a frame still queued):
+        its messages never go back in time."""
+        if slot.said_t is not None and t < slot.said_t:
+            return slot.said_t
+        slot.said_t = t
+        return t
 
     def _decision_time(self, slot: DeviceSlot) -> float:
         """The device's stream time now, as far as what is decided now is concerned."""
@@ -616,9 +638,7 @@ class Daemon:
 
     def _dispatch(self, name: str, slot: DeviceSlot, step: Step, t: float, cause: str = "idle") -> None:
         """Publish what one frame, tick or flush decided at stream time ``t``."""
-        if slot.said_t is not None and t < slot.said_t:
-            t = slot.said_t  # a tick estimated ahead of a frame that was still queued
-        slot.said_t = t
+        t = self._said_at(slot, t)
         if not step.touch_events and not step.segment_events:
             return  # most ticks decide nothing: no per-pass dictionaries for them
         own = slot.driver.device_id if slot.driver is not None else name

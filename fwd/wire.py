@@ -189,10 +189,15 @@ def _skeleton_problems(body: dict[str, Any]) -> list[str]:
 # -- bodies (without v / seq, which the publisher adds) --------------------------------------
 def contact_json(event: TouchEvent) -> dict[str, Any]:
     c: Contact = event.contact
+    major, minor, angle, pressure = c.major, c.minor, c.angle, c.pressure
+    # json_value's own first test, written out: four calls per contact of every frame saved
     return {
-        "event": event.kind, "id": c.id, "x": c.x, "y": c.y, "major": json_value(c.major),
-        "minor": json_value(c.minor), "angle": json_value(c.angle),
-        "pressure": json_value(c.pressure), "confidence": c.confidence,
+        "event": event.kind, "id": c.id, "x": c.x, "y": c.y,
+        "major": major if type(major) is float and major - major == 0.0 else json_value(major),
+        "minor": minor if type(minor) is float and minor - minor == 0.0 else json_value(minor),
+        "angle": angle if type(angle) is float and angle - angle == 0.0 else json_value(angle),
+        "pressure": pressure if type(pressure) is float and pressure - pressure == 0.0 else json_value(pressure),
+        "confidence": c.confidence,
     }
 
 
