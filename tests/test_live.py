@@ -275,10 +275,12 @@ def test_joints_stay_within_the_clips_speed_through_type_changes() -> None:
     assert speeds.max() <= 1.5 * GaitSampler.of("jog").max_joint_speed
 
 
-@pytest.mark.parametrize(("kind", "seed"), [("jog", 6), ("sneak", 73)])
+@pytest.mark.parametrize(("kind", "seed"), [("jog", 6), ("sneak", 73), ("walk", 1)])
 def test_a_faster_guess_than_the_steps_come_does_not_speed_up_the_joints(kind: str, seed: int) -> None:
     # a jog guessed a run for a while, a sneak a run: the contact timing holds the joints
-    # to the final type's pace (they turned at the guess's limit, 1.9 and 2.0 times its clip)
+    # to the final type's pace (they turned at the guess's limit, 1.9 and 2.0 times its clip);
+    # a walk guessed a jog where two fingers came down nearly together twice running (its
+    # steps read 0.26 s apart, and the joints turned at 2.1 times the walk's clip)
     seen = _stream(f"sim:?type={kind}&count=3&seed={seed}&finger_mm={FINGER:g}")
     skeleton = next(b for k, _, b in seen if k == "skeleton")
     _, poses = _landings_and_poses(seen)
@@ -313,6 +315,28 @@ def test_the_joint_speed_limit_follows_the_contact_timing() -> None:
         running.land(i, 100.0 + 60.0 * i, 300.0 + (8.0 if i % 2 else -8.0), 1.0 + 0.22 * i)
         running.lift(i, 1.14 + 0.22 * i)
     assert running.speed_gait() == "jog"  # a guess slower than the timing, past the default, holds
+
+
+def test_touches_put_down_nearly_together_do_not_make_the_steps_read_faster() -> None:
+    # a walk's steps 0.55 s apart; the second finger down, the first comes down beside it
+    # 0.18 s later and the second again 0.25 s after that, before the walk goes on
+    times = (7.233, 7.783, 7.967, 8.217, 8.767, 9.35)
+    positions = ((613.6, 339.0), (566.1, 330.1), (567.0, 312.7), (552.9, 322.7), (517.9, 287.1), (464.2, 276.7))
+    character = LiveCharacter(FINGER)
+    periods = []
+    for touch, (t, (x, y)) in enumerate(zip(times, positions)):
+        character.land(touch, x, y, t)
+        periods.append(character.steps.period())
+        if touch == 3:
+            character.set_type("jog", 0.6, t)  # the guess these footprints got
+            assert character.speed_gait() == "walk"
+    assert min(periods[1:]) >= 0.43  # a walk's, never a jog's or a run's
+    assert periods[-1] == pytest.approx(0.55, abs=0.01)
+    # a landing that is a step of its own, after a gap shorter than the others, still counts
+    running = LiveCharacter(FINGER, "run")
+    for touch, t in enumerate((1.0, 1.22, 1.44, 1.62, 1.84, 2.06)):
+        running.land(touch, 100.0 + 60.0 * touch, 300.0, t)
+    assert running.steps.period() == pytest.approx(0.22, abs=0.005)
 
 
 def test_a_planted_foot_does_not_skate() -> None:

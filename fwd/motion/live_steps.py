@@ -71,6 +71,29 @@ def smoothstep5(u: float) -> float:
     return u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
 
 
+def _step_gaps(times: tuple[float, ...], recent: int) -> list[float]:
+    """Seconds from the step before to each of the last ``recent`` landings of ``times``
+    that was a step. Fingers that came down together count as one landing (the later);
+    one that came down nearly together with a step (a short gap beside the recent full
+    steps) is no step of its own, and the next gap runs from that step: run from the
+    extra touch it reads shorter than a step, and a walk's full steps would count as two
+    of it. The landings before the recent ones say where the first recent gap starts."""
+    tail = times[-(recent + 1):]
+    raw = [b - a for a, b in zip(tail, tail[1:]) if b - a >= TOGETHER_S]
+    nearly = NEARLY_TOGETHER * max(raw) if len(raw) > 1 else 0.0
+    gaps: list[float] = []
+    start = times[0] if times else 0.0
+    for i in range(1, len(times)):
+        before, t = times[i - 1], times[i]
+        if t - before < TOGETHER_S:
+            start = t if start == before else start
+        elif t - start >= nearly:
+            if i >= len(times) - recent:
+                gaps.append(t - start)
+            start = t
+    return gaps
+
+
 class StepModel:
     """The plants so far and what they predict."""
 
@@ -195,15 +218,12 @@ class StepModel:
         return all(p.t_up is None or t < p.t_up for p in self._latest_by_side().values())
 
     def period(self) -> float:
-        """Seconds between landings: the median of the recent intervals (landings that
-        came down together count as one)."""
-        times = tuple(p.t_down for p in self.plants[-(RECENT + 1):])
+        """Seconds between landings: the median of the recent steps' intervals (landings
+        that came down together, or nearly, count as one)."""
+        times = tuple(p.t_down for p in self.plants[-(2 * RECENT + 1):])
         if times == self._period[0]:  # asked several times per pose; changes only with a landing
             return self._period[1]
-        gaps = [b - a for a, b in zip(times, times[1:]) if b - a >= TOGETHER_S]
-        # fingers that came down nearly together (a short gap beside full steps, or alone
-        # and shorter than the fastest runs' steps) say nothing of the cadence
-        gaps = [g for g in gaps if g >= NEARLY_TOGETHER * max(gaps)] if len(gaps) > 1 else gaps
+        gaps = _step_gaps(times, RECENT)
         period = DEFAULT_PERIOD_S
         if gaps and not (len(gaps) == 1 and gaps[0] < MIN_STEP_S):
             # a step the fingers left out makes a gap of two periods: count it as two
