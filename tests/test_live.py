@@ -15,8 +15,9 @@ from fwd.daemon import Daemon
 from fwd.live import LiveStage
 from fwd.model import Footprint, Performance
 from fwd.motion import quat
+from fwd.motion.contacts import ClipGeometry
 from fwd.motion.live import JOINT_SPEED_MARGIN, GaitSampler, LiveCharacter
-from fwd.motion.live_measures import first_planted, stance_skate_cm
+from fwd.motion.live_measures import first_planted, pose_clip, stance_skate_cm
 from fwd.motion.metrics import distance_to_polyline, joint_speeds
 
 FINGER = 75.0
@@ -409,6 +410,55 @@ def test_a_leg_catching_up_at_a_landing_does_not_slide_its_foot_along_the_table(
     _, poses = _landings_and_poses(seen)
     skate = np.concatenate([stance_skate_cm(skeleton, a["root"], a["joints"], RATE) for a in poses.values()])
     assert len(skate) >= 10 and skate.mean() < mocap_cm
+
+
+def _toe_tracks(character: LiveCharacter, poses: list) -> dict[str, np.ndarray]:
+    """(N, 3) toe positions per side (finger-scale mm, Y up) of the poses."""
+    root = np.array([p.root for p in poses])
+    joints = np.array([p.joints for p in poses])
+    geometry = ClipGeometry.of(pose_clip(character.skeleton_json(), root, joints, RATE))
+    return {side: geometry.markers(side)[:, 1] * 1000.0 for side in ("left", "right")}
+
+
+@pytest.mark.parametrize("events", [_run_from_standing(), _simulated(f"sim:?type=run&seed=3&finger_mm={FINGER:g}")])
+def test_a_foot_lifting_off_while_the_facing_turns_does_not_sweep_its_toe(events: list[tuple]) -> None:
+    # the character faces the default heading until the second footprint: the facing's
+    # correction is still fading when the first feet lift (the foot turned by all of it
+    # at once: its toe swept 3.2 and 0.8 mm along the table)
+    character, poses = run_character(events, LiveCharacter(FINGER, "run"))
+    times = np.array([p.t for p in poses])
+    toes = _toe_tracks(character, poses)
+    band = 0.015 / 0.82 * FINGER  # the skate measure's planted band (1.5 cm at human scale)
+    sweeps = []
+    for plant in character.steps.plants:
+        k = int(np.searchsorted(times, plant.t_up - 1e-9))
+        toe = toes[plant.side]
+        floor = np.percentile(toe[:, 1], 3)
+        if 0 < k < len(times) and max(toe[k - 1, 1], toe[k, 1]) < floor + band:
+            sweeps.append(float(np.hypot(*(toe[k, [0, 2]] - toe[k - 1, [0, 2]]))))
+    assert len(sweeps) >= 3 and max(sweeps) < 0.2
+
+
+@pytest.mark.parametrize(("kind", "seed"), [("run", 7), ("jog", 12), ("jump_long", 5)])
+def test_a_planted_foot_stays_on_its_footprint_while_its_leg_is_held_back(kind: str, seed: int) -> None:
+    # the body moved faster than the stance leg could follow under the joint speed limit
+    # (a drop recovering, a pull letting go, the body turning): the leg dragged its foot
+    # off the footprint, by up to 19, 23 and 8 mm in these performances
+    uri = f"sim:?type={kind}&seed={seed}&finger_mm={FINGER:g}"
+    character, poses = run_character(_simulated(uri), LiveCharacter(FINGER, kind))
+    times = np.array([p.t for p in poses])
+    checked = 0
+    for plant in character.steps.plants:
+        if plant.t_up is None:
+            continue
+        feet = np.array([p.feet[plant.side] for p in poses])
+        off = np.hypot(feet[:, 0] - plant.x, feet[:, 1] - plant.y)
+        stance = np.flatnonzero((times >= plant.t_down) & (times < plant.t_up))
+        on = stance[(off[stance] < 0.01) & (feet[stance, 2] < 0.01)]
+        if len(on):  # from the first pose it is down on its footprint until the finger lifts
+            assert off[on[0]:stance[-1] + 1].max() < 0.02
+            checked += 1
+    assert checked >= 2
 
 
 @pytest.mark.parametrize(("kind", "seed"), [("jog", 12), ("march", 15)])

@@ -73,6 +73,12 @@ CADENCE_RANK = {"walk": 0, "march": 0, "sneak": 0, "jog": 1, "run": 2}  # how fa
 # the horizontal distance left beyond CATCH_UP_FREE_FL finger lengths (down as it gets there)
 CATCH_UP_RISE = 0.3
 CATCH_UP_FREE_FL = 0.2
+# a planted foot this near its target (finger lengths) is on its footprint: from the next
+# pose on the body is held back where its leg cannot follow, the foot stays
+ON_FOOTPRINT_FL = 0.01
+ON_FOOTPRINT_MOVE_FL = 0.05  # ... while its target moves no further than this a frame (coming down onto it)
+STAND_RELEASE_S = 0.1  # once no foot holds it back, the body comes back with this time constant
+STAND_ROUNDING_M = 1e-9
 # A character standing still (both feet down, no fade under way, no joint catching up)
 # whose gait phase, root arc and root drop moved less than this since its last computed
 # pose keeps that pose: the fastest canonical clip turns a joint 0.53 rad a frame, so
@@ -169,6 +175,7 @@ class _Raw:
     planted: dict[str, bool]
     body: np.ndarray  # (J, 4) local rotations
     foot_rotations: np.ndarray  # (2, 4) left and right ankle, relative to the character's facing
+    grounded: np.ndarray  # (2,) how much of each foot's rotation keeps its heading on the table (1: planted)
 
 
 @dataclass(frozen=True)
@@ -247,6 +254,8 @@ class LiveCharacter:
         self._last_joints: list[pose1.Quat] | None = None  # the last pose's, for the speed limit
         self._need = 0.0  # the drop the last solved pose needed
         self._ankles: dict[str, tuple[float, float, float]] = {}  # world ankle positions the last pose reached
+        self._on_footprint: dict[str, tuple[float, float, float]] = {}  # the targets planted feet were on then
+        self._held_back = np.zeros(3)  # world metres the body is held back by the foot it stands on
         self._still: _Still | None = None
         self._held = False
         self._flat_feet: dict[int, tuple[tuple[str, int, float], pose1.Quat]] = {}
@@ -324,16 +333,18 @@ class LiveCharacter:
         body = self._body_offset.apply(t, raw.body)
         foot_rotations = self._foot_rotation_offset.apply(t, raw.foot_rotations)
         turn = yaw - raw.yaw
-        if turn != 0.0:  # a planted foot keeps its heading while the facing's correction fades
-            back = pose1.axis_angle(UP, -turn)
-            for i, side in enumerate(SIDES):
-                if raw.planted[side]:
-                    foot_rotations[i] = pose1.qmul(back, foot_rotations[i].tolist())
+        if turn != 0.0:
+            # a foot on the table keeps its heading while the facing's correction fades, and
+            # one lifting off only as it turns over to the clip's rotation: at once, its toe
+            # would sweep along the table by the whole correction left
+            for i in np.flatnonzero(raw.grounded):
+                back = pose1.axis_angle(UP, -turn * float(raw.grounded[i]))
+                foot_rotations[i] = pose1.qmul(back, foot_rotations[i].tolist())
         joints, root, feet = self._solve(t, root, yaw, feet, body, foot_rotations, raw.planted)
         self._advance_phase(t)
         self._last_t = t
         pose = LivePose(t, self.locomotion_type, self.confidence, root, feet, joints, raw.planted)
-        held = self._held or self._pulling
+        held = self._held or self._pulling or bool(np.any(self._held_back))
         self._still = None if still is None or held else _Still(*still, self._drop, self._need, pose)
         return pose
 
@@ -454,28 +465,31 @@ class LiveCharacter:
         root = np.array([x + heading[1] * root_local[0] * mm_per_clip_m, y - heading[0] * root_local[0] * mm_per_clip_m,
                          root_local[1] * mm_per_clip_m])
         yaw = math.atan2(heading[0], heading[1])
-        feet, planted, foot_rotations = {}, {}, []
+        feet, planted, foot_rotations, grounded = {}, {}, [], []
         for i, side in enumerate(SIDES):
             state = self.steps.foot(side, t, sampler.swing_height_fl)
             feet[side], planted[side] = state.position, state.planted
-            foot_rotations.append(self._foot_rotation(sampler, i, state, t, yaw, clip_feet[i]))
-        return _Raw(root, yaw, feet, planted, body, np.array(foot_rotations))
+            rotation, on_table = self._foot_rotation(sampler, i, state, t, yaw, clip_feet[i])
+            foot_rotations.append(rotation)
+            grounded.append(on_table)
+        return _Raw(root, yaw, feet, planted, body, np.array(foot_rotations), np.array(grounded))
 
     def _foot_rotation(self, sampler: GaitSampler, index: int, state: FootState, t: float, yaw: float,
-                       clip_rotation: pose1.Quat) -> pose1.Quat:
-        """A planted foot keeps the heading it landed with and the clip's flat stance
-        rotation (a turning or pitching foot would slide its toe); a swinging one takes
-        the clip's rotation, turning over ``FOOT_TURN_S`` after lift-off and only as it
-        rises (a foot that pitched on the ground would slide its toe), flat again as it
-        comes down."""
+                       clip_rotation: pose1.Quat) -> tuple[pose1.Quat, float]:
+        """(rotation, how much of it keeps its heading on the table). A planted foot keeps
+        the heading it landed with and the clip's flat stance rotation (a turning or
+        pitching foot would slide its toe); a swinging one takes the clip's rotation,
+        turning over ``FOOT_TURN_S`` after lift-off and only as it rises (a foot that
+        pitched on the ground would slide its toe), flat again as it comes down."""
         plant = state.plant
-        if plant is None:
-            return clip_rotation
+        if plant is None:  # standing beside the first footprint
+            return clip_rotation, 1.0
         flat = self._flat_foot(sampler, index, plant.yaw - yaw)
         if state.planted or plant.t_up is None:
-            return flat
+            return flat, 1.0
         w = min(max((t - plant.t_up) / FOOT_TURN_S, 0.0), 1.0, state.position[2] / (FOOT_TURN_HEIGHT_FL * self.finger_mm))
-        return pose1.slerp(flat, clip_rotation, w * w * (3.0 - 2.0 * w))
+        w = w * w * (3.0 - 2.0 * w)
+        return pose1.slerp(flat, clip_rotation, w), 1.0 - w
 
     def _flat_foot(self, sampler: GaitSampler, index: int, turn: float) -> pose1.Quat:
         """The clip's stance rotation of foot ``index`` turned by ``turn`` about the vertical
@@ -654,16 +668,38 @@ class LiveCharacter:
         self._limit_speed(t, rotations)
         _, reached = pose1.forward(sk.parents, offsets, rotations, root_world, self._leg_joints)
         ankles = {side: reached[self._legs[side].ankle] for side in SIDES}
-        self._ankles = ankles
-        # a leg still catching up under the speed limit may not have come down as far as
-        # the body did: the body stands on it instead of the foot going through the table
-        # (a foot that is down before one in the air: lifting the body for a swing leg that
-        # lags would take the stance foot off the table)
-        bearing = [side for side in SIDES if planted[side]] or list(SIDES)
-        below = max(0.0, -min(ankles[side][1] - ankle_h for side in bearing))
-        root_world = (root_world[0], root_world[1] + below, root_world[2])
-        out_feet = {side: _to_table((a[0], a[1] - ankle_h + below, a[2])) for side, a in ankles.items()}
+        root_world, ankles = self._stand(t, root_world, ankles, targets, planted, ankle_h)
+        out_feet = {side: _to_table((a[0], a[1] - ankle_h, a[2])) for side, a in ankles.items()}
         return np.array(rotations), _to_table(root_world), out_feet
+
+    def _stand(self, t: float, root: tuple[float, float, float], ankles: dict[str, tuple[float, float, float]],
+               targets: dict[str, tuple[float, float, float]], planted: dict[str, bool],
+               ankle_h: float) -> tuple[tuple[float, float, float], dict[str, tuple[float, float, float]]]:
+        """Where the body stands (world root and ankles) once the speed limit has held its
+        legs back: a planted foot that was on the same target at the last pose stays on it
+        and the body is held back instead (a leg that cannot follow the body would drag its
+        foot along the table); and a planted leg still catching up that has not come down
+        as far as the body did lifts the body instead of going through the table (a foot
+        that is down before one in the air: lifting the body for a swing leg that lags
+        would take the stance foot off the table)."""
+        near, moved = (fl * self.finger_mm / 1000.0 for fl in (ON_FOOTPRINT_FL, ON_FOOTPRINT_MOVE_FL))
+        was_on = self._on_footprint
+        anchored = [side for side in SIDES if planted[side] and side in was_on and math.dist(was_on[side], targets[side]) < moved]
+        if anchored:
+            shift = np.mean([np.subtract(targets[side], ankles[side]) for side in anchored], axis=0)
+        else:  # the foot it stood on lifted (or was planted anew): the body comes back, not at once
+            dt = t - self._last_t if math.isfinite(self._last_t) else 0.0
+            shift = self._held_back * math.exp(-dt / STAND_RELEASE_S)
+        shift[np.abs(shift) < STAND_ROUNDING_M] = 0.0  # legs that reached their targets: rounding
+        self._held_back = shift.copy()
+        bearing = [side for side in SIDES if planted[side]] or list(SIDES)
+        shift[1] += max(0.0, -min(ankles[side][1] + shift[1] - ankle_h for side in bearing))
+        dx, dy, dz = (float(v) for v in shift)
+        ankles = {side: (a[0] + dx, a[1] + dy, a[2] + dz) for side, a in ankles.items()}
+        self._on_footprint = {side: targets[side] for side in SIDES
+                              if planted[side] and math.dist(ankles[side], targets[side]) < near}
+        self._ankles = ankles
+        return (root[0] + dx, root[1] + dy, root[2] + dz), ankles
 
     def _limit_speed(self, t: float, rotations: list[pose1.Quat]) -> None:
         """Hold every joint (in place) within ``JOINT_SPEED_MARGIN`` times the clip's
