@@ -93,6 +93,11 @@ class Driver(ABC):
             raise DriverError(f"{self.uri.text}: read after close")
         if not self._opened:
             self.open()
+        if timeout == 0:  # one look, no deadline to keep: what a loop woken by the descriptor asks
+            frame = None if self.exhausted else self._read_internal(0.0)
+            if frame is not None:
+                self.stats.frames += 1
+            return frame
         deadline = None if timeout is None else self.clock() + max(0.0, timeout)
         while not self.exhausted:
             remaining = None if deadline is None else max(0.0, deadline - self.clock())

@@ -158,7 +158,9 @@ _INFO_WANTED = {key: "text" for key in ("name", "uri", "bus")} | {
 }
 
 
-@dataclass(frozen=True, slots=True)
+# not frozen, for the reason Contact and Frame are not (above): the tracker makes one for
+# every contact of every frame. It is a value all the same: never assign to its fields.
+@dataclass(slots=True)
 class TouchEvent:
     """A change of one touch, derived by the tracker from consecutive frames."""
 

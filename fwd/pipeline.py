@@ -95,8 +95,16 @@ class Pipeline:
                 segmenter.options = self.options
 
     def _segment(self, step: Step) -> None:
+        said = step.segment_events
+        device, segmenter = None, None
         for event in step.touch_events:
-            step.segment_events += self._segmenter(event.device).feed(event)
+            if event.device != device:  # a frame's events are one device's: looked up once
+                device = event.device
+                segmenter = self._segmenter(device)
+            assert segmenter is not None
+            out = segmenter.feed(event)
+            if out:
+                said += out
 
     def _segmenter(self, device: str) -> Segmenter:
         if device not in self.segmenters:

@@ -114,7 +114,9 @@ class Segmenter:
 
     # -- public ------------------------------------------------------------------------
     def feed(self, event: TouchEvent) -> list[SegmentEvent]:
-        out = self._end_idle(event.contact.t) if self._performers else []
+        t = event.contact.t
+        # every event of a frame but the first finds the frame's time checked already
+        out = self._end_idle(t) if self._performers and t > self._idle_checked else []
         kind = event.kind
         if kind == "move":  # the usual event: a touch moved
             said = self._on_move(event)
