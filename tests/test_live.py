@@ -333,6 +333,11 @@ def test_touches_put_down_nearly_together_do_not_make_the_steps_read_faster() ->
             assert character.speed_gait() == "walk"
     assert min(periods[1:]) >= 0.43  # a walk's, never a jog's or a run's
     assert periods[-1] == pytest.approx(0.55, abs=0.01)
+    # a sneak's finger put down nearly together with the last: the next step follows it
+    sneaking = LiveCharacter(FINGER, "sneak")
+    for touch, t in enumerate((0.5, 1.667, 1.983, 3.017, 3.95, 4.3, 5.217)):
+        sneaking.land(touch, 100.0 + 30.0 * touch, 300.0 + (8.0 if touch % 2 else -8.0), t)
+    assert sneaking.steps.period() == pytest.approx(0.933, abs=0.005)  # 1.033, 0.933 and 0.917 s on
     # a landing that is a step of its own, after a gap shorter than the others, still counts
     running = LiveCharacter(FINGER, "run")
     for touch, t in enumerate((1.0, 1.22, 1.44, 1.62, 1.84, 2.06)):

@@ -73,25 +73,53 @@ def smoothstep5(u: float) -> float:
 
 def _step_gaps(times: tuple[float, ...], recent: int) -> list[float]:
     """Seconds from the step before to each of the last ``recent`` landings of ``times``
-    that was a step. Fingers that came down together count as one landing (the later);
-    one that came down nearly together with a step (a short gap beside the recent full
-    steps) is no step of its own, and the next gap runs from that step: run from the
-    extra touch it reads shorter than a step, and a walk's full steps would count as two
-    of it. The landings before the recent ones say where the first recent gap starts."""
+    that was a step (the landings before those say where the first of them starts).
+
+    Fingers that came down together count as one landing. One that came down nearly
+    together with a step (a short gap beside the recent full steps) is no step of its
+    own, and the next step's gap runs from either of the two: from the later as a rule
+    (the next finger follows the one put down last), from the step where that agrees
+    better with the other steps (touches put down nearly together twice running: run from
+    the extra touch, the gap read shorter than a walk's step, and its full steps would
+    count as two of it)."""
     tail = times[-(recent + 1):]
     raw = [b - a for a, b in zip(tail, tail[1:]) if b - a >= TOGETHER_S]
     nearly = NEARLY_TOGETHER * max(raw) if len(raw) > 1 else 0.0
-    gaps: list[float] = []
-    start = times[0] if times else 0.0
-    for i in range(1, len(times)):
-        before, t = times[i - 1], times[i]
-        if t - before < TOGETHER_S:
-            start = t if start == before else start
-        elif t - start >= nearly:
-            if i >= len(times) - recent:
-                gaps.append(t - start)
-            start = t
-    return gaps
+    landings = _together(times)
+    # per step: the index of its first touch, its gap from the landing before it and,
+    # after an extra touch, its gap from the step before that
+    steps: list[tuple[int, float, float | None]] = []
+    step = landings[0] if landings else (0, 0.0, 0.0)
+    extra: tuple[int, float, float] | None = None
+    for landing in landings[1:]:
+        after = extra or step
+        if landing[1] - after[2] < nearly:
+            extra = landing  # no step of its own
+            continue
+        steps.append((landing[0], landing[1] - after[2], None if extra is None else landing[1] - step[2]))
+        step, extra = landing, None
+    clean = [gap for _, gap, other in steps if other is None]
+    usual = float(np.median(clean)) if clean else None
+    return [_nearer(gap, other, usual) for first, gap, other in steps if first >= len(times) - recent]
+
+
+def _together(times: tuple[float, ...]) -> list[tuple[int, float, float]]:
+    """(index, first and last time) of each landing: touches less than ``TOGETHER_S``
+    apart are one (the gap to it ends at its first, the gap from it starts at its last)."""
+    landings: list[tuple[int, float, float]] = []
+    for i, t in enumerate(times):
+        if landings and t - landings[-1][2] < TOGETHER_S:
+            landings[-1] = (landings[-1][0], landings[-1][1], t)
+        else:
+            landings.append((i, t, t))
+    return landings
+
+
+def _nearer(gap: float, other: float | None, usual: float | None) -> float:
+    """``gap``, or ``other`` where there is one nearer the ``usual`` step."""
+    if other is None or usual is None:
+        return gap
+    return other if abs(other - usual) < abs(gap - usual) else gap
 
 
 class StepModel:
