@@ -12,7 +12,8 @@ Message rows run the daemon on a simulated performance (``sim:``, a still host c
 every frame of the performance, paced by stream time) and split each ``pose`` message's
 cost into the character's pose, the rest of building the message (rounding, the body),
 and encoding it as the publisher does (``fwd.wire.encode`` of the body with its header).
-Figures are µs per pose, the best of five passes. Run: ``python bench/pose_cost.py``.
+Figures are µs of CPU time (the thread's own: on a loaded machine it varies far less than
+wall time) per pose, the best of five passes. Run: ``python bench/pose_cost.py``.
 """
 
 from __future__ import annotations
@@ -22,8 +23,10 @@ import platform
 import sys
 import time
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
+import fwd
 from fwd import wire
 from fwd.daemon import Daemon
 from fwd.live import LiveStage
@@ -89,9 +92,9 @@ def character_pass(locomotion_type: str, events: list[Event]) -> tuple[float, in
             else:
                 character.lift(touch, te)
             upcoming = next(pending, None)
-        start = time.perf_counter()
+        start = time.thread_time()
         character.pose(t)
-        spent += time.perf_counter() - start
+        spent += time.thread_time() - start
         poses += 1
     return spent, poses
 
@@ -114,11 +117,11 @@ class Timed:
         original = self.original
 
         def timed(*args: Any, **kwargs: Any) -> Any:
-            start = time.perf_counter()
+            start = time.thread_time()
             try:
                 return original(*args, **kwargs)
             finally:
-                self.spent += time.perf_counter() - start
+                self.spent += time.thread_time() - start
                 self.calls += 1
         setattr(self.owner, self.name, timed)
         return self
@@ -137,10 +140,10 @@ def message_pass(uri: str) -> tuple[float, float, float, int]:
 
     with Timed(LiveCharacter, "pose") as pose, Timed(LiveStage, "_pose_message") as message:
         Daemon([uri], None, live=LiveStage(RATE_HZ), on_event=keep, clock=lambda: 0.0).run()
-    start = time.perf_counter()
+    start = time.thread_time()
     for body in bodies:
         wire.encode(body)
-    encoding = time.perf_counter() - start
+    encoding = time.thread_time() - start
     return pose.spent, message.spent - pose.spent, encoding, message.calls
 
 
@@ -154,7 +157,8 @@ def best(run: Callable[[], tuple[float, ...]]) -> tuple[float, ...]:
 
 
 def main() -> int:
-    print(f"Python {platform.python_version()} on {platform.machine()}; µs per pose, best of {PASSES} passes")
+    print(f"Python {platform.python_version()} on {platform.machine()}; fwd from {Path(fwd.__file__).parent.parent}; "
+          f"CPU µs per pose, best of {PASSES} passes")
     print(f"\n{'LiveCharacter.pose':<20}{'type':<12}{'poses':>7}{'µs/pose':>10}")
     for name, (kind, events) in CHARACTER_CASES.items():
         us, count = best(lambda: character_pass(kind, events))

@@ -187,8 +187,8 @@ class LiveStage:
         last, performer.last_pose = performer.last_pose, pose
         if performer.sent is None or last is None or pose.joints is not last.joints:
             # a still character's pose shares its arrays with the one before: so does the message
-            performer.sent = (_rounded(pose.root, POSITION_DECIMALS),
-                              {side: _rounded(p, POSITION_DECIMALS) for side, p in pose.feet.items()},
+            performer.sent = (_rounded_point(pose.root, POSITION_DECIMALS),
+                              {side: _rounded_point(p, POSITION_DECIMALS) for side, p in pose.feet.items()},
                               _rounded(pose.joints, ROTATION_DECIMALS))
         body = wire.pose_body(
             t, performer.performance.index, performer.frame, pose.locomotion_type,
@@ -213,4 +213,15 @@ def _chosen_type(current: str, guess: Guess, previous_guess: str) -> str:
 def _rounded(values: np.ndarray, decimals: int) -> list[Any]:
     """Rounded as Python floats (-0.0 as 0.0), nested as ``values``: one numpy call for a
     whole array (per float, ``round`` on numpy scalars took a tenth of a pose's time)."""
-    return (np.round(values, decimals) + 0.0).tolist()
+    return (values.round(decimals) + 0.0).tolist()
+
+
+def _rounded_point(point: np.ndarray, decimals: int) -> list[float]:
+    """:func:`_rounded` of a few floats, in Python (numpy's cost per call is most of theirs):
+    the same rounding, numpy's (the nearest whole number, even at a tie, of the value
+    scaled by a power of ten, scaled back), and an integer has no negative zero."""
+    scale = 10.0 ** decimals
+    try:
+        return [round(v * scale) / scale for v in point.tolist()]
+    except (ValueError, OverflowError):  # not finite: numpy writes it as it is
+        return _rounded(point, decimals)

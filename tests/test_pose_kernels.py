@@ -7,6 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from fwd.live import _rounded, _rounded_point
 from fwd.motion import ik, pose1, quat
 from fwd.motion.blend import RotationOffset
 from fwd.motion.gaits import canonical_clip
@@ -57,10 +58,14 @@ def test_solve_leg_is_the_vectorised_construction(reach: float) -> None:
     edited = replace(clip, rotations=clip.rotations.copy())
     ik.solve_leg(edited, leg, global_rot, global_pos, target[None], foot[None], np.array([frame]))
     rotations = _tuples(clip.rotations[frame])
-    pose1.solve_leg(rotations, sk.parents, leg.hip, leg.knee, leg.ankle, _tuples(global_rot[frame]),
-                    _tuples(global_pos[frame]), tuple(target.tolist()), tuple(foot.tolist()))
+    reached = pose1.solve_leg(rotations, sk.parents, leg.hip, leg.knee, leg.ankle, _tuples(global_rot[frame]),
+                              _tuples(global_pos[frame]), tuple(target.tolist()), tuple(foot.tolist()))
     for j in (leg.hip, leg.knee, leg.ankle):
         assert _rotation_gap(np.array(rotations[j]), edited.rotations[frame, j]) < 1e-9
+    _, positions = pose1.forward(sk.parents, _tuples(clip.positions[frame]), rotations, tuple(global_pos[frame, 0]))
+    assert np.abs(np.subtract(reached, positions[leg.ankle])).max() < 1e-12
+    if reach < 1.0:
+        assert np.abs(np.subtract(reached, target)).max() < 1e-12
 
 
 def test_limit_turns_decides_as_limit_turn_for_every_joint() -> None:
@@ -74,9 +79,9 @@ def test_limit_turns_decides_as_limit_turn_for_every_joint() -> None:
         old, new = _tuples(previous), _tuples(targets)
         want = [pose1.limit_turn(a, b, step) for a, b in zip(old, new)]
         got = list(new)
-        held = pose1.limit_turns(old, got, step)
+        held = pose1.limit_turns(old, got, step, range(len(new)))
         assert np.abs(np.array(got) - np.array(want)).max() < 1e-12, step
-        assert held == any(w is not b for w, b in zip(want, new)), step
+        assert held == [j for j, (w, b) in enumerate(zip(want, new)) if w is not b], step
 
 
 def test_a_slerp_table_is_slerp_at_every_weight() -> None:
@@ -105,9 +110,20 @@ def test_a_rotation_offset_applies_its_slerp_before_the_rotations() -> None:
     for t in (1.0, 1.1, 1.25):
         assert np.abs(offset.apply(t, rotations) - quat.multiply(offset.at(t), rotations)).max() < 1e-12
     assert offset.apply(1.3, rotations) is rotations  # faded out
+    offset.fold(2.0, rotations, rotations.copy(), 0.3)  # a revision that changed nothing
+    assert offset.active(2.1) and offset.apply(2.1, after) is after
 
 
 @pytest.mark.parametrize("x", [-1.0, 0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0])
 def test_interp_is_numpys(x: float) -> None:
     xp, fp = [0.0, 1.0, 1.0, 2.0, 3.0, 3.0], [5.0, 6.0, 8.0, 9.5, 7.0, 1.0]  # repeated knots too
     assert pose1.interp(x, xp, fp) == float(np.interp(x, xp, fp))
+
+
+def test_a_pose_messages_points_round_as_its_arrays() -> None:
+    rng = np.random.default_rng(11)
+    points = rng.normal(size=(3000, 3)) * np.array([1.0, 300.0, 2e5])
+    points[::3] = np.round(points[::3], 3) + 0.005  # at a tie, or a rounding away from one
+    points[5] = [-0.001, -0.0, 0.0]  # no negative zero
+    assert [_rounded_point(p, 2) for p in points] == _rounded(points, 2)
+    assert str(_rounded_point(np.array([np.nan, np.inf, -np.inf]), 2)) == "[nan, inf, -inf]"

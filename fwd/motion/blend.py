@@ -13,6 +13,10 @@ import numpy as np
 
 from fwd.motion import quat
 
+#: a rotation offset whose every joint's quaternion has a vector part under this (a turn
+#: of 2e-12 rad) moves no pose: poses leave it out (a landing that changes no joint's
+#: target, most of a steady walk's, folds in rounding's worth)
+NO_TURN = 1e-12
 
 def fade(t: float, start: float, duration: float) -> float:
     """Weight of an offset at ``t``: 1 at ``start``, 0 after ``duration`` (smoothstep)."""
@@ -32,6 +36,11 @@ class VectorOffset:
 
     def at(self, t: float) -> np.ndarray:
         return self._value * fade(t, self._start, self._duration)
+
+    def added(self, t: float, vector: np.ndarray) -> np.ndarray:
+        """``vector`` plus the offset at ``t`` (``vector`` itself once it has faded out)."""
+        w = fade(t, self._start, self._duration)
+        return vector if w == 0.0 else vector + self._value * w
 
     def active(self, t: float) -> bool:
         """Still fading at ``t``."""
@@ -53,6 +62,7 @@ class RotationOffset:
         # the slerp from no rotation to the value, and its end's product matrices, made
         # at the first pose that needs them (every pose of a fade reads them)
         self._slerp: tuple[quat.SlerpTable, np.ndarray] | None = None
+        self._turns = False  # whether the value turns any joint by more than NO_TURN
 
     def at(self, t: float) -> np.ndarray:
         w = fade(t, self._start, self._duration)
@@ -66,8 +76,8 @@ class RotationOffset:
 
     def apply(self, t: float, rotations: np.ndarray) -> np.ndarray:
         w = fade(t, self._start, self._duration)
-        if w == 0.0:
-            return rotations  # nothing left to fade (most poses): the identity would change nothing
+        if w == 0.0 or not self._turns:
+            return rotations  # nothing (left) to fade: the identity would change nothing
         # the slerp is sin((1 - w) a) / sin(a) of no rotation plus sin(w a) / sin(a) of the
         # value: its product with the rotations is the same weights of the rotations and of
         # the value's product with them
@@ -78,14 +88,18 @@ class RotationOffset:
     def clear(self, index: int) -> None:
         """No offset on joint ``index`` from now on (it takes its target at once)."""
         self._value[index] = quat.identity(())
-        self._slerp = None
+        self._changed()
 
     def fold(self, t: float, before: np.ndarray, after: np.ndarray, duration: float) -> None:
         """Keep the output at ``t`` where it was: ``before`` (old) becomes ``after`` (new)."""
         current = quat.multiply(self.at(t), before)
         self._value = quat.normalize(quat.multiply(current, quat.conjugate(after)))
         self._start, self._duration = t, duration
+        self._changed()
+
+    def _changed(self) -> None:
         self._slerp = None
+        self._turns = bool(np.abs(self._value[..., 1:]).max(initial=0.0) >= NO_TURN)
 
     def _table(self) -> tuple[quat.SlerpTable, np.ndarray]:
         if self._slerp is None:

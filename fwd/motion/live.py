@@ -262,6 +262,8 @@ class LiveCharacter:
         self._legs = find_legs(skeleton)  # as ClipGeometry finds them, without its whole-clip kinematics
         # what solving the legs reads: the joints from the root down to each ankle
         self._leg_joints = sorted({j for leg in self._legs.values() for j in _ancestors(skeleton.parents, leg.ankle)})
+        # an end site has no rotation of its own (the identity in every clip): it never turns
+        self._turning = [j for j, end in enumerate(skeleton.end_sites) if not end]
         offsets = skeleton.offsets * self.scale
         self._offsets = [tuple(o) for o in offsets.tolist()]
         self._reach = {side: MAX_REACH * float(np.linalg.norm(offsets[leg.knee]) + np.linalg.norm(offsets[leg.ankle]))
@@ -325,11 +327,12 @@ class LiveCharacter:
         if still is not None and self._keeps_still_pose(t, *still):
             return self._still_pose(t)
         raw = self._raw(t)
-        root = raw.root + self._root_offset.at(t)
+        root = self._root_offset.added(t, raw.root)
         yaw = raw.yaw + float(self._yaw_offset.at(t)[0])
-        feet = {side: raw.feet[side] + self._foot_offsets[side].at(t) + self._foot_drops[side].at(t) for side in SIDES}
+        feet = {side: self._foot_drops[side].added(t, self._foot_offsets[side].added(t, raw.feet[side])) for side in SIDES}
         for side in SIDES:
-            feet[side][2] = max(feet[side][2], 0.0)
+            if feet[side][2] < 0.0:  # anew: with nothing fading it is the raw foot's own array
+                feet[side] = np.array([feet[side][0], feet[side][1], 0.0])
         body = self._body_offset.apply(t, raw.body)
         foot_rotations = self._foot_rotation_offset.apply(t, raw.foot_rotations)
         turn = yaw - raw.yaw
@@ -660,14 +663,16 @@ class LiveCharacter:
         if drop > 0.0 or px or pz:
             root_world = (root_world[0] + px, root_world[1] - drop, root_world[2] + pz)
             global_pos = [p if p is None else (p[0] + px, p[1] - drop, p[2] + pz) for p in global_pos]
+        ankles = {}
         for i, side in enumerate(SIDES):
             leg = self._legs[side]
             foot = pose1.qmul(facing, tuple(foot_rotations[i].tolist()))
-            pose1.solve_leg(rotations, sk.parents, leg.hip, leg.knee, leg.ankle, global_rot, global_pos,
-                            targets[side], foot)
-        self._limit_speed(t, rotations)
-        _, reached = pose1.forward(sk.parents, offsets, rotations, root_world, self._leg_joints)
-        ankles = {side: reached[self._legs[side].ankle] for side in SIDES}
+            ankles[side] = pose1.solve_leg(rotations, sk.parents, leg.hip, leg.knee, leg.ankle, global_rot, global_pos,
+                                           targets[side], foot)
+        if any(j in self._leg_joints for j in self._limit_speed(t, rotations)):
+            # a leg (or the root) held back: the ankles are where its rotations take them
+            _, reached = pose1.forward(sk.parents, offsets, rotations, root_world, self._leg_joints)
+            ankles = {side: reached[self._legs[side].ankle] for side in SIDES}
         root_world, ankles = self._stand(t, root_world, ankles, targets, planted, ankle_h)
         out_feet = {side: _to_table((a[0], a[1] - ankle_h, a[2])) for side, a in ankles.items()}
         return np.array(rotations), _to_table(root_world), out_feet
@@ -701,15 +706,17 @@ class LiveCharacter:
         self._ankles = ankles
         return (root[0] + dx, root[1] + dy, root[2] + dz), ankles
 
-    def _limit_speed(self, t: float, rotations: list[pose1.Quat]) -> None:
+    def _limit_speed(self, t: float, rotations: list[pose1.Quat]) -> list[int]:
         """Hold every joint (in place) within ``JOINT_SPEED_MARGIN`` times the clip's
-        fastest turn of where it was at the last pose."""
+        fastest turn of where it was at the last pose; returns the joints it held."""
         previous = self._last_joints
         self._last_joints = rotations
         self._held = False  # whether a joint is still catching up (then the pose cannot stand still)
         if previous is None or not math.isfinite(self._last_t):
-            return
-        self._held = pose1.limit_turns(previous, rotations, self._joint_speed_limit() * (t - self._last_t))
+            return []
+        held = pose1.limit_turns(previous, rotations, self._joint_speed_limit() * (t - self._last_t), self._turning)
+        self._held = bool(held)
+        return held
 
     def _catch_up(self, side: str, target: list[float], planted: bool) -> tuple[float, float, float]:
         """The ankle's target: a planted foot's leg still catching up (the last pose's ankle

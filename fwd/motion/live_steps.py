@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from operator import attrgetter
 from typing import Any
 
 import numpy as np
@@ -51,6 +52,9 @@ class Plant:
     @property
     def xy(self) -> np.ndarray:
         return np.array([self.x, self.y])
+
+
+_T_DOWN = attrgetter("t_down")
 
 
 @dataclass(frozen=True, slots=True)
@@ -236,10 +240,15 @@ class StepModel:
 
     # -- what the plants say ---------------------------------------------------------------
     def _latest_by_side(self) -> dict[str, Plant]:
+        """Each side's latest plant, in ``SIDES`` order (from the end: a pose asks several
+        times, and a performance's plants grow in number)."""
         latest: dict[str, Plant] = {}
-        for plant in self.plants:
-            latest[plant.side] = plant
-        return latest
+        for plant in reversed(self.plants):
+            if plant.side not in latest:
+                latest[plant.side] = plant
+                if len(latest) == len(SIDES):
+                    break
+        return {side: latest[side] for side in SIDES if side in latest}
 
     def all_down(self, t: float) -> bool:
         """Every foot that has landed is down at ``t`` (none in the air)."""
@@ -248,7 +257,7 @@ class StepModel:
     def period(self) -> float:
         """Seconds between landings: the median of the recent steps' intervals (landings
         that came down together, or nearly, count as one)."""
-        times = tuple(p.t_down for p in self.plants[-(2 * RECENT + 1):])
+        times = tuple(map(_T_DOWN, self.plants[-(2 * RECENT + 1):]))
         if times == self._period[0]:  # asked several times per pose; changes only with a landing
             return self._period[1]
         gaps = _step_gaps(times, RECENT)
@@ -357,7 +366,7 @@ class StepModel:
             return FootState(np.array([xy[0], xy[1], 0.0]), True, None)
         if own.t_up is None or t < own.t_up:
             return FootState(np.array([own.x, own.y, 0.0]), True, own)
-        start, t_lift = own.xy, float(own.t_up)
+        t_lift = float(own.t_up)
         target, t_land = self.predict(side)
         if self.stopped_at is not None:  # a closing step lifted late still takes its time
             t_land = max(t_land, t_lift + 0.5 * self.period())
@@ -366,11 +375,11 @@ class StepModel:
         # above the ground (not on it: it would slide there to the real footprint): a
         # finger that lands early then finds the foot nearly down
         u = min(max((t - t_lift) / (SWING_DONE * duration), 0.0), 1.0)
-        xy = start + (target - start) * smoothstep5(u)
+        (tx, ty), along = target.tolist(), smoothstep5(u)  # in floats: a swing foot's every pose
         top = swing_height_fl * self.finger_mm
         low = 0.0 if u < 0.5 else min(HOVER_FL * self.finger_mm, top)
         lift = low + (top - low) * math.sin(math.pi * u) ** 1.5
-        return FootState(np.array([xy[0], xy[1], lift]), False, own)
+        return FootState(np.array([own.x + (tx - own.x) * along, own.y + (ty - own.y) * along, lift]), False, own)
 
     def phase(self, t: float) -> float:
         """Gait-cycle phase in [0, 1): 0 when the left foot lands, 0.5 the right; between

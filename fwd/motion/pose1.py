@@ -141,10 +141,11 @@ def forward(parents: Sequence[int], offsets: Sequence[Vec], rotations: Sequence[
 
 
 def solve_leg(rotations: list[Quat], parents: Sequence[int], hip: int, knee: int, ankle: int,
-              global_rot: Sequence[Quat], global_pos: Sequence[Vec], target: Vec, foot: Quat) -> None:
+              global_rot: Sequence[Quat], global_pos: Sequence[Vec], target: Vec, foot: Quat) -> Vec:
     """Set the hip, knee and ankle local rotations (in ``rotations``, in place) so the
     ankle reaches ``target`` with global rotation ``foot``; the knee keeps its bend plane.
-    The same construction as :func:`fwd.motion.ik.solve_leg`."""
+    The same construction as :func:`fwd.motion.ik.solve_leg`. Returns where the ankle is
+    then (``target`` when in reach), as forward kinematics of the new rotations has it."""
     hip_rot, knee_rot = global_rot[hip], global_rot[knee]
     thigh_v, shin_v, goal = _leg_vectors(global_pos[hip], global_pos[knee], global_pos[ankle], target)
     axis, hip_turn, knee_turn = _bend(thigh_v, shin_v, goal)
@@ -152,7 +153,8 @@ def solve_leg(rotations: list[Quat], parents: Sequence[int], hip: int, knee: int
         axis = qrot(hip_rot, (1.0, 0.0, 0.0))
     r_hip = axis_angle(axis, hip_turn)
     r_knee = axis_angle(axis, knee_turn)
-    r_swing = between(qrot(r_hip, add(thigh_v, qrot(r_knee, shin_v))), goal)
+    bent = qrot(r_hip, add(thigh_v, qrot(r_knee, shin_v)))  # hip to ankle
+    r_swing = between(bent, goal)
     # the new global rotations are hip: swing * r_hip * hip_rot, knee: swing * r_hip *
     # r_knee * knee_rot; each local one is its parent's old global rotation (the joints
     # in between held rigid) undone from that, which cancels to these products
@@ -160,6 +162,12 @@ def solve_leg(rotations: list[Quat], parents: Sequence[int], hip: int, knee: int
     rotations[hip] = qmul(qconj(global_rot[parents[hip]]), qmul(swing_hip, hip_rot))
     rotations[knee] = qmul(qconj(global_rot[parents[knee]]), qmul(r_knee, knee_rot))
     rotations[ankle] = qnormalize(qmul(qconj(global_rot[parents[ankle]]), qmul(qconj(qmul(swing_hip, r_knee)), foot)))
+    return add(global_pos[hip], qrot(r_swing, bent))
+
+
+def _acos(c: float) -> float:
+    """acos of a cosine that rounding may have taken past +-1."""
+    return math.acos(-1.0 if c < -1.0 else 1.0 if c > 1.0 else c)
 
 
 def _leg_vectors(h: Vec, k: Vec, a: Vec, target: Vec) -> tuple[Vec, Vec, Vec]:
@@ -181,10 +189,10 @@ def _bend(thigh_v: Vec, shin_v: Vec, goal: Vec) -> tuple[Vec | None, float, floa
     want = min(max(math.sqrt(goal[0] * goal[0] + goal[1] * goal[1] + goal[2] * goal[2]), 1e-9), MAX_REACH * (thigh + shin))
     want = max(want, abs(thigh - shin) + 1e-9)
     t_, s_, l_ = max(thigh, 1e-12), max(shin, 1e-12), max(leg, 1e-12)
-    hip_now = math.acos(min(max((lx * tx + ly * ty + lz * tz) / (l_ * t_), -1.0), 1.0))
-    knee_now = math.acos(min(max(-(tx * sx + ty * sy + tz * sz) / (t_ * s_), -1.0), 1.0))
-    hip_angle = math.acos(min(max((shin * shin - thigh * thigh - want * want) / (-2.0 * thigh * want), -1.0), 1.0))
-    knee_angle = math.acos(min(max((want * want - thigh * thigh - shin * shin) / (-2.0 * thigh * shin), -1.0), 1.0))
+    hip_now = _acos((lx * tx + ly * ty + lz * tz) / (l_ * t_))
+    knee_now = _acos(-(tx * sx + ty * sy + tz * sz) / (t_ * s_))
+    hip_angle = _acos((shin * shin - thigh * thigh - want * want) / (-2.0 * thigh * want))
+    knee_angle = _acos((want * want - thigh * thigh - shin * shin) / (-2.0 * thigh * shin))
     nx, ny, nz = ly * tz - lz * ty, lz * tx - lx * tz, lx * ty - ly * tx
     n = math.sqrt(nx * nx + ny * ny + nz * nz)
     axis = (nx / n, ny / n, nz / n) if n > 1e-6 else None
@@ -204,15 +212,18 @@ def limit_turn(previous: Quat, target: Quat, max_angle: float) -> Quat:
     return qmul(previous, (math.cos(0.5 * max_angle), x * f, y * f, z * f))
 
 
-def limit_turns(previous: Sequence[Quat], rotations: list[Quat], max_angle: float) -> bool:
-    """:func:`limit_turn` of every joint (``rotations`` in place); whether any was held.
+def limit_turns(previous: Sequence[Quat], rotations: list[Quat], max_angle: float,
+                joints: Sequence[int]) -> list[int]:
+    """:func:`limit_turn` of each of ``joints`` (``rotations`` in place); the joints it held.
     Most joints turn well within the limit: the cosine of half their turn (the dot
     product) tells so without the whole relative rotation."""
     within = math.cos(0.5 * max_angle) + 1e-12  # one at the limit to rounding: limit_turn decides
-    held = False
-    for j, (old, new) in enumerate(zip(previous, rotations)):
+    held = []
+    for j in joints:
+        old, new = previous[j], rotations[j]
         if abs(old[0] * new[0] + old[1] * new[1] + old[2] * new[2] + old[3] * new[3]) >= within:
             continue
         rotations[j] = limit_turn(old, new, max_angle)
-        held = held or rotations[j] is not new
+        if rotations[j] is not new:
+            held.append(j)
     return held
