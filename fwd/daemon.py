@@ -39,7 +39,6 @@ from __future__ import annotations
 import itertools
 import logging
 import math
-import queue
 import select
 import threading
 import time
@@ -186,8 +185,10 @@ class Daemon:
         self.driver_factory = driver_factory
         self.slots: dict[str, DeviceSlot] = {}
         self._uris = list(uris)
-        # unbounded itself: every device's frames in it are bounded by the device's backlog
-        self._inbox: queue.Queue[_DeviceMessage] = queue.Queue()
+        # unbounded itself: every device's frames in it are bounded by the device's backlog. A
+        # deque, not a Queue: only this thread takes from it, and never waits on it (a put
+        # wakes the loop's sleep), so a look at it costs no lock
+        self._inbox: deque[_DeviceMessage] = deque()
         self.stop_event = threading.Event()
         self._single = False  # one device only (start): it may be read without a thread
         self.numbers = numbers or itertools.count().__next__
@@ -230,7 +231,7 @@ class Daemon:
             if deadline is not None and now >= deadline:
                 break
             self.step(math.inf if deadline is None else deadline - now)
-            if all(s.state in ENDED_STATES for s in self.slots.values()) and self._inbox.empty():
+            if self.ended:
                 break
         self.shutdown()
         return 0
@@ -259,7 +260,7 @@ class Daemon:
             self._handle(message, late=late)
             handled += 1
             if handled >= STEP_MESSAGES or self.clock() >= budget_end:
-                self.busy_steps += not self._inbox.empty()
+                self.busy_steps += bool(self._inbox)
                 break
             message = self._waiting()
             if message is None:
@@ -272,6 +273,11 @@ class Daemon:
                 self.publisher.heartbeat(len(self.slots), self.device_stats())
         if not handled and self.idle:
             self.collector.idle()
+
+    @property
+    def ended(self) -> bool:
+        """Every device has ended (closed, failed or lost) and nothing waits to be handled."""
+        return all(s.state in ENDED_STATES for s in self.slots.values()) and not self._inbox
 
     @property
     def idle(self) -> bool:
@@ -292,7 +298,7 @@ class Daemon:
         waiter = self.waiter
         waiter.asleep = True  # before looking at the inbox: a message put after the look wakes the sleep
         try:
-            ready = waiter.sleep(0.0 if self._inbox.qsize() else wait, watch)
+            ready = waiter.sleep(0.0 if self._inbox else wait, watch)
         finally:
             waiter.asleep = False
         if self._publisher_fd and self._publisher_fd[0] in ready:
@@ -307,7 +313,7 @@ class Daemon:
 
     def _post(self, message: _DeviceMessage) -> None:
         """From any thread: queue a message for the loop, waking it if it sleeps."""
-        self._inbox.put(message)
+        self._inbox.append(message)
         if self.waiter.asleep:
             self.waiter.wake()
 
@@ -318,11 +324,8 @@ class Daemon:
         return None
 
     def _waiting(self) -> _DeviceMessage | None:
-        """A queued message, if any. Only this thread takes from the inbox, so one it holds
-        stays there until taken; asking first spares the usual case an exception."""
-        if not self._inbox.qsize():
-            return None
-        return self._inbox.get_nowait()
+        """A queued message, if any (only this thread takes from the inbox)."""
+        return self._inbox.popleft() if self._inbox else None
 
     def _waiting_inline(self, inline: tuple[str, DeviceSlot] | None) -> _DeviceMessage | None:
         """A frame already waiting in the buffer of the device the loop reads itself."""
@@ -502,8 +505,8 @@ class Daemon:
         """Everything still queued. ``stopping``: frames of sources that can wait are left
         (as if never read: a recording or the simulator loses nothing real), so stopping
         does not first work off a fast source's whole backlog; a live source's are real input."""
-        while not self._inbox.empty():
-            message = self._inbox.get_nowait()
+        while self._inbox:
+            message = self._inbox.popleft()
             if message is not _ANALYSED and stopping and self._unread(self.slots[message.device], message):
                 continue
             self._handle(message)

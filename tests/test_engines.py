@@ -54,7 +54,7 @@ def _run(uri: str | list[str], outputs: EngineOutputs, drain) -> list[tuple[str,
     for _ in range(100_000):
         daemon.step(0.05)
         drain()
-        if all(s.state in ("closed", "failed", "lost") for s in daemon.slots.values()) and daemon._inbox.empty():
+        if daemon.ended:
             break
     daemon.shutdown()
     drain()
