@@ -175,7 +175,7 @@ class _Raw:
     planted: dict[str, bool]
     body: np.ndarray  # (J, 4) local rotations
     foot_rotations: np.ndarray  # (2, 4) left and right ankle, relative to the character's facing
-    grounded: np.ndarray  # (2,) how much of each foot's rotation keeps its heading on the table (1: planted)
+    grounded: tuple[float, float]  # how much of each foot's rotation keeps its heading on the table (1: planted)
 
 
 @dataclass(frozen=True)
@@ -255,7 +255,7 @@ class LiveCharacter:
         self._need = 0.0  # the drop the last solved pose needed
         self._ankles: dict[str, tuple[float, float, float]] = {}  # world ankle positions the last pose reached
         self._on_footprint: dict[str, tuple[float, float, float]] = {}  # the targets planted feet were on then
-        self._held_back = np.zeros(3)  # world metres the body is held back by the foot it stands on
+        self._held_back = (0.0, 0.0, 0.0)  # world metres the body is held back by the foot it stands on
         self._still: _Still | None = None
         self._held = False
         self._flat_feet: dict[int, tuple[tuple[str, int, float], pose1.Quat]] = {}
@@ -340,14 +340,15 @@ class LiveCharacter:
             # a foot on the table keeps its heading while the facing's correction fades, and
             # one lifting off only as it turns over to the clip's rotation: at once, its toe
             # would sweep along the table by the whole correction left
-            for i in np.flatnonzero(raw.grounded):
-                back = pose1.axis_angle(UP, -turn * float(raw.grounded[i]))
-                foot_rotations[i] = pose1.qmul(back, foot_rotations[i].tolist())
+            for i, grounded in enumerate(raw.grounded):
+                if grounded:
+                    back = pose1.axis_angle(UP, -turn * grounded)
+                    foot_rotations[i] = pose1.qmul(back, foot_rotations[i].tolist())
         joints, root, feet = self._solve(t, root, yaw, feet, body, foot_rotations, raw.planted)
         self._advance_phase(t)
         self._last_t = t
         pose = LivePose(t, self.locomotion_type, self.confidence, root, feet, joints, raw.planted)
-        held = self._held or self._pulling or bool(np.any(self._held_back))
+        held = self._held or self._pulling or any(self._held_back)
         self._still = None if still is None or held else _Still(*still, self._drop, self._need, pose)
         return pose
 
@@ -475,7 +476,7 @@ class LiveCharacter:
             rotation, on_table = self._foot_rotation(sampler, i, state, t, yaw, clip_feet[i])
             foot_rotations.append(rotation)
             grounded.append(on_table)
-        return _Raw(root, yaw, feet, planted, body, np.array(foot_rotations), np.array(grounded))
+        return _Raw(root, yaw, feet, planted, body, np.array(foot_rotations), (grounded[0], grounded[1]))
 
     def _foot_rotation(self, sampler: GaitSampler, index: int, state: FootState, t: float, yaw: float,
                        clip_rotation: pose1.Quat) -> tuple[pose1.Quat, float]:
@@ -690,16 +691,16 @@ class LiveCharacter:
         near, moved = (fl * self.finger_mm / 1000.0 for fl in (ON_FOOTPRINT_FL, ON_FOOTPRINT_MOVE_FL))
         was_on = self._on_footprint
         anchored = [side for side in SIDES if planted[side] and side in was_on and math.dist(was_on[side], targets[side]) < moved]
+        # in floats: a handful of numbers, where numpy's cost per call outweighs the arithmetic
         if anchored:
-            shift = np.mean([np.subtract(targets[side], ankles[side]) for side in anchored], axis=0)
+            shift = [sum(targets[side][i] - ankles[side][i] for side in anchored) / len(anchored) for i in range(3)]
         else:  # the foot it stood on lifted (or was planted anew): the body comes back, not at once
             dt = t - self._last_t if math.isfinite(self._last_t) else 0.0
-            shift = self._held_back * math.exp(-dt / STAND_RELEASE_S)
-        shift[np.abs(shift) < STAND_ROUNDING_M] = 0.0  # legs that reached their targets: rounding
-        self._held_back = shift.copy()
+            shift = [v * math.exp(-dt / STAND_RELEASE_S) for v in self._held_back]
+        dx, dy, dz = (0.0 if abs(v) < STAND_ROUNDING_M else v for v in shift)  # legs that reached their targets: rounding
+        self._held_back = (dx, dy, dz)
         bearing = [side for side in SIDES if planted[side]] or list(SIDES)
-        shift[1] += max(0.0, -min(ankles[side][1] + shift[1] - ankle_h for side in bearing))
-        dx, dy, dz = (float(v) for v in shift)
+        dy += max(0.0, -min(ankles[side][1] + dy - ankle_h for side in bearing))
         ankles = {side: (a[0] + dx, a[1] + dy, a[2] + dz) for side, a in ankles.items()}
         self._on_footprint = {side: targets[side] for side in SIDES
                               if planted[side] and math.dist(ankles[side], targets[side]) < near}
