@@ -18,11 +18,13 @@ from fwd.motion import quat
 #: target, most of a steady walk's, folds in rounding's worth)
 NO_TURN = 1e-12
 
+
 def fade(t: float, start: float, duration: float) -> float:
     """Weight of an offset at ``t``: 1 at ``start``, 0 after ``duration`` (smoothstep)."""
-    if duration <= 0.0:
+    since = t - start
+    if duration <= 0.0 or since >= duration:  # over (every offset of most poses): its weight is 0
         return 0.0
-    u = min(max((t - start) / duration, 0.0), 1.0)
+    u = since / duration if since > 0.0 else 0.0
     return 1.0 - u * u * (3.0 - 2.0 * u)
 
 

@@ -188,7 +188,8 @@ def _bend(thigh_v: Vec, shin_v: Vec, goal: Vec) -> tuple[Vec | None, float, floa
     leg = math.sqrt(lx * lx + ly * ly + lz * lz)
     want = min(max(math.sqrt(goal[0] * goal[0] + goal[1] * goal[1] + goal[2] * goal[2]), 1e-9), MAX_REACH * (thigh + shin))
     want = max(want, abs(thigh - shin) + 1e-9)
-    t_, s_, l_ = max(thigh, 1e-12), max(shin, 1e-12), max(leg, 1e-12)
+    # (conditionals, not max(): three calls a leg a pose)
+    t_, s_, l_ = thigh if thigh > 1e-12 else 1e-12, shin if shin > 1e-12 else 1e-12, leg if leg > 1e-12 else 1e-12
     hip_now = _acos((lx * tx + ly * ty + lz * tz) / (l_ * t_))
     knee_now = _acos(-(tx * sx + ty * sy + tz * sz) / (t_ * s_))
     hip_angle = _acos((shin * shin - thigh * thigh - want * want) / (-2.0 * thigh * want))
