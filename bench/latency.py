@@ -19,7 +19,8 @@ relay has ended that performance (its idle gap) and is idle again.
 Latency is send -> subscriber receive (CLOCK_MONOTONIC is system-wide); the sender writes
 its frame number into the cursors' y, so every relay's output names the frame it carries.
 CPU is the relay process's own on-CPU time (all its threads, /proc schedstat) divided by
-the round's wall time, in cores. The HID row replays a real recording through
+the round's wall time, in cores; also with no input at all, what a relay's loop costs while
+nothing comes. The HID row replays a real recording through
 ``fwd run --device replay:FILE?realtime=1``: its latency has no external send time, so it
 is given above the fastest message of the run (jitter), next to its CPU.
 
@@ -347,6 +348,19 @@ def settle(pid: int, idle_cores: float = 0.05, window: float = 0.25, limit: floa
             return
 
 
+def cores_without_input(relays: list[Relay], seconds: float) -> dict[str, float]:
+    """Each relay's CPU with no input at all, in turn: what its loop costs while nothing comes."""
+    cores = {}
+    for relay in relays:
+        assert relay.process is not None
+        time.sleep(max(0.0, relay.lifted_at + PERFORMANCE_END_S - time.monotonic()))
+        settle(relay.process.pid)
+        cpu0, wall0 = cpu_seconds(relay.process.pid), time.monotonic()
+        time.sleep(seconds)
+        cores[relay.name] = (cpu_seconds(relay.process.pid) - cpu0) / (time.monotonic() - wall0)
+    return cores
+
+
 def hid_replay(context: zmq.Context, seconds: float) -> Result | None:
     """fwd run on a real recording paced in real time: CPU, and latency above the fastest."""
     if not HID_RECORDING.is_file():
@@ -407,6 +421,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rounds", type=int, default=3, help="rounds per relay and load (alternating; default 3)")
     parser.add_argument("--seconds", type=float, default=5.0, help="seconds per round (default 5)")
     parser.add_argument("--hid-seconds", type=float, default=15.0, help="seconds of the HID replay (default 15)")
+    parser.add_argument("--idle-seconds", type=float, default=5.0, help="seconds of each relay with no input (default 5)")
     parser.add_argument("--quick", action="store_true", help="1 round of 2 s, 5 s of HID")
     parser.add_argument("--thread-hop", action="store_true",
                         help="also fwd with a reader thread in front of the work loop (what the hop costs)")
@@ -418,7 +433,7 @@ def main(argv: list[str] | None = None) -> int:
         relay(int(port), endpoint)
         return 0
     if args.quick:
-        args.rounds, args.seconds, args.hid_seconds = 1, 2.0, 5.0
+        args.rounds, args.seconds, args.hid_seconds, args.idle_seconds = 1, 2.0, 5.0, 2.0
     context = zmq.Context.instance()
     NO_POSES.write_text("[live]\nrate_hz = 0\n")
     relays = make_relays(args.thread_hop)
@@ -436,6 +451,9 @@ def main(argv: list[str] | None = None) -> int:
         for hz, cursors in ((240.0, 10), (60.0, 2)):
             results = measure(relays, ours, hz, cursors, args.seconds, args.rounds)
             print_table(f"TUIO 1.1, {hz:g} Hz x {cursors} cursors (× = ratio to the floor)", results)
+        idle = cores_without_input(relays, args.idle_seconds)
+        print(f"\nNo input for {args.idle_seconds:g} s, CPU cores: "
+              + ", ".join(f"{name} {cores:.4f}" for name, cores in idle.items()))
         hid = hid_replay(context, args.hid_seconds)
         if hid is None:
             print("\nHID replay: skipped (corpus recording not found)")

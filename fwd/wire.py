@@ -190,13 +190,16 @@ def _skeleton_problems(body: dict[str, Any]) -> list[str]:
 def contact_json(event: TouchEvent) -> dict[str, Any]:
     c: Contact = event.contact
     major, minor, angle, pressure = c.major, c.minor, c.angle, c.pressure
-    # json_value's own first test, written out: four calls per contact of every frame saved
+    # json_value's own test for a float, written out (a float is finite exactly when it minus
+    # itself is 0, and NaN, a shape a tracker does not report, becomes null): four calls
+    # per contact of every frame saved
     return {
         "event": event.kind, "id": c.id, "x": c.x, "y": c.y,
-        "major": major if type(major) is float and major - major == 0.0 else json_value(major),
-        "minor": minor if type(minor) is float and minor - minor == 0.0 else json_value(minor),
-        "angle": angle if type(angle) is float and angle - angle == 0.0 else json_value(angle),
-        "pressure": pressure if type(pressure) is float and pressure - pressure == 0.0 else json_value(pressure),
+        "major": (major if major - major == 0.0 else None) if type(major) is float else json_value(major),
+        "minor": (minor if minor - minor == 0.0 else None) if type(minor) is float else json_value(minor),
+        "angle": (angle if angle - angle == 0.0 else None) if type(angle) is float else json_value(angle),
+        "pressure": (pressure if pressure - pressure == 0.0 else None) if type(pressure) is float
+        else json_value(pressure),
         "confidence": c.confidence,
     }
 

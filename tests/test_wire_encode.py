@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from fwd import wire
-from fwd.model import Contact, TouchEvent
+from fwd.model import Contact, TouchEvent, json_value
 
 
 def stdlib(body: dict) -> bytes:
@@ -22,6 +22,13 @@ def test_a_contact_body_reads_back_as_json_writes_it() -> None:
     encoded = wire.encode(body)
     assert json.loads(encoded) == json.loads(stdlib(body))
     assert json.loads(encoded)["contacts"][3]["pressure"] is None and b" " not in encoded
+
+
+def test_a_contact_s_shape_is_null_exactly_where_json_value_makes_it_so() -> None:
+    values = [1.25, 0.0, -2.0, math.nan, math.inf, -math.inf, 3, np.float64(math.nan), np.float64(0.5)]
+    for value in values:
+        body = wire.contact_json(TouchEvent("move", Contact(1, 0.0, 1.0, 2.0, value, value, value, value), "d"))
+        assert [body[key] for key in ("major", "minor", "angle", "pressure")] == [json_value(value)] * 4, value
 
 
 def test_text_is_utf8_and_keys_need_not_be_strings() -> None:
