@@ -145,10 +145,17 @@ class DeviceSlot:
     #: frames here keep their places in its backlog, so its reader waits
     parked: deque[_DeviceMessage] = field(default_factory=deque)
 
+    #: the driver ``paced`` was last asked of (asked several times a step, through wrappers)
+    _paced_of: Driver | None = None
+    _paced: bool = True
+
     @property
     def paced(self) -> bool:
         """Whether its frames come as stream time passes, so host time counts as stream time."""
-        return bool(getattr(self.driver, "paced", True))
+        driver = self.driver
+        if driver is not self._paced_of:  # a driver's pacing is fixed: asked once per driver
+            self._paced_of, self._paced = driver, bool(getattr(driver, "paced", True))
+        return self._paced
 
 
 class Daemon:
