@@ -467,8 +467,7 @@ class Daemon:
         except Exception as exc:
             self._post(self._failure(name, driver, exc))
 
-    @staticmethod
-    def _read_by_the_loop(slot: DeviceSlot, message: _DeviceMessage) -> None:
+    def _read_by_the_loop(self, slot: DeviceSlot, message: _DeviceMessage) -> None:
         """Hand an opened device to the work loop (see step); its reader thread ends."""
         driver = slot.driver
         assert driver is not None
@@ -478,6 +477,7 @@ class Daemon:
             slot.readable = select.poll()
             slot.readable.register(slot.descriptor, select.POLLIN)
         slot.inline = True  # last: the loop reads it from now on
+        self.waiter.wake()  # a sleep that began before this does not watch its descriptor
 
     @staticmethod
     def _failure(name: str, driver: Driver, exc: Exception) -> _DeviceMessage:

@@ -169,9 +169,24 @@ def test_a_step_sleeps_until_a_datagram_comes_and_reads_the_socket_once_for_it()
         receives = driver.receives
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sender:
             threading.Timer(0.05, sender.sendto, (tuio_bundle(1), driver.address)).start()
-            daemon.step(math.inf)
+            while daemon.frames == 0:  # (a wake-up of the hand-over may end a first sleep)
+                daemon.step(math.inf)
         assert daemon.frames == 1 and "contact" in [k for k, _ in events]
         assert driver.receives == receives + 1  # no second, empty read to learn that nothing else came
+    finally:
+        daemon.shutdown()
+
+
+def test_a_sleep_begun_before_the_socket_was_handed_to_the_loop_wakes_for_its_datagram() -> None:
+    driver = CountingTuio(DeviceURI.parse("tuio:udp://127.0.0.1:0"))
+    daemon = Daemon(["tuio:"], None, driver_factory=lambda uri: driver)
+    daemon.start()
+    try:
+        daemon.step(math.inf)  # the reader's "open"; the next sleep may begin before the hand-over
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sender:
+            threading.Timer(0.05, sender.sendto, (tuio_bundle(1), driver.address)).start()
+            while daemon.frames == 0:
+                daemon.step(math.inf)
     finally:
         daemon.shutdown()
 
@@ -180,7 +195,8 @@ def test_stop_from_another_thread_ends_an_endless_sleep() -> None:
     daemon, _, _ = tuio_daemon()
     try:
         threading.Timer(0.05, daemon.stop).start()
-        daemon.step(math.inf)
-        assert daemon.stop_event.is_set() and daemon.frames == 0
+        while not daemon.stop_event.is_set():
+            daemon.step(math.inf)
+        assert daemon.frames == 0
     finally:
         daemon.shutdown()
