@@ -410,10 +410,24 @@ def test_a_leg_catching_up_at_a_landing_does_not_slide_its_foot_along_the_table(
                                                                                  mocap_cm: float) -> None:
     # the corpus motion capture of the type skates mocap_cm on average; these performances'
     # feet slid along the table to their footprints while the legs caught up (1.98, 3.60, 8.57)
-    seen = _stream(f"sim:?type={kind}&count=3&seed={seed}&finger_mm={FINGER:g}")
+    skate = _live_skate(f"sim:?type={kind}&count=3&seed={seed}&finger_mm={FINGER:g}")
+    assert len(skate) >= 10 and skate.mean() < mocap_cm
+
+
+def _live_skate(uri: str) -> np.ndarray:
+    """Skate (cm at human scale) of every stance of the daemon's poses for ``uri``."""
+    seen = _stream(uri)
     skeleton = next(b for k, _, b in seen if k == "skeleton")
     _, poses = _landings_and_poses(seen)
-    skate = np.concatenate([stance_skate_cm(skeleton, a["root"], a["joints"], RATE) for a in poses.values()])
+    return np.concatenate([stance_skate_cm(skeleton, a["root"], a["joints"], RATE) for a in poses.values()])
+
+
+@pytest.mark.parametrize(("kind", "seed", "mocap_cm"), [("jump_short", 46, 3.51), ("jump_long", 17, 4.45)])
+def test_the_body_turning_round_does_not_drag_the_feet_on_the_table(kind: str, seed: int, mocap_cm: float) -> None:
+    # a jump's fingers put down side by side turn the facing across them, and the landing
+    # turns it back: at the fade's pace the legs of the feet on the table could not follow
+    # (these performances skated 3.93 and 5.11 cm on average)
+    skate = _live_skate(f"sim:?type={kind}&count=3&seed={seed}&finger_mm={FINGER:g}")
     assert len(skate) >= 10 and skate.mean() < mocap_cm
 
 

@@ -48,6 +48,11 @@ from fwd.motion.metrics import joint_speeds
 from fwd.motion.skeleton import Clip, Skeleton, find_legs
 
 ROOT_BLEND_S = 0.3  # path revisions fade out over this
+# ... and the facing turns no faster than this part of the joint speed limit (at the
+# fade's fastest, FADE_PEAK times its mean): the legs of the feet on the table turn the
+# other way as fast, on top of the gait's own motion
+FACING_TURN_SHARE = 0.5
+FADE_PEAK = 1.5
 BODY_BLEND_S = 0.3  # gait type changes
 FOOT_TURN_S = 0.08  # a foot's rotation settles this fast on landing and frees itself after lift-off
 FOOT_TURN_HEIGHT_FL = 0.05  # ... once it is this high (finger lengths)
@@ -399,7 +404,7 @@ class LiveCharacter:
         after = self._raw(at)
         self._root_offset.fold(at, before.root - after.root, ROOT_BLEND_S)
         jump = (before.yaw - after.yaw + math.pi) % (2 * math.pi) - math.pi
-        self._yaw_offset.fold(at, np.array([jump]), ROOT_BLEND_S)
+        self._yaw_offset.fold(at, np.array([jump]), self._turn_duration(float(self._yaw_offset.at(at)[0]) + jump))
         self._body_offset.fold(at, before.body, after.body, BODY_BLEND_S)
         self._foot_rotation_offset.fold(at, before.foot_rotations, after.foot_rotations, FOOT_TURN_S)
         for i, side in enumerate(SIDES):
@@ -407,6 +412,13 @@ class LiveCharacter:
                 self._plant_foot(i, side, at, before.feet[side] - after.feet[side])
             else:
                 self._correct_foot(side, at, before.feet[side] - after.feet[side])
+
+    def _turn_duration(self, turn: float) -> float:
+        """Seconds the facing's correction by ``turn`` radians fades over: ``ROOT_BLEND_S``,
+        or longer for a turn the legs of a planted foot could not follow at the joint speed
+        limit (it would drag the foot round with the body, or sweep its toe)."""
+        fastest = FADE_PEAK * abs(turn) / (FACING_TURN_SHARE * self._joint_speed_limit())
+        return max(ROOT_BLEND_S, fastest)
 
     def _plant_foot(self, index: int, side: str, t: float, delta: np.ndarray) -> None:
         """A planted foot is on its footprint at once, never sliding into place: the leg
