@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from fwd.analysis.body import duty_factor, foot_parity
+from fwd.analysis.body import Polyline, duty_factor, foot_parity
 from fwd.analysis.cpa import closest_points, orient_pairs, project_footprints
 from fwd.analysis.path import DEFAULT_BODY, METHODS, distance_to_polyline, estimate_path, project_onto_path
 from fwd.errors import AnalysisError
@@ -196,8 +196,31 @@ def test_duty_factor_and_foot_parity() -> None:
     merged = np.array([[0.0, 0.6], [0.5, 1.1], [1.0, 1.9], [1.5, 2.1], [2.0, 2.6]])
     assert duty_factor(merged[:, 0], merged[:, 1], fixed) == pytest.approx(1.2)
     # a merged double stance is two feet: the alternation skips one there
-    assert foot_parity(np.array([1, 1, 2, 1, 1])).tolist() == [1.0, -1.0, 1.0, 1.0, -1.0]
-    assert foot_parity(np.array([1, 1, 1])).tolist() == [1.0, -1.0, 1.0]
+    steady, free = 0.5 * np.arange(5), np.zeros(5, dtype=bool)
+    zigzag = Polyline.of(np.array([0.0, 40.0 + 20.0j, 80.0, 120.0 + 20.0j, 160.0]))
+    assert foot_parity(np.array([1, 1, 2, 1, 1]), steady, zigzag, fixed).tolist() == [1.0, -1.0, 1.0, 1.0, -1.0]
+    assert foot_parity(np.array([1, 1, 1]), steady[:3], Polyline.of(zigzag.points[:3]), free[:3]).tolist() == [1.0, -1.0, 1.0]
+    # a landing two step periods after the one before, on its side of the walk, is the same
+    # foot: the other foot's step between them went unseen
+    late, ones = np.array([0.0, 0.5, 1.5, 2.0, 2.5]), np.ones(5, dtype=int)
+    missed = Polyline.of(np.array([0.0, 40.0 + 20.0j, 120.0 + 20.0j, 160.0, 200.0 + 20.0j]))
+    assert foot_parity(ones, late, missed, free).tolist() == [1.0, -1.0, -1.0, 1.0, -1.0]
+    # as late, but on the other side: a slow step, the other foot
+    assert foot_parity(ones, late, zigzag, free).tolist() == [1.0, -1.0, 1.0, -1.0, 1.0]
+    # a double stance takes its time with both feet down: it is counted as two feet, no more
+    double = np.array([1, 2, 1, 1, 1])
+    assert foot_parity(double, late, missed, np.arange(5) == 1).tolist() == [1.0, -1.0, -1.0, 1.0, -1.0]
+
+
+@pytest.mark.parametrize("missed", [3, 6])
+def test_a_missed_step_leaves_the_later_footprints_on_their_side(missed: int) -> None:
+    # a straight walk along y = 0 whose finger touched too lightly once: every later
+    # footprint is still the foot it was, so the path keeps to the walk's centre line
+    walk = straight_walk(count=12)  # feet 10 mm either side
+    footprints = walk[:missed] + walk[missed + 1:]
+    assert np.abs(estimate_path(footprints, "body_centre").points[:, 1]).max() < 0.1
+    # the root sways a fifth of the way toward each foot, twice toward the one landed twice
+    assert np.abs(estimate_path(footprints).points[:, 1]).max() < 5.0
 
 
 def test_noisy_walks_converge() -> None:

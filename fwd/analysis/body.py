@@ -40,6 +40,9 @@ CONVERGENCE_DEG = 1.0
 MAX_LEAN_OF_RADIUS = 0.5
 # Points closer than this (mm) are one point: the chord between them has no direction.
 SAME_POINT_MM = 1e-6
+# A landing this many step periods after the one before may be a missed step's: the same
+# foot again (sooner, it is the other foot's). The live character's feet and the path share it.
+MISSED_STEP_PERIODS = 1.5
 
 
 @dataclass(frozen=True)
@@ -86,6 +89,13 @@ class Polyline:
             return 1j * self.spans / self.span_lengths
         return np.where(good, 1j * self.spans / np.where(good, self.span_lengths, 1.0), fallback)
 
+    def sides(self) -> np.ndarray:
+        """+1 where a point lies left of its span (the chord between its neighbours), −1
+        right, 0 on it and at the ends. Alternate feet lie on alternate sides."""
+        side = np.zeros(len(self.points))
+        side[1:-1] = np.sign((self.spans[1:-1].conjugate() * self.chords[:-1]).imag)
+        return side
+
     def curvature(self) -> np.ndarray:
         """Signed curvature (+ turns left) of the circle through each point and its
         neighbours; the ends take their neighbour's (zero with fewer than three points)."""
@@ -127,9 +137,26 @@ class CentreFit:
     line: Polyline | None  # the centre's chords (None for a single point)
 
 
-def foot_parity(touch_counts: np.ndarray) -> np.ndarray:
-    """±1 per footprint, alternating by feet landed so far (a merged double stance is two)."""
-    landed = np.concatenate(([0], np.cumsum(np.maximum(touch_counts, 1))[:-1]))
+def foot_parity(touch_counts: np.ndarray, t_down: np.ndarray, line: Polyline,
+                fixed: np.ndarray) -> np.ndarray:
+    """±1 per footprint, alternating by feet landed so far (a merged double stance is two).
+
+    A landing more than MISSED_STEP_PERIODS step periods (the median time between landings)
+    after the one before may follow a missed step (a finger touched too lightly to be seen):
+    it is the same foot again when the two footprints lie on the same side of their
+    neighbours' chords, as one foot's do. Counting on past a missed step would put every
+    later footprint on the wrong side. Where the chords cannot tell (an end), the late
+    landing is a slow step, the other foot's, and a double stance (``fixed``) takes its
+    time with both feet down. ``line`` is the footprints' ``Polyline``.
+    """
+    feet = np.maximum(touch_counts, 1).astype(int)
+    gaps = t_down[1:] - t_down[:-1]
+    if len(gaps) > 1:
+        late = np.flatnonzero((gaps > MISSED_STEP_PERIODS * median(gaps)) & ~fixed[:-1] & ~fixed[1:])
+        if len(late):
+            side = line.sides()
+            feet[late] += side[late] * side[late + 1] > 0.0
+    landed = np.concatenate(([0], np.cumsum(feet)[:-1]))
     return np.where(landed % 2 == 0, 1.0, -1.0)
 
 

@@ -342,7 +342,7 @@ def _body_path(steps: _Steps, method: str, max_iterations: int, model: BodyModel
     points = as_complex(steps.positions)
     line = Polyline.of(points)
     pieces = _split_at_corners(line, steps.fixed)
-    parity = foot_parity(steps.feet)
+    parity = foot_parity(steps.feet, steps.t_down, line, steps.fixed)
     running = duty_factor(steps.t_down, steps.t_up, steps.fixed) < RUN_DUTY_FACTOR
     cap = model.run_width_cap * median(line.lengths) if running else math.inf
     smoothing = model.run_smoothing if running else model.smoothing

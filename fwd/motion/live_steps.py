@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from fwd.analysis.body import MISSED_STEP_PERIODS
+
 SIDES = ("left", "right")
 DEFAULT_PERIOD_S = 0.5  # finger walks land ~1.9 contacts/s until two landings tell
 DEFAULT_STEP_FL = 0.5  # contact-to-contact distance, finger lengths, until two landings tell
@@ -34,7 +36,6 @@ MAX_TURN_RAD = 0.5  # a predicted stride turns on by at most this per step perio
 DEFAULT_HEADING = (0.0, -1.0)  # with one footprint: away from the user, up the table
 RECENT = 4  # landings that set cadence and stride
 SIDE_CLEAR_FL = 0.5  # a landing this far (in half foot spacings) off the centre line tells its side
-MISSED_STEP_PERIODS = 1.5  # ... when it comes this late: sooner, it is the other foot's step
 STOP_PERIODS = 1.5  # no landing for this many step periods: the walk has stopped
 AIRBORNE_GRACE_PERIODS = 0.25  # ... in the air, this long after a landing was due
 
