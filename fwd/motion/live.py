@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from itertools import chain
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any
@@ -688,7 +689,7 @@ class LiveCharacter:
             ankles = {side: reached[self._legs[side].ankle] for side in SIDES}
         root_world, ankles = self._stand(t, root_world, ankles, targets, planted, ankle_h)
         out_feet = {side: _to_table((a[0], a[1] - ankle_h, a[2])) for side, a in ankles.items()}
-        return np.array(rotations), _to_table(root_world), out_feet
+        return _quaternions(rotations), _to_table(root_world), out_feet
 
     def _stand(self, t: float, root: tuple[float, float, float], ankles: dict[str, tuple[float, float, float]],
                targets: dict[str, tuple[float, float, float]], planted: dict[str, bool],
@@ -842,6 +843,12 @@ def _end_direction(points: np.ndarray, cumulative: np.ndarray, start: bool) -> n
         direction = points[-1] - points[max(j - 1, 0)]
     norm = float(np.linalg.norm(direction))
     return direction / norm if norm > 1e-9 else np.array([0.0, -1.0])
+
+
+def _quaternions(rotations: list[pose1.Quat]) -> np.ndarray:
+    """(J, 4) of ``rotations`` (from one flat run of floats: a third less than np.array's
+    look at every row)."""
+    return np.fromiter(chain.from_iterable(rotations), float, 4 * len(rotations)).reshape(-1, 4)
 
 
 def _pair(xy: np.ndarray) -> tuple[float, float]:
