@@ -16,7 +16,7 @@ from fwd.live import LiveStage
 from fwd.model import Footprint, Performance
 from fwd.motion import quat
 from fwd.motion.contacts import ClipGeometry
-from fwd.motion.live import JOINT_SPEED_MARGIN, GaitSampler, LiveCharacter
+from fwd.motion.live import JOINT_SPEED_MARGIN, TOE_CLEAR_FL, GaitSampler, LiveCharacter
 from fwd.motion.live_measures import first_planted, pose_clip, stance_skate_cm
 from fwd.motion.metrics import distance_to_polyline, joint_speeds
 
@@ -456,6 +456,30 @@ def test_a_foot_lifting_off_while_the_facing_turns_does_not_sweep_its_toe(events
         if 0 < k < len(times) and max(toe[k - 1, 1], toe[k, 1]) < floor + band:
             sweeps.append(float(np.hypot(*(toe[k, [0, 2]] - toe[k - 1, [0, 2]]))))
     assert len(sweeps) >= 3 and max(sweeps) < 0.2
+
+
+@pytest.mark.parametrize(("kind", "seed"), [("jog", 5), ("jump_short", 5), ("jump_up", 5)])
+def test_a_lifting_foot_does_not_pitch_its_toe_down_along_the_table(kind: str, seed: int) -> None:
+    # the clip's toe-off pitches the foot down about an ankle that has only begun to rise:
+    # the toe, still on the table, swung along it (it came 0.12 to 0.53 mm lower than it
+    # stood in these performances)
+    character, poses = run_character(_simulated(f"sim:?type={kind}&seed={seed}&finger_mm={FINGER:g}"),
+                                     LiveCharacter(FINGER, kind))
+    times = np.array([p.t for p in poses])
+    toes = _toe_tracks(character, poses)
+    lifts = 0
+    for plant in character.steps.plants:
+        k = int(np.searchsorted(times, plant.t_up - 1e-9)) if plant.t_up is not None else 0
+        if not 0 < k < len(times):
+            continue
+        stood = toes[plant.side][k - 1, 1]
+        for pose, toe in zip(poses[k:k + 12], toes[plant.side][k:k + 12]):
+            if pose.planted[plant.side]:
+                break
+            rise = min(float(pose.feet[plant.side][2]), TOE_CLEAR_FL * FINGER)  # as high as the ankle, up to that
+            assert toe[1] - stood >= rise - 0.01
+        lifts += 1
+    assert lifts >= 2
 
 
 @pytest.mark.parametrize(("kind", "seed"), [("run", 7), ("jog", 12), ("jump_long", 5)])

@@ -57,6 +57,8 @@ FADE_PEAK = 1.5
 BODY_BLEND_S = 0.3  # gait type changes
 FOOT_TURN_S = 0.08  # a foot's rotation settles this fast on landing and frees itself after lift-off
 FOOT_TURN_HEIGHT_FL = 0.05  # ... once it is this high (finger lengths)
+TOE_CLEAR_FL = 0.025  # ... but not before this high, and its toe comes no lower than this above the table
+TOE_CLEAR_STEPS = 10  # bisections of the turn that keeps it there
 PHASE_LOCK_S = 0.15  # the gait phase closes on the landings' phase with this time constant
 FOOT_CORRECTION_FL_S = 0.75  # a landing correction moves the foot this fast (finger lengths/s) ...
 FOOT_BLEND_MIN_S, FOOT_BLEND_MAX_S = 0.05, 0.2  # ... within these bounds
@@ -505,8 +507,31 @@ class LiveCharacter:
         if state.planted or plant.t_up is None:
             return flat, 1.0
         w = min(max((t - plant.t_up) / FOOT_TURN_S, 0.0), 1.0, state.position[2] / (FOOT_TURN_HEIGHT_FL * self.finger_mm))
-        w = w * w * (3.0 - 2.0 * w)
+        w = self._toe_clear(index, flat, clip_rotation, w * w * (3.0 - 2.0 * w), float(state.position[2]))
         return pose1.slerp(flat, clip_rotation, w), 1.0 - w
+
+    def _toe_clear(self, index: int, flat: pose1.Quat, clip_rotation: pose1.Quat, w: float, height_mm: float) -> float:
+        """The largest part (up to ``w``) of a lifting foot's turn from flat to the clip's
+        rotation that keeps its toe off the table: the foot rises flat until its ankle is
+        ``TOE_CLEAR_FL`` high, and its toe comes no lower than that as it turns (turning or
+        pitching down about an ankle still low, the toe would swing along the table)."""
+        clear_mm = TOE_CLEAR_FL * self.finger_mm
+        if height_mm < clear_mm:
+            return 0.0
+        toe = self._offsets[self._legs[SIDES[index]].toe]
+        flat_y = pose1.qrot(flat, toe)[1]
+        floor = (clear_mm - height_mm) / 1000.0
+
+        def clear(part: float) -> bool:
+            return pose1.qrot(pose1.slerp(flat, clip_rotation, part), toe)[1] - flat_y >= floor
+
+        if w <= 0.0 or clear(w):
+            return w
+        low, high = 0.0, w
+        for _ in range(TOE_CLEAR_STEPS):
+            mid = 0.5 * (low + high)
+            low, high = (mid, high) if clear(mid) else (low, mid)
+        return low
 
     def _flat_foot(self, sampler: GaitSampler, index: int, turn: float) -> pose1.Quat:
         """The clip's stance rotation of foot ``index`` turned by ``turn`` about the vertical
