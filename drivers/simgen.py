@@ -387,7 +387,10 @@ def simulate(settings: SimSettings, count: int, gap: float, t0: float = 0.5) -> 
 def frame_contacts(performances: list[SimPerformance], hz: float) -> list[tuple[float, list[Contact]]]:
     """Sample touches into frames: every live contact at every tick, slot ids like a digitizer.
 
-    An empty frame follows each lift so a reader sees the up even if nothing else happens.
+    An empty frame follows each lift so a reader sees the up even if nothing else happens,
+    and a slot is free again only from the frame after the one that left its touch out: a
+    finger landing the very next tick on the slot of one that lifted would read as that
+    finger jumping there, and its touch would be lost.
     """
     dt = 1.0 / hz
     by_tick: dict[int, list[tuple[SimTouch, tuple]]] = {}
@@ -400,13 +403,12 @@ def frame_contacts(performances: list[SimPerformance], hz: float) -> list[tuple[
     ticks = sorted(by_tick)
     for i, tick in enumerate(ticks):
         present = {id(touch) for touch, _ in by_tick[tick]}
-        for gone in [k for k in slots if k not in present]:
-            del slots[gone]
+        lifted = {slots.pop(k) for k in [k for k in slots if k not in present]}
         contacts = []
         for touch, (_, x, y, major, minor, angle, pressure) in by_tick[tick]:
             key = id(touch)
             if key not in slots:
-                used = set(slots.values())
+                used = set(slots.values()) | lifted
                 slots[key] = next(n for n in range(64) if n not in used)
             contacts.append(
                 Contact(slots[key], tick * dt, x, y, major, minor, angle, pressure, touch.confidence)

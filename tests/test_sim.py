@@ -8,9 +8,9 @@ import pytest
 from driver_contract import DriverContract
 from fwd.drivers.registry import open_driver
 from fwd.drivers.sim import SimDriver
-from fwd.drivers.simgen import SimSettings, simulate
+from fwd.drivers.simgen import SimPerformance, SimSettings, SimTouch, frame_contacts, simulate
 from fwd.errors import InvalidParameter
-from fwd.pipeline import performances_from_source
+from fwd.pipeline import performances_from_driver, performances_from_source
 
 
 class TestSimContract(DriverContract):
@@ -146,3 +146,21 @@ def test_two_performers_walk_at_once_far_apart() -> None:
     assert a.t_begin < b.t_end and b.t_begin < a.t_end  # at the same time
     assert max(f.x for f in a.footprints) + 200 < min(f.x for f in b.footprints)
     assert len(a.footprints) >= 8 and len(b.footprints) >= 8
+
+
+def test_a_finger_landing_the_tick_after_another_lifted_is_a_touch_of_its_own() -> None:
+    def touch(first: int, last: int, x: float) -> SimTouch:
+        samples = [(k / 60.0, x, 300.0, 12.0, 8.0, 0.0, 0.5) for k in range(first, last + 1)]
+        return SimTouch(samples[0][0], samples[-1][0], samples)
+
+    # a running finger lifts on tick 20, the other lands 70 mm on at tick 21
+    lifted, landed = touch(10, 20, 100.0), touch(21, 30, 170.0)
+    frames = dict(frame_contacts([SimPerformance("run", "straight", 0.0, 1.0, np.zeros((2, 2)), [lifted, landed])], 60.0))
+    (before,), (after,) = frames[20 / 60.0], frames[21 / 60.0]
+    assert before.id != after.id  # the same id would read as one finger jumping 70 mm
+    # through the pipeline: every simulated finger touch is a touch of its own (this run's
+    # fingers land the tick after the other lifted twice: those touches were lost)
+    driver = open_driver("sim:?type=run&seed=9&count=2")
+    performances = performances_from_driver(driver)
+    simulated = sum(len(p.touches) for p in driver.performances)
+    assert sum(len(p.touches) for p in performances) == simulated
