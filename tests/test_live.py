@@ -431,6 +431,15 @@ def test_the_body_turning_round_does_not_drag_the_feet_on_the_table(kind: str, s
     assert len(skate) >= 10 and skate.mean() < mocap_cm
 
 
+@pytest.mark.parametrize(("kind", "seed", "mocap_cm"), [("run", 6, 1.01), ("jump_up", 75, 5.62)])
+def test_a_landing_foot_keeps_the_heading_it_comes_down_with(kind: str, seed: int, mocap_cm: float) -> None:
+    # these performances' footprints head far from where the body faces at a landing (a
+    # run's second finger, a jump's fingers put down side by side): planted with the
+    # footprints' heading, the feet turned on the table over the stance (1.03 and 6.75 cm)
+    skate = _live_skate(f"sim:?type={kind}&count=3&seed={seed}&finger_mm={FINGER:g}")
+    assert len(skate) >= 10 and skate.mean() < mocap_cm
+
+
 def _toe_tracks(character: LiveCharacter, poses: list) -> dict[str, np.ndarray]:
     """(N, 3) toe positions per side (finger-scale mm, Y up) of the poses."""
     root = np.array([p.root for p in poses])

@@ -44,7 +44,7 @@ from fwd.motion.blend import RotationOffset, VectorOffset
 from fwd.motion.contacts import ClipGeometry, flights, foot_contacts
 from fwd.motion.gaits import CYCLIC_TYPES, LOCOMOTION_TYPES, canonical_clip
 from fwd.motion.ik import MAX_REACH
-from fwd.motion.live_steps import SIDES, FootState, StepModel
+from fwd.motion.live_steps import MIN_SWING_S, SIDES, FootState, Plant, StepModel
 from fwd.motion.metrics import joint_speeds
 from fwd.motion.skeleton import Clip, Skeleton, find_legs
 
@@ -298,11 +298,36 @@ class LiveCharacter:
     # -- events ------------------------------------------------------------------------
     def land(self, touch: int, x: float, y: float, t: float, footprints: Sequence[Footprint] = ()) -> None:
         """A finger came down at (x, y): that foot is planted there from ``t``."""
+        at = max(float(t), self._last_t) if math.isfinite(self._last_t) else float(t)
+        headings = self._foot_headings(at) if self.steps.plants else None
+
         def change() -> None:
+            before = self.steps.latest_by_side()
             self.steps.land(touch, x, y, t)
+            if headings is not None:
+                self._keep_headings(before, headings)
             if footprints:
                 self._estimate_path(footprints)
         self._revise(t, change, landing=True)
+
+    def _foot_headings(self, t: float) -> dict[str, float]:
+        """Each foot's heading on the table at ``t``: its footprint's while it stands on one,
+        else the body's facing (a swinging foot comes down with it, see _swing_flat; one
+        standing beside the first footprint takes the clip's rotation)."""
+        facing = self._raw(t).yaw
+        headings = {}
+        for side in SIDES:
+            state = self.steps.foot(side, t, 0.0)
+            headings[side] = state.plant.yaw if state.planted and state.plant is not None else facing
+        return headings
+
+    def _keep_headings(self, before: dict[str, Plant], headings: dict[str, float]) -> None:
+        """A foot given a footprint by a landing (its own, or one the feet were told apart
+        anew by) keeps the heading it had: the footprints' heading can be far from where the
+        body faces, and a foot turning on the table slides its toe."""
+        for side, plant in self.steps.latest_by_side().items():
+            if before.get(side) is not plant:
+                plant.yaw = headings[side]
 
     def lift(self, touch: int, t: float) -> None:
         if self.steps.owns(touch):
@@ -506,9 +531,21 @@ class LiveCharacter:
         flat = self._flat_foot(sampler, index, plant.yaw - yaw)
         if state.planted or plant.t_up is None:
             return flat, 1.0
+        flat = self._swing_flat(sampler, index, plant, t, flat)
         w = min(max((t - plant.t_up) / FOOT_TURN_S, 0.0), 1.0, state.position[2] / (FOOT_TURN_HEIGHT_FL * self.finger_mm))
         w = self._toe_clear(index, flat, clip_rotation, w * w * (3.0 - 2.0 * w), float(state.position[2]))
         return pose1.slerp(flat, clip_rotation, w), 1.0 - w
+
+    def _swing_flat(self, sampler: GaitSampler, index: int, plant: Plant, t: float, lifted: pose1.Quat) -> pose1.Quat:
+        """The flat rotation a swinging foot rises from and comes down to: its footprint's
+        heading at lift-off, turning in the air to the body's facing by the landing due,
+        the heading it is planted with (turned on the table, its toe would slide)."""
+        assert plant.t_up is not None
+        _, t_land = self.steps.predict(plant.side)
+        u = min(max((t - plant.t_up) / max(t_land - plant.t_up, MIN_SWING_S), 0.0), 1.0)
+        if u <= 0.0:
+            return lifted
+        return pose1.slerp(lifted, sampler.stance_rotations[index].tolist(), u * u * (3.0 - 2.0 * u))
 
     def _toe_clear(self, index: int, flat: pose1.Quat, clip_rotation: pose1.Quat, w: float, height_mm: float) -> float:
         """The largest part (up to ``w``) of a lifting foot's turn from flat to the clip's

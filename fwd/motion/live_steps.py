@@ -48,7 +48,9 @@ class Plant:
     t_down: float
     side: str
     t_up: float | None = None  # None while the finger is down
-    yaw: float = 0.0  # heading when it landed (radians, 0 = +y, toward +x positive)
+    #: heading of the foot on it (radians, 0 = +y, toward +x positive): the footprints' when
+    #: it landed, unless the character plants it with the heading its foot came down with
+    yaw: float = 0.0
 
     @property
     def xy(self) -> np.ndarray:
@@ -151,10 +153,6 @@ class StepModel:
             self._check_sides()
         heading = self.heading()
         plant.yaw = math.atan2(heading[0], heading[1])
-        if len(self.plants) == 2 and self.plants[0].t_up is not None:
-            # the first foot landed before any direction was known; a foot still down keeps
-            # the heading it landed with (turning on the ground would slide its toe)
-            self.plants[0].yaw = plant.yaw
         return plant
 
     def _check_sides(self) -> None:
@@ -182,7 +180,7 @@ class StepModel:
         if self.stopped_at is not None or len(self.plants) < 2:
             return False
         period = self.period()
-        if any(p.t_up is None or p.t_up > t for p in self._latest_by_side().values()):
+        if any(p.t_up is None or p.t_up > t for p in self.latest_by_side().values()):
             return t > self.plants[-1].t_down + STOP_PERIODS * period
         # in the air: the landing that did not come is soon overdue (the swing foot
         # would otherwise stride on out of reach)
@@ -194,7 +192,7 @@ class StepModel:
         last) comes to rest on its footprint, the other closes beside it (feet a stride
         apart would be out of reach). In the air, the landing that did not come is not
         made up: the fingers left off at the last footprint, and so does the character."""
-        latest = self._latest_by_side()
+        latest = self.latest_by_side()
         down = [side for side in SIDES if side in latest and (latest[side].t_up is None or latest[side].t_up > t)]
         if down:
             anchor = down[0] if len(down) == 1 else max(down, key=lambda side: latest[side].t_down)
@@ -220,7 +218,7 @@ class StepModel:
         """The foot that is not down; with both free, the side of the walk's centre line
         the landing is on (a missed step lands the same foot twice, the time of two steps
         after its last landing), else the foot that did not land last."""
-        down = {p.side for p in self._latest_by_side().values() if p.t_up is None}
+        down = {p.side for p in self.latest_by_side().values() if p.t_up is None}
         if len(down) == 1:
             return "right" if "left" in down else "left"
         if not self.plants:
@@ -240,7 +238,7 @@ class StepModel:
         return alternate
 
     # -- what the plants say ---------------------------------------------------------------
-    def _latest_by_side(self) -> dict[str, Plant]:
+    def latest_by_side(self) -> dict[str, Plant]:
         """Each side's latest plant, in ``SIDES`` order (from the end: a pose asks several
         times, and a performance's plants grow in number)."""
         latest: dict[str, Plant] = {}
@@ -253,7 +251,7 @@ class StepModel:
 
     def all_down(self, t: float) -> bool:
         """Every foot that has landed is down at ``t`` (none in the air)."""
-        return all(p.t_up is None or t < p.t_up for p in self._latest_by_side().values())
+        return all(p.t_up is None or t < p.t_up for p in self.latest_by_side().values())
 
     def period(self) -> float:
         """Seconds between landings: the median of the recent steps' intervals (landings
@@ -340,7 +338,7 @@ class StepModel:
         if not self.plants:
             return np.zeros(2), period
         last = self.plants[-1]
-        own = self._latest_by_side().get(side)
+        own = self.latest_by_side().get(side)
         stride = self.stride()
         when = last.t_down + (period if last.side != side else 2.0 * period)
         if own is not None:
@@ -358,7 +356,7 @@ class StepModel:
             sign = 1.0 if side == "left" else -1.0
             xy = left_of(np.array(DEFAULT_HEADING)) * sign * LATERAL_FL * self.finger_mm
             return FootState(np.array([xy[0], xy[1], 0.0]), True, None)
-        own = self._latest_by_side().get(side)
+        own = self.latest_by_side().get(side)
         if own is None:
             # one footprint says nothing of the direction: the other foot stands beside it
             first = self.plants[0]
