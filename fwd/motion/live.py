@@ -314,7 +314,7 @@ class LiveCharacter:
         """Each foot's heading on the table at ``t``: its footprint's while it stands on one,
         else the body's facing (a swinging foot comes down with it, see _swing_flat; one
         standing beside the first footprint takes the clip's rotation)."""
-        facing = self._raw(t).yaw
+        facing = self._facing(self._path_at(self._root_arc(t))[1])
         headings = {}
         for side in SIDES:
             state = self.steps.foot(side, t, 0.0)
@@ -508,7 +508,7 @@ class LiveCharacter:
         # the clip's +X is its left (live_steps.left_of the heading)
         root = np.array([x + heading[1] * root_local[0] * mm_per_clip_m, y - heading[0] * root_local[0] * mm_per_clip_m,
                          root_local[1] * mm_per_clip_m])
-        yaw = math.atan2(heading[0], heading[1])
+        yaw = self._facing(heading)
         feet, planted, foot_rotations, grounded = {}, {}, [], []
         for i, side in enumerate(SIDES):
             state = self.steps.foot(side, t, sampler.swing_height_fl)
@@ -517,6 +517,11 @@ class LiveCharacter:
             foot_rotations.append(rotation)
             grounded.append(on_table)
         return _Raw(root, yaw, feet, planted, body, np.array(foot_rotations), (grounded[0], grounded[1]))
+
+    @staticmethod
+    def _facing(heading: tuple[float, float]) -> float:
+        """The body's yaw for a path heading (unit x, y on the table)."""
+        return math.atan2(heading[0], heading[1])
 
     def _foot_rotation(self, sampler: GaitSampler, index: int, state: FootState, t: float, yaw: float,
                        clip_rotation: pose1.Quat) -> tuple[pose1.Quat, float]:
