@@ -143,15 +143,20 @@ def test_run_subprocess_with_listen_and_sigterm(tmp_path: Path) -> None:
         [sys.executable, "-m", "fwd", "listen", endpoint, "--json", "--check", "--connect-timeout", "60"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
     )
-    wanted = {"contact", "footprint", "performance", "device", "hb"}
+    wanted = {"contact", "footprint", "final footprint", "performance", "device", "hb"}
     kinds: set[str] = set()
     try:
         # read until every kind has arrived (bounded), not for a fixed window: a loaded
-        # machine starts the daemon later, it does not publish less
+        # machine starts the daemon later, it does not publish less. A footprint is published
+        # provisionally at touch-down; the console names only a decided one, so wait for that.
         deadline = time.monotonic() + 90
         assert listen.stdout is not None
         for line in listen.stdout:
-            kinds.add(json.loads(line)["topic"].split(".")[2])
+            message = json.loads(line)
+            kind = message["topic"].split(".")[2]
+            kinds.add(kind)
+            if kind == "footprint" and message["body"]["final"]:
+                kinds.add("final footprint")
             if wanted <= kinds or time.monotonic() > deadline:
                 break
     finally:
