@@ -26,8 +26,10 @@ from fwd import wire
 
 RELAYED_KINDS = ("device", "contact", "footprint", "performance", "path", "class", "skeleton", "pose")
 REPLAYED_KINDS = ("device", "performance", "path", "class", "skeleton")  # a page that opens late gets the latest
-#: the latest pose of this many characters is replayed too, so a page opened between two poses
-#: draws the characters at once (the page keeps drawing a character's last pose)
+#: the latest pose of this many characters under way is replayed too, so a page opened between
+#: two poses draws them at once (the page keeps drawing a character's last pose). A character
+#: whose performance has ended (its final pose) is not: a late page would draw it standing
+#: there with nothing to say it is over.
 REPLAYED_POSES = 8
 
 
@@ -70,6 +72,9 @@ class Relay:
     def _remember_pose(self, body: dict, event: str) -> None:
         performance = body.get("performance")
         key = (str(body.get("device", "")), performance if isinstance(performance, int) else -1)
+        if body.get("provisional") is False:  # the final pose: the character is over
+            self._poses.pop(key, None)
+            return
         self._poses[key] = event
         self._poses.move_to_end(key)
         while len(self._poses) > REPLAYED_POSES:

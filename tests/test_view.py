@@ -74,6 +74,19 @@ def test_a_late_page_draws_the_latest_pose_of_each_recent_character() -> None:
     assert [(b["performance"], b["frame"]) for b in replayed] == [(p, 2) for p in range(2, REPLAYED_POSES + 2)]
 
 
+def test_a_late_page_is_not_given_a_character_whose_performance_has_ended() -> None:
+    relay = Relay("tcp://127.0.0.1:1")
+    for performance, provisional in ((0, True), (1, True), (0, False)):  # 0's final pose
+        body = {"v": 1, "seq": 1, "device": "sim", "performance": performance, "provisional": provisional}
+        relay._fan_out(b"fwd.v1.pose.sim.", json.dumps(body).encode())
+    live_page = relay.subscribe()
+    assert [json.loads(live_page.get_nowait())["body"]["performance"] for _ in range(live_page.qsize())] == [1]
+    relay._fan_out(b"fwd.v1.pose.sim.", json.dumps({"v": 1, "seq": 2, "device": "sim", "performance": 1,
+                                                      "provisional": False}).encode())
+    assert live_page.qsize() == 1  # a page already open is still sent the final pose
+    assert relay.subscribe().empty()
+
+
 def test_a_body_that_is_not_an_object_is_malformed_and_not_relayed() -> None:
     relay = Relay("tcp://127.0.0.1:1")
     page = relay.subscribe()
