@@ -28,7 +28,7 @@ the animation world of the ``animation`` clip (X = table x, Y up, Z = table y), 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from itertools import chain
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -321,7 +321,7 @@ class LiveCharacter:
             headings[side] = state.plant.yaw if state.planted and state.plant is not None else facing
         return headings
 
-    def _keep_headings(self, before: dict[str, Plant], headings: dict[str, float]) -> None:
+    def _keep_headings(self, before: Mapping[str, Plant], headings: dict[str, float]) -> None:
         """A foot given a footprint by a landing (its own, or one the feet were told apart
         anew by) keeps the heading it had: the footprints' heading can be far from where the
         body faces, and a foot turning on the table slides its toe."""

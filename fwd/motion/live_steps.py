@@ -13,10 +13,10 @@ Positions are table millimetres (x, y as contacts, z up); times are stream secon
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from operator import attrgetter
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -58,6 +58,7 @@ class Plant:
 
 
 _T_DOWN = attrgetter("t_down")
+_Known = TypeVar("_Known")
 
 
 @dataclass(frozen=True, slots=True)
@@ -139,8 +140,11 @@ class StepModel:
         #: when the walk stopped (no landing came when due), and where each foot comes to rest
         self.stopped_at: float | None = None
         self._rest: dict[str, tuple[np.ndarray, float]] = {}
-        self._period: tuple[tuple[float, ...], float] = ((), DEFAULT_PERIOD_S)  # (landing times, period)
-        self._memo: dict[str, tuple[tuple[Any, ...], np.ndarray]] = {}
+        #: what the plants say (cadence, stride, each foot's next landing...), worked out
+        #: once per change of the plants: every pose asks for it several times, and only a
+        #: landing, a foot's side told anew or a stop changes it (a lift changes none of it:
+        #: nothing kept here reads when a finger lifted)
+        self._known: dict[str, Any] = {}
 
     # -- events ------------------------------------------------------------------------
     def land(self, touch: int, x: float, y: float, t: float) -> Plant:
@@ -151,6 +155,7 @@ class StepModel:
         self._by_touch[touch] = plant
         if len(self.plants) == 3:
             self._check_sides()
+        self._known = {}  # new plants, perhaps their sides told anew
         heading = self.heading()
         plant.yaw = math.atan2(heading[0], heading[1])
         return plant
@@ -204,6 +209,7 @@ class StepModel:
         beside = place + left_of(self.heading()) * sign * 2 * LATERAL_FL * self.finger_mm
         self._rest = {anchor: (place, when), other: (beside, max(t, when) + 0.5 * self.period())}
         self.stopped_at = t
+        self._known = {}
 
     def resting_centre(self) -> np.ndarray | None:
         """Where the character comes to rest once stopped: between its feet's final places."""
@@ -238,11 +244,20 @@ class StepModel:
         return alternate
 
     # -- what the plants say ---------------------------------------------------------------
-    def latest_by_side(self) -> dict[str, Plant]:
-        """Each side's latest plant, in ``SIDES`` order (from the end: a pose asks several
-        times, and a performance's plants grow in number)."""
+    def _kept(self, name: str, compute: Callable[[], _Known]) -> _Known:
+        """``compute()``, once per change of the plants (see ``_known``)."""
+        known = self._known
+        if name not in known:
+            known[name] = compute()
+        return known[name]  # type: ignore[no-any-return]
+
+    def latest_by_side(self) -> Mapping[str, Plant]:
+        """Each side's latest plant, in ``SIDES`` order (kept: read it, never change it)."""
+        return self._kept("latest", self._latest_by_side)
+
+    def _latest_by_side(self) -> Mapping[str, Plant]:
         latest: dict[str, Plant] = {}
-        for plant in reversed(self.plants):
+        for plant in reversed(self.plants):  # from the end: a performance's plants grow in number
             if plant.side not in latest:
                 latest[plant.side] = plant
                 if len(latest) == len(SIDES):
@@ -256,34 +271,23 @@ class StepModel:
     def period(self) -> float:
         """Seconds between landings: the median of the recent steps' intervals (landings
         that came down together, or nearly, count as one)."""
-        times = tuple(map(_T_DOWN, self.plants[-(2 * RECENT + 1):]))
-        if times == self._period[0]:  # asked several times per pose; changes only with a landing
-            return self._period[1]
-        gaps = _step_gaps(times, RECENT)
-        period = DEFAULT_PERIOD_S
+        return self._kept("period", self._period)
+
+    def _period(self) -> float:
+        gaps = _step_gaps(tuple(map(_T_DOWN, self.plants[-(2 * RECENT + 1):])), RECENT)
         if gaps and not (len(gaps) == 1 and gaps[0] < MIN_STEP_S):
             # a step the fingers left out makes a gap of two periods: count it as two
             base = min(gaps)
-            period = float(np.median([g / max(1.0, round(g / base)) for g in gaps]))
-        self._period = (times, period)
-        return period
+            return float(np.median([g / max(1.0, round(g / base)) for g in gaps]))
+        return DEFAULT_PERIOD_S
 
     def heading(self) -> np.ndarray:
-        """Unit direction of travel (table xy) from the recent plants."""
-        return self._remembered("heading", self._heading)
+        """Unit direction of travel (table xy) from the recent plants (read-only: it is kept)."""
+        return self._kept("heading", lambda: _read_only(self._heading()))
 
     def stride(self) -> np.ndarray:
-        """Predicted displacement of a foot from one plant to its next (table mm)."""
-        return self._remembered("stride", self._stride)
-
-    def _remembered(self, name: str, compute: Callable[[], np.ndarray]) -> np.ndarray:
-        """``compute()`` again only once a landing (or a foot's side told anew) changed the
-        plants it reads: poses ask for it several times each, between landings."""
-        key = (len(self.plants), tuple(p.side for p in self.plants[-(RECENT + 2):]))
-        kept = self._memo.get(name)
-        if kept is None or kept[0] != key:
-            kept = self._memo[name] = (key, compute())
-        return kept[1].copy()
+        """Predicted displacement of a foot from one plant to its next (table mm; read-only)."""
+        return self._kept("stride", lambda: _read_only(self._stride()))
 
     def _heading(self) -> np.ndarray:
         strides = self._strides()
@@ -331,7 +335,11 @@ class StepModel:
         return float(np.linalg.norm(self.stride())) / 2.0
 
     def predict(self, side: str) -> tuple[np.ndarray, float]:
-        """Where and when ``side`` lands next (table xy mm, stream seconds)."""
+        """Where and when ``side`` lands next (table xy mm, stream seconds; the place
+        read-only: it is kept)."""
+        return self._kept(side, lambda: self._predict(side))
+
+    def _predict(self, side: str) -> tuple[np.ndarray, float]:
         period = self.period()
         if side in self._rest:
             return self._rest[side]
@@ -343,11 +351,11 @@ class StepModel:
         when = last.t_down + (period if last.side != side else 2.0 * period)
         if own is not None:
             periods = max(1.0, round((when - own.t_down) / period))
-            return own.xy + stride * periods / 2.0, when
+            return _read_only(own.xy + stride * periods / 2.0), when
         # the foot that never landed: a step ahead of the first plant, on the other side
         sign = -1.0 if side == "right" else 1.0
         beside = left_of(self.heading()) * sign * 2 * LATERAL_FL * self.finger_mm
-        return last.xy + stride / 2.0 + beside, when
+        return _read_only(last.xy + stride / 2.0 + beside), when
 
     # -- feet ---------------------------------------------------------------------------
     def foot(self, side: str, t: float, swing_height_fl: float) -> FootState:
@@ -385,7 +393,15 @@ class StepModel:
         landings it runs at the cadence and waits just short of the next landing."""
         if len(self.plants) < 2:
             return 0.0  # standing until a second footprint gives the walk a direction
-        last = max((p for p in self.plants if p.t_down <= t), key=lambda p: p.t_down, default=self.plants[0])
+        last = self._kept("last landing", lambda: max(self.plants, key=_T_DOWN))
+        if last.t_down > t:  # a landing stamped later than ``t``: the last one before it
+            last = max((p for p in self.plants if p.t_down <= t), key=_T_DOWN, default=self.plants[0])
         base = 0.0 if last.side == "left" else 0.5
         progress = min(max((t - last.t_down) / self.period(), 0.0), 0.98)
         return (base + 0.5 * progress) % 1.0
+
+
+def _read_only(values: np.ndarray) -> np.ndarray:
+    """``values``, which can no longer be changed in place (a kept result is shared)."""
+    values.flags.writeable = False
+    return values
