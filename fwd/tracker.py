@@ -69,7 +69,10 @@ class Tracker:
                 kind = "down"
             else:
                 kind = "move"
-            sample = contact.restamped(touch.id, t)
+            if contact_id == touch.id and contact.t == t:
+                sample = contact  # already under the touch's id at the frame's time: a value, shared
+            else:
+                sample = contact.restamped(touch.id, t)
             touch.samples.append(sample)
             events.append(TouchEvent(kind, sample, device, touch))
         if len(present) != len(live):  # some touch was left out: it is up

@@ -118,3 +118,16 @@ def test_a_driver_that_cannot_release_gets_the_trackers_timeout() -> None:
     pipeline.adopt(Plugin(DeviceURI.parse("plugin:")))
     pipeline.feed(frame(0.0, (0, 1.0)))
     assert [e.kind for e in pipeline.tick(RELEASE_TIMEOUT_S).touch_events] == ["up"]
+
+
+def test_a_contact_already_under_its_touch_id_at_its_frame_time_is_the_sample_itself() -> None:
+    tracker = Tracker()
+    own = Contact(1, 0.0, 1.0, 0.0)
+    (down,) = tracker.feed(Frame(0.0, "d", (own,)))
+    assert down.contact is own and down.touch is not None and down.touch.samples == [own]
+    earlier = Contact(1, 0.05, 2.0, 0.0)  # sampled before its frame: stamped with the frame's time
+    (move,) = tracker.feed(Frame(0.1, "d", (earlier,)))
+    assert move.contact is not earlier and (move.contact.id, move.contact.t, move.contact.x) == (1, 0.1, 2.0)
+    renamed = Contact(5, 0.2, 3.0, 0.0)  # another device id: the tracker's own id, 2, in a copy
+    events = tracker.feed(Frame(0.2, "d", (renamed,)))
+    assert [(e.kind, e.contact.id, e.contact is renamed) for e in events] == [("down", 2, False), ("up", 1, False)]

@@ -49,7 +49,7 @@ def test_removal_comes_from_alive_not_from_missing_set() -> None:
         tuio1_frame(2, {1: (0.15, 0.1)}, alive=[1, 2], source="tracker"),  # no set for 2
         tuio1_frame(3, {}, alive=[1], source="tracker"),
     ])
-    assert [[c.id for c in f.contacts] for f in frames] == [[0, 1], [0, 1], [0]]
+    assert [[c.id for c in f.contacts] for f in frames] == [[1, 2], [1, 2], [1]]
     # session 2 kept its last position while alive without a set
     assert frames[1].contacts[1].x == pytest.approx(80.0)
 
@@ -105,7 +105,7 @@ def test_a_run_of_late_frames_is_a_restart() -> None:
         frames += decoder.feed(0.01 * (i + 1), data)
     assert decoder.counters["late_frames"] == 7
     assert decoder.counters["restarts"] == 1
-    assert frames[-1].contacts[0].id == 1
+    assert frames[-1].contacts[0].id == 2
 
 
 def test_fseq_minus_one_frames_use_receive_time() -> None:
@@ -147,7 +147,7 @@ def test_silent_sender_is_released_after_timeout_but_a_talking_one_is_not() -> N
     assert decoder.tick(2.0) == []
     # the same session coming back after the release is a new touch
     (back,) = decoder.feed(2.1, tuio1_frame(3, {1: (0.1, 0.1)}, source="quiet"))
-    assert back.contacts[0].id == 1
+    assert back.contacts[0].id == 2
 
 
 def test_duplicate_ids_and_out_of_range_coordinates_are_counted_and_repaired() -> None:
@@ -161,7 +161,7 @@ def test_duplicate_ids_and_out_of_range_coordinates_are_counted_and_repaired() -
     )
     decoder = make()
     (frame,) = decoder.feed(0.0, data)
-    assert [(c.id, c.x, c.y) for c in frame.contacts] == [(0, pytest.approx(80.0), pytest.approx(20.0)), (1, 400.0, 0.0)]
+    assert [(c.id, c.x, c.y) for c in frame.contacts] == [(1, pytest.approx(80.0), pytest.approx(20.0)), (2, 400.0, 0.0)]
     assert decoder.counters["duplicate_ids"] == 2
     assert decoder.counters["out_of_range"] == 1
 
@@ -209,7 +209,7 @@ def test_blob_sharing_a_cursor_session_shapes_it_and_dies_with_it() -> None:
     ])
     assert [len(f.contacts) for f in frames] == [1, 1, 0]
     shaped = frames[1].contacts[0]
-    assert shaped.id == 0 and shaped.x == pytest.approx(200.0)  # position stays the cursor's
+    assert shaped.id == 1 and shaped.x == pytest.approx(200.0)  # position stays the cursor's
     assert shaped.major == pytest.approx(20.0)
 
 
@@ -217,8 +217,8 @@ def test_tuio2_bounds_shape_pointer_and_hover_is_not_contact() -> None:
     bnd = message("/tuio2/bnd", 1, 0.5, 0.5, 0.0, 0.05, 0.02, 0.001, 0.0, 0.0, 0.0, 0.0, 0.0)
     (frame,) = make().feed(0.0, tuio2_frame(1, {1: (0.5, 0.5), 2: (0.2, 0.2)}, extra=[bnd]))
     by_id = {c.id: c for c in frame.contacts}
-    assert by_id[0].major == pytest.approx(20.0) and by_id[0].minor == pytest.approx(4.0)
-    assert by_id[1].major == pytest.approx(2 * 0.01 * math.sqrt(W * H))
+    assert by_id[1].major == pytest.approx(20.0) and by_id[1].minor == pytest.approx(4.0)
+    assert by_id[2].major == pytest.approx(2 * 0.01 * math.sqrt(W * H))
     assert frame.device == "tuio2-tracker2"
     # negative pressure = hovering: not touching, so no contact (and no frame at all)
     assert make().feed(0.0, tuio2_frame(1, {1: (0.5, 0.5)}, press=-1.0)) == []
@@ -262,7 +262,7 @@ def test_a_flood_of_contacts_is_capped_and_counted() -> None:
     cursors = {s: (s / 100, 0.5) for s in range(MAX_CONTACTS + 10)}
     decoder = make()
     (frame,) = decoder.feed(0.0, tuio1_frame(1, cursors, source="flood"))
-    assert [c.id for c in frame.contacts] == list(range(MAX_CONTACTS))
+    assert [c.id for c in frame.contacts] == list(range(1, MAX_CONTACTS + 1))
     assert decoder.counters["too_many_contacts"] == 10
 
 
@@ -308,6 +308,17 @@ def test_the_same_alive_list_again_keeps_its_sessions_and_still_refuses_others()
         tuio1_frame(4, {2: (0.3, 0.2)}, alive=[2], source="tracker"),
         tuio1_frame(5, {1: (0.5, 0.5)}, alive=[1, 2], source="tracker"),  # session 1 again: a new contact
     ])
-    assert [[c.id for c in f.contacts] for f in frames] == [[0, 1], [0, 1], [0, 1], [1], [1, 2]]
+    assert [[c.id for c in f.contacts] for f in frames] == [[1, 2], [1, 2], [1, 2], [2], [2, 3]]
     assert [round(c.x) for c in frames[2].contacts] == [80, 80]
     assert round(frames[3].contacts[0].x) == 120
+
+
+def test_a_single_sources_contacts_are_the_trackers_samples_as_they_come() -> None:
+    from fwd.tracker import Tracker
+
+    tracker = Tracker(release_timeout=None)
+    frames = feed_all(make(), [tuio1_frame(i, {1: (0.1 + 0.01 * i, 0.1), 2: (0.5, 0.5)}, source="t") for i in range(1, 4)])
+    for frame in frames:
+        events = tracker.feed(frame)
+        assert [e.contact for e in events] == list(frame.contacts)
+        assert all(e.contact is c for e, c in zip(events, frame.contacts))  # no copy made

@@ -12,6 +12,7 @@ import pytest
 from pythonosc.osc_message_builder import OscMessageBuilder
 
 from fwd.drivers.tuio.osc import TuioDatagramError
+from fwd.drivers.tuio.stream import FIRST_CONTACT_ID
 from fwd.drivers.tuio.transport import LengthPrefixedStream, frame_tcp_packet
 from fwd.model import Frame
 
@@ -93,18 +94,19 @@ def _frm(frame_id: int, tag: int, source: str) -> bytes:
 
 
 def touches(frames: Iterable[Frame]) -> tuple[dict[tuple[str, int], list[tuple[float, float, float]]], list[str]]:
-    """Frames -> {(device, contact id): [(t, x, y)...]} and the down/up event order."""
+    """Frames -> {(device, contact number): [(t, x, y)...]} and the down/up event order; a
+    contact's number is its id counted from its source's first (0 for the first contact)."""
     samples: dict[tuple[str, int], list[tuple[float, float, float]]] = {}
     order: list[str] = []
     live: dict[str, set[int]] = {}
     for frame in frames:
-        now = {c.id for c in frame.contacts}
+        now = {c.id - FIRST_CONTACT_ID for c in frame.contacts}
         before = live.get(frame.device, set())
         order += [f"up{i}" for i in sorted(before - now)]
         order += [f"down{i}" for i in sorted(now - before)]
         live[frame.device] = now
         for c in frame.contacts:
-            samples.setdefault((frame.device, c.id), []).append((c.t, c.x, c.y))
+            samples.setdefault((frame.device, c.id - FIRST_CONTACT_ID), []).append((c.t, c.x, c.y))
     return samples, order
 
 

@@ -11,6 +11,10 @@ from fwd.drivers.tuio.timing import FrameOrder, SenderClock
 from fwd.model import Contact, Frame
 
 NAN = math.nan
+#: a source's first contact id, as the tracker numbers touches: the contacts of a single
+#: source then carry their touch's id already, and the tracker takes them as its samples
+#: without a copy
+FIRST_CONTACT_ID = 1
 
 
 @dataclass(slots=True)
@@ -56,7 +60,7 @@ class SourceStream:
         self._alive: dict[Profile, frozenset[int]] = {"cursor": frozenset(), "blob": frozenset()}
         self._alive_ids: dict[Profile, list[int]] = {}  # the alive lists as last received
         self._sessions: dict[int, Session] = {}
-        self._next_contact_id = 0
+        self._next_contact_id = FIRST_CONTACT_ID
         self._last_frame_empty = True
         self.frames = 0
 
