@@ -49,9 +49,11 @@ class Pipeline:
 
     def feed(self, frame: Frame) -> Step:
         self.frames += 1
-        step = Step(self.tracker.feed(frame))
-        step.segment_events = self._segmenter(frame.device).tick(frame.t)
-        self._segment(step)
+        segmenter = self._segmenter(frame.device)
+        step = Step(self.tracker.feed(frame), segmenter.tick(frame.t))
+        said = segmenter.feed_all(step.touch_events)  # a frame's events are its device's
+        if said:
+            step.segment_events += said
         return step
 
     def tick(self, t: float) -> Step:
@@ -95,23 +97,17 @@ class Pipeline:
                 segmenter.options = self.options
 
     def _segment(self, step: Step) -> None:
+        """A tick's or flush's touch events (of any devices) to their devices' segmenters."""
         said = step.segment_events
-        device, segmenter = None, None
         for event in step.touch_events:
-            if event.device != device:  # a frame's events are one device's: looked up once
-                device = event.device
-                segmenter = self._segmenter(device)
-            assert segmenter is not None
-            out = segmenter.feed(event)
-            if out:
-                said += out
+            said += self._segmenter(event.device).feed(event)
 
     def _segmenter(self, device: str) -> Segmenter:
-        if device not in self.segmenters:
-            segmenter = Segmenter(self.options, device)
+        segmenter = self.segmenters.get(device)
+        if segmenter is None:
+            segmenter = self.segmenters[device] = Segmenter(self.options, device)
             segmenter.share_index(self)
-            self.segmenters[device] = segmenter
-        return self.segmenters[device]
+        return segmenter
 
     @property
     def idle(self) -> bool:

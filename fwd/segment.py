@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -96,6 +96,9 @@ class _Performer:
     anchor: tuple[float, float] = (0.0, 0.0)
     last_activity: float = 0.0
     provisional_merges: set[tuple[int, int]] = field(default_factory=set)
+    #: when its provisional merges were last looked for: asked again at that time with the
+    #: same touches down and pending (every move of a frame), the answer is the same
+    merges_checked: float = -math.inf
 
 
 class Segmenter:
@@ -127,6 +130,20 @@ class Segmenter:
         if not out:
             return said
         out += said
+        return out
+
+    def feed_all(self, events: Iterable[TouchEvent]) -> list[SegmentEvent]:
+        """:meth:`feed` of each event in turn, their output joined: a frame's events at once.
+        Most are moves that decide nothing, at a time already checked for idle performers:
+        those go to their handler straight."""
+        out: list[SegmentEvent] = []
+        for event in events:
+            if event.kind == "move" and event.contact.t <= self._idle_checked:
+                said = self._on_move(event)
+            else:
+                said = self.feed(event)
+            if said:
+                out += said
         return out
 
     def tick(self, t: float) -> list[SegmentEvent]:
@@ -178,6 +195,7 @@ class Segmenter:
         self._touch_owner[touch.id] = performer
         performer.live[touch.id] = touch
         performer.pending.append(touch)
+        performer.merges_checked = -math.inf  # a new pair to look at
         performer.performance.touches.append(touch)
         performer.anchor = (first.x, first.y)
         performer.last_activity = first.t
@@ -190,10 +208,11 @@ class Segmenter:
         performer = self._touch_owner.get(contact.id)
         if performer is None:
             return []
-        performer.last_activity = contact.t
-        if len(performer.pending) < 2:
-            return []  # no pair of touches to merge
-        return self._provisional_merges(performer, contact.t)
+        t = performer.last_activity = contact.t
+        if len(performer.pending) < 2 or performer.merges_checked == t:
+            return []  # no pair of touches to merge, or none that was not merged at t already
+        performer.merges_checked = t
+        return self._provisional_merges(performer, t)
 
     def _on_up(self, event: TouchEvent) -> list[SegmentEvent]:
         tid = event.contact.id
@@ -205,6 +224,7 @@ class Segmenter:
         if performer is None:
             return []  # an excluded touch ended
         touch = performer.live.pop(tid)
+        performer.merges_checked = -math.inf  # a lifted touch merges no more provisionally
         performer.last_activity = event.contact.t
         performer.performance.t_end = max(performer.performance.t_end, touch.t_up)
         late_reason = self._exclusion_at_up(touch)

@@ -215,3 +215,30 @@ def test_a_performer_left_idle_ends_at_the_first_event_past_its_gap_even_at_a_ti
     assert finished == []
     feed("move", far, 1.0)
     assert finished == [("end", 1, 1.0)]
+
+
+def _said(events: list) -> list[tuple]:
+    return [(e.kind, e.performance.index, e.final, e.reason,
+             None if e.footprint is None else (e.footprint.x, e.footprint.t_down, e.footprint.t_up, e.footprint.touches))
+            for e in events]
+
+
+def test_a_frames_events_at_once_say_what_they_say_one_by_one() -> None:
+    # jumps and a sneak: both fingers down together, landings, lifts and provisional merges
+    # among the moves of one frame
+    tracker = Tracker()
+    one_by_one, at_once = Segmenter(), Segmenter()
+    said_one, said_all = [], []
+    for uri in ("sim:?type=jump_up&path=straight&count=1&seed=3", "sim:?type=sneak&path=turn90&count=2&seed=5"):
+        with open_driver(uri) as driver:
+            while (frame := driver.read(None)) is not None:
+                events = tracker.feed(frame)
+                said_one += one_by_one.tick(frame.t)
+                said_all += at_once.tick(frame.t)
+                for event in events:
+                    said_one += one_by_one.feed(event)
+                said_all += at_once.feed_all(events)
+    said_one += one_by_one.flush()
+    said_all += at_once.flush()
+    assert _said(said_all) == _said(said_one)
+    assert {"merge", "footprint_final", "end"} <= {e.kind for e in said_all}
