@@ -43,6 +43,7 @@ from collections.abc import Callable
 from typing import Any
 
 import zmq
+import zmq.backend
 
 from fwd import connections, wire, zap
 from fwd.errors import PublishError
@@ -70,6 +71,9 @@ SNAPSHOT_TOPIC = wire.SNAPSHOT_TOPIC
 # pyzmq's flags as plain ints: an operation on its enum members costs a microsecond each time
 _EVENTS, _POLLIN, _FD = int(zmq.EVENTS), int(zmq.POLLIN), int(zmq.FD)
 _NOBLOCK, _MORE_NOBLOCK = int(zmq.NOBLOCK), int(zmq.SNDMORE | zmq.NOBLOCK)
+#: the compiled send under pyzmq's Socket.send, whose Python layer serves routing ids and
+#: groups (SERVER and RADIO sockets): bytes on an XPUB need none of it
+_SEND_BYTES = zmq.backend.Socket.send
 #: (kind, device) topics kept encoded; past this many they are encoded per message
 MAX_TOPICS = 4096
 #: last values kept for late subscribers (a daemon has a few devices, three cached kinds each)
@@ -304,8 +308,8 @@ class Publisher:
 
     def _send(self, kind: str, topic: bytes, payload: bytes) -> bool:
         try:  # the two frames by hand: send_multipart's generality costs a third more per message
-            self._socket.send(topic, _MORE_NOBLOCK)
-            self._socket.send(payload)  # never blocks: the high-water mark was checked at the first part
+            _SEND_BYTES(self._socket, topic, _MORE_NOBLOCK)
+            _SEND_BYTES(self._socket, payload)  # never blocks: the high-water mark was checked at the first part
         except zmq.Again:
             self.dropped[kind] += 1
             return False

@@ -107,7 +107,13 @@ def encode(body: dict[str, Any]) -> bytes:
     ``json`` (bench/encoding.py, one run: a 10-contact ``contact`` body 2.7 against 72.6 µs,
     a ``pose`` 3.1 against 101.5 µs, an ``animation`` clip 0.9 against 13.9 ms; msgspec
     4.5 / 4.5 / 2,100 µs). It writes NaN as null, where ``json`` would refuse the body; what
-    it does not take (numpy floats, integers past 64 bits) goes through ``json``."""
+    it does not take (numpy floats, integers past 64 bits) goes through ``json``. Keys are
+    text in nearly every body, and orjson's option for other keys slows every body it is
+    given: it is asked for only when a body needs it."""
+    try:
+        return orjson.dumps(body)
+    except TypeError:  # a key that is not text, or a value orjson does not take
+        pass
     try:
         return orjson.dumps(body, option=orjson.OPT_NON_STR_KEYS)
     except TypeError:
