@@ -8,10 +8,14 @@ come again, at the same places in a datagram of the same length. A datagram that
 is read with one ``struct`` call into the update the full reader would make of it; any
 other (a finger landed or lifted, a value the full reader would repair) goes to the full
 reader, which may learn its layout in turn.
+
+A layout's update holds the layout's own samples, written over at each read: the decoder
+applies an update before it reads the next datagram, and the stream copies what it needs.
 """
 
 from __future__ import annotations
 
+import re
 import struct
 from collections.abc import Sequence
 
@@ -46,27 +50,30 @@ class FrameLayout:
         self.length = length
         #: (offset, bytes) that must be the same in every datagram of this layout
         self.fixed = tuple(fixed)
+        #: the same as one pattern of the whole datagram: one match instead of a call per part
+        self._pattern = _pattern(length, self.fixed)
         #: from the end of the bundle header: fixed bytes skipped, sets' values and the frame id read
         self.values = struct.Struct(">" + values)
         self.cursors = cursors
         self._source = learned.source
         self._alive = learned.alive
         self._alive_duplicates = learned.duplicate_ids  # the sets repeat no session (see learn)
+        self._samples = [Sample(0.0, 0.0) for _ in range(cursors)]
 
     def read(self, data: bytes) -> FrameUpdate | None:
         """The update of ``data`` if it has this layout and nothing the full reader would repair."""
-        if len(data) != self.length:
+        if self._pattern.fullmatch(data) is None:  # another length, or other fixed bytes
             return None
-        for offset, chunk in self.fixed:
-            if not data.startswith(chunk, offset):
-                return None
         values = self.values.unpack_from(data, BUNDLE_HEADER)
         cursors: dict[int, Sample] = {}
-        for k in range(0, 3 * self.cursors, 3):
+        k = 0
+        for sample in self._samples:
             x, y = values[k + 1], values[k + 2]
             if not (0.0 <= x <= 1.0 and 0.0 <= y <= 1.0):
                 return None  # the full reader counts and clamps it
-            cursors[values[k]] = Sample(x, y)
+            sample.x, sample.y = x, y
+            cursors[values[k]] = sample
+            k += 3
         if len(cursors) != self.cursors:
             return None  # a session set twice: the full reader counts it
         return FrameUpdate("tuio", self._source, values[-1], None, dict(self._alive), {"cursor": cursors, "blob": {}},
@@ -101,6 +108,16 @@ def learn(data: bytes, datagram: OscDatagram, updates: Sequence[FrameUpdate], is
         fixed.append((start - 4, data[start - 4 : end]))
         values += f"{end - start + 4}x{read}"
     return FrameLayout(len(data), fixed, values, update, sets)
+
+
+def _pattern(length: int, fixed: Sequence[tuple[int, bytes]]) -> re.Pattern[bytes]:
+    """A pattern of ``length`` bytes with ``fixed`` ((offset, bytes), in order) at their places."""
+    parts, end = [], 0
+    for offset, chunk in fixed:
+        parts += [b".{%d}" % (offset - end), re.escape(chunk)]
+        end = offset + len(chunk)
+    parts.append(b".{%d}" % (length - end))
+    return re.compile(b"".join(parts), re.DOTALL)
 
 
 def _elements(data: bytes) -> list[tuple[int, int]] | None:
