@@ -196,6 +196,10 @@ def _skeleton_problems(body: dict[str, Any]) -> list[str]:
 def contact_json(event: TouchEvent) -> dict[str, Any]:
     c: Contact = event.contact
     major, minor, angle, pressure = c.major, c.minor, c.angle, c.pressure
+    if major != major and minor != minor and angle != angle and pressure != pressure:
+        # all four NaN (only NaN differs from itself): a bare point, as most trackers send
+        return {"event": event.kind, "id": c.id, "x": c.x, "y": c.y, "major": None, "minor": None,
+                "angle": None, "pressure": None, "confidence": c.confidence}
     # json_value's own test for a float, written out (a float is finite exactly when it minus
     # itself is 0, and NaN, a shape a tracker does not report, becomes null): four calls
     # per contact of every frame saved

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 
@@ -41,3 +42,10 @@ def test_nan_becomes_null_and_what_orjson_refuses_goes_through_json() -> None:
     assert json.loads(wire.encode({"x": math.nan, "y": math.inf})) == {"x": None, "y": None}
     body = {"mean": np.float64(1.5), "big": 2**70}  # a float subclass, an integer past 64 bits
     assert json.loads(wire.encode(body)) == {"mean": 1.5, "big": 2**70}
+
+
+def test_a_contact_with_some_of_its_shape_unknown_has_null_there_alone() -> None:
+    values = [1.25, math.nan, math.inf, 3, np.float64(math.nan)]
+    for shape in itertools.product(values, repeat=4):
+        body = wire.contact_json(TouchEvent("move", Contact(1, 0.0, 1.0, 2.0, *shape), "d"))
+        assert [body[key] for key in ("major", "minor", "angle", "pressure")] == [json_value(v) for v in shape], shape
