@@ -22,6 +22,9 @@ def _answers(model: StepModel, t: float) -> dict[str, object]:
     for side in SIDES:
         place, when = model.predict(side)
         out[f"predict {side}"] = (np.asarray(place).tolist(), when)
+        for at in (t, t + 0.3):  # now, and later: a foot planted now may be in the air then
+            foot = model.foot(side, at, 0.2)
+            out[f"foot {side} {at}"] = (foot.position.tolist(), foot.planted, foot.plant and foot.plant.touch)
     return out
 
 

@@ -68,6 +68,12 @@ def test_solve_leg_is_the_vectorised_construction(reach: float) -> None:
         assert np.abs(np.subtract(reached, target)).max() < 1e-12
 
 
+def test_the_product_with_a_conjugate_is_qmul_of_qconj_to_the_last_bit() -> None:
+    rng = np.random.default_rng(13)
+    for a, b in zip(_tuples(_unit(rng, 100)), _tuples(_unit(rng, 100))):
+        assert pose1.qmul_conj(a, b) == pose1.qmul(pose1.qconj(a), b)
+
+
 def test_limit_turns_decides_as_limit_turn_for_every_joint() -> None:
     rng = np.random.default_rng(3)
     previous = _unit(rng, 200)
@@ -109,9 +115,10 @@ def test_a_rotation_offset_applies_its_slerp_before_the_rotations() -> None:
     rotations = _unit(rng, 5)
     for t in (1.0, 1.1, 1.25):
         assert np.abs(offset.apply(t, rotations) - quat.multiply(offset.at(t), rotations)).max() < 1e-12
+    assert offset.moves(1.25) and not offset.moves(1.3)
     assert offset.apply(1.3, rotations) is rotations  # faded out
     offset.fold(2.0, rotations, rotations.copy(), 0.3)  # a revision that changed nothing
-    assert offset.active(2.1) and offset.apply(2.1, after) is after
+    assert offset.active(2.1) and offset.apply(2.1, after) is after and not offset.moves(2.1)
 
 
 @pytest.mark.parametrize("x", [-1.0, 0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0])

@@ -76,6 +76,10 @@ class RotationOffset:
         """Still fading at ``t``."""
         return fade(t, self._start, self._duration) > 0.0
 
+    def moves(self, t: float) -> bool:
+        """Whether :meth:`apply` at ``t`` changes anything (fading, and turning a joint)."""
+        return self._turns and fade(t, self._start, self._duration) > 0.0
+
     def apply(self, t: float, rotations: np.ndarray) -> np.ndarray:
         w = fade(t, self._start, self._duration)
         if w == 0.0 or not self._turns:

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from itertools import chain
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any
@@ -110,6 +109,7 @@ class GaitSampler:
     swing_height_fl: float  # how high a foot rises in swing, leg (= finger) lengths
     flight: tuple[int, int]  # jumps: take-off and landing frames
     stance_rotations: np.ndarray  # (2, 4) each ankle's global rotation when its foot strikes
+    stance_floats: tuple[pose1.Quat, pose1.Quat]  # ... in plain floats (every swinging foot's pose reads them)
     max_joint_speed: float  # radians per second: the clip's fastest joint turn
     sampled: np.ndarray  # (F, J + 2, 4) the clip's local rotations, then ankle_rotations, per frame
     slerp: tuple[quat.SlerpTable, ...]  # sampled's slerp from each frame to the next (the last: to itself)
@@ -156,7 +156,7 @@ def _sampler(locomotion_type: str) -> GaitSampler:
     slerps = quat.SlerpTable.of(sampled, np.concatenate([sampled[1:], sampled[-1:]]))
     root_track = tuple(tuple(p) for p in clip.positions[:, 0].tolist())
     return GaitSampler(locomotion_type, clip, ankles, cycle, geometry.leg, floor,
-                       float((heights.max() - floor) / geometry.leg), flight, stance, fastest,
+                       float((heights.max() - floor) / geometry.leg), flight, stance, _quats(stance), fastest,
                        sampled, tuple(slerps[i] for i in range(len(sampled))), root_track)
 
 
@@ -182,7 +182,7 @@ class _Raw:
     feet: dict[str, np.ndarray]
     planted: dict[str, bool]
     body: np.ndarray  # (J, 4) local rotations
-    foot_rotations: np.ndarray  # (2, 4) left and right ankle, relative to the character's facing
+    foot_rotations: list[pose1.Quat]  # left and right ankle, relative to the character's facing
     grounded: tuple[float, float]  # how much of each foot's rotation keeps its heading on the table (1: planted)
 
 
@@ -274,6 +274,10 @@ class LiveCharacter:
         self._turning = [j for j, end in enumerate(skeleton.end_sites) if not end]
         offsets = skeleton.offsets * self.scale
         self._offsets = [tuple(o) for o in offsets.tolist()]
+        # the joints a solve sets: the root's facing, and each leg's
+        self._solved_joints = [0, *(j for leg in self._legs.values() for j in (leg.hip, leg.knee, leg.ankle))]
+        # a planted foot this near its target is on its footprint, while its target moves no further than the other
+        self._on_footprint_m = tuple(fl * self.finger_mm / 1000.0 for fl in (ON_FOOTPRINT_FL, ON_FOOTPRINT_MOVE_FL))
         self._reach = {side: MAX_REACH * float(np.linalg.norm(offsets[leg.knee]) + np.linalg.norm(offsets[leg.ankle]))
                        for side, leg in self._legs.items()}
 
@@ -361,13 +365,17 @@ class LiveCharacter:
             return self._still_pose(t)
         raw = self._raw(t)
         root = self._root_offset.added(t, raw.root)
-        yaw = raw.yaw + float(self._yaw_offset.at(t)[0])
-        feet = {side: self._foot_drops[side].added(t, self._foot_offsets[side].added(t, raw.feet[side])) for side in SIDES}
+        yaw = raw.yaw + float(self._yaw_offset.at(t)[0]) if self._yaw_offset.active(t) else raw.yaw
+        feet = {}
         for side in SIDES:
-            if feet[side][2] < 0.0:  # anew: with nothing fading it is the raw foot's own array
-                feet[side] = np.array([feet[side][0], feet[side][1], 0.0])
+            foot = self._foot_drops[side].added(t, self._foot_offsets[side].added(t, raw.feet[side]))
+            if foot[2] < 0.0:  # anew: with nothing fading it is the raw foot's own array
+                foot = np.array([foot[0], foot[1], 0.0])
+            feet[side] = foot
         body = self._body_offset.apply(t, raw.body)
-        foot_rotations = self._foot_rotation_offset.apply(t, raw.foot_rotations)
+        foot_rotations = raw.foot_rotations
+        if self._foot_rotation_offset.moves(t):
+            foot_rotations = list(map(tuple, self._foot_rotation_offset.apply(t, np.array(foot_rotations)).tolist()))
         turn = yaw - raw.yaw
         if turn != 0.0:
             # a foot on the table keeps its heading while the facing's correction fades, and
@@ -376,7 +384,7 @@ class LiveCharacter:
             for i, grounded in enumerate(raw.grounded):
                 if grounded:
                     back = pose1.axis_angle(UP, -turn * grounded)
-                    foot_rotations[i] = pose1.qmul(back, foot_rotations[i].tolist())
+                    foot_rotations[i] = pose1.qmul(back, foot_rotations[i])
         joints, root, feet = self._solve(t, root, yaw, feet, body, foot_rotations, raw.planted)
         self._advance_phase(t)
         self._last_t = t
@@ -388,12 +396,12 @@ class LiveCharacter:
     def _stillness(self, t: float) -> tuple[float, float] | None:
         """(gait frame, root arc) at ``t`` when nothing but these can move the pose: both
         feet down (or standing beside the first), no correction or type change fading."""
+        if not self.steps.all_down(t):
+            return None  # a foot in the air (or turning after lift-off): most poses of a walk
         offsets = (self._root_offset, self._yaw_offset, *self._foot_offsets.values(), *self._foot_drops.values(),
                    self._body_offset, self._foot_rotation_offset)
         if any(offset.active(t) for offset in offsets):
             return None
-        if not self.steps.all_down(t):
-            return None  # a foot in the air (or turning after lift-off)
         return self._frame_at(t, self._sampler()), self._root_arc(t)
 
     def _keeps_still_pose(self, t: float, frame: float, arc: float) -> bool:
@@ -434,7 +442,7 @@ class LiveCharacter:
         jump = (before.yaw - after.yaw + math.pi) % (2 * math.pi) - math.pi
         self._yaw_offset.fold(at, np.array([jump]), self._turn_duration(float(self._yaw_offset.at(at)[0]) + jump))
         self._body_offset.fold(at, before.body, after.body, BODY_BLEND_S)
-        self._foot_rotation_offset.fold(at, before.foot_rotations, after.foot_rotations, FOOT_TURN_S)
+        self._foot_rotation_offset.fold(at, np.array(before.foot_rotations), np.array(after.foot_rotations), FOOT_TURN_S)
         for i, side in enumerate(SIDES):
             if after.planted[side]:
                 self._plant_foot(i, side, at, before.feet[side] - after.feet[side])
@@ -516,7 +524,7 @@ class LiveCharacter:
             rotation, on_table = self._foot_rotation(sampler, i, state, t, yaw, clip_feet[i])
             foot_rotations.append(rotation)
             grounded.append(on_table)
-        return _Raw(root, yaw, feet, planted, body, np.array(foot_rotations), (grounded[0], grounded[1]))
+        return _Raw(root, yaw, feet, planted, body, foot_rotations, (grounded[0], grounded[1]))
 
     @staticmethod
     def _facing(heading: tuple[float, float]) -> float:
@@ -537,9 +545,10 @@ class LiveCharacter:
         if state.planted or plant.t_up is None:
             return flat, 1.0
         flat = self._swing_flat(sampler, index, plant, t, flat)
-        w = min(max((t - plant.t_up) / FOOT_TURN_S, 0.0), 1.0, state.position[2] / (FOOT_TURN_HEIGHT_FL * self.finger_mm))
-        w = self._toe_clear(index, flat, clip_rotation, w * w * (3.0 - 2.0 * w), float(state.position[2]))
-        return pose1.slerp(flat, clip_rotation, w), 1.0 - w
+        height = float(state.position[2])
+        w = min(max((t - plant.t_up) / FOOT_TURN_S, 0.0), 1.0, height / (FOOT_TURN_HEIGHT_FL * self.finger_mm))
+        w, rotation = self._toe_clear(index, flat, clip_rotation, w * w * (3.0 - 2.0 * w), height)
+        return rotation, 1.0 - w
 
     def _swing_flat(self, sampler: GaitSampler, index: int, plant: Plant, t: float, lifted: pose1.Quat) -> pose1.Quat:
         """The flat rotation a swinging foot rises from and comes down to: its footprint's
@@ -550,30 +559,33 @@ class LiveCharacter:
         u = min(max((t - plant.t_up) / max(t_land - plant.t_up, MIN_SWING_S), 0.0), 1.0)
         if u <= 0.0:
             return lifted
-        return pose1.slerp(lifted, sampler.stance_rotations[index].tolist(), u * u * (3.0 - 2.0 * u))
+        return pose1.slerp(lifted, sampler.stance_floats[index], u * u * (3.0 - 2.0 * u))
 
-    def _toe_clear(self, index: int, flat: pose1.Quat, clip_rotation: pose1.Quat, w: float, height_mm: float) -> float:
+    def _toe_clear(self, index: int, flat: pose1.Quat, clip_rotation: pose1.Quat, w: float,
+                   height_mm: float) -> tuple[float, pose1.Quat]:
         """The largest part (up to ``w``) of a lifting foot's turn from flat to the clip's
-        rotation that keeps its toe off the table: the foot rises flat until its ankle is
-        ``TOE_CLEAR_FL`` high, and its toe comes no lower than that as it turns (turning or
-        pitching down about an ankle still low, the toe would swing along the table)."""
+        rotation that keeps its toe off the table, and the rotation that far: the foot rises
+        flat until its ankle is ``TOE_CLEAR_FL`` high, and its toe comes no lower than that
+        as it turns (turning or pitching down about an ankle still low, the toe would swing
+        along the table)."""
         clear_mm = TOE_CLEAR_FL * self.finger_mm
         if height_mm < clear_mm:
-            return 0.0
+            return 0.0, pose1.slerp(flat, clip_rotation, 0.0)
         toe = self._offsets[self._legs[SIDES[index]].toe]
         flat_y = pose1.qrot(flat, toe)[1]
         floor = (clear_mm - height_mm) / 1000.0
 
-        def clear(part: float) -> bool:
-            return pose1.qrot(pose1.slerp(flat, clip_rotation, part), toe)[1] - flat_y >= floor
+        def clear(rotation: pose1.Quat) -> bool:
+            return pose1.qrot(rotation, toe)[1] - flat_y >= floor
 
-        if w <= 0.0 or clear(w):
-            return w
+        turned = pose1.slerp(flat, clip_rotation, w)
+        if w <= 0.0 or clear(turned):
+            return w, turned
         low, high = 0.0, w
         for _ in range(TOE_CLEAR_STEPS):
             mid = 0.5 * (low + high)
-            low, high = (mid, high) if clear(mid) else (low, mid)
-        return low
+            low, high = (mid, high) if clear(pose1.slerp(flat, clip_rotation, mid)) else (low, mid)
+        return low, pose1.slerp(flat, clip_rotation, low)
 
     def _flat_foot(self, sampler: GaitSampler, index: int, turn: float) -> pose1.Quat:
         """The clip's stance rotation of foot ``index`` turned by ``turn`` about the vertical
@@ -581,7 +593,7 @@ class LiveCharacter:
         key = (sampler.locomotion_type, index, turn)
         kept = self._flat_feet.get(index)
         if kept is None or kept[0] != key:
-            stance = sampler.stance_rotations[index].tolist()
+            stance = sampler.stance_floats[index]
             kept = self._flat_feet[index] = (key, pose1.qmul(pose1.axis_angle(UP, turn), stance))
         return kept[1]
 
@@ -701,62 +713,79 @@ class LiveCharacter:
         """Point and unit heading of the root path at arc length ``s`` (continued straight
         beyond its ends)."""
         span = HEADING_SPAN_FL * self.finger_mm
-        (ax, ay), (bx, by) = self._point(s + span), self._point(s - span)
+        point, (ax, ay), (bx, by) = self._points((s, s + span, s - span))
         dx, dy = ax - bx, ay - by
         norm = math.sqrt(dx * dx + dy * dy)
         heading = (dx / norm, dy / norm) if norm > 1e-6 else _pair(self.steps.heading())
-        return self._point(s), heading
+        return point, heading
 
-    def _point(self, s: float) -> tuple[float, float]:
+    def _points(self, arcs: tuple[float, ...]) -> list[tuple[float, float]]:
+        """The root path's points at arc lengths ``arcs`` (together: a pose asks for three)."""
         path = self._path
         if len(path.points) == 0:
             origin = self.steps.plants[0].xy if self.steps.plants else np.zeros(2)
-            return _pair(origin + self.steps.heading() * s)
+            return [_pair(origin + self.steps.heading() * s) for s in arcs]
         if len(path.points) == 1 or path.cumulative[-1] < 1e-6:
-            return _pair(path.points[0] + self.steps.heading() * s)
+            return [_pair(path.points[0] + self.steps.heading() * s) for s in arcs]
         floats = path.floats()
-        cum = floats.cumulative
-        if s <= 0.0:
-            dx, dy = floats.start
-            return floats.xs[0] + dx * s, floats.ys[0] + dy * s
-        if s >= cum[-1]:
-            dx, dy = floats.end if path.beyond is None else _pair(path.beyond)
-            return floats.xs[-1] + dx * (s - cum[-1]), floats.ys[-1] + dy * (s - cum[-1])
-        return pose1.interp(s, cum, floats.xs), pose1.interp(s, cum, floats.ys)
+        cum, xs, ys = floats.cumulative, floats.xs, floats.ys
+        (sx, sy), (ex, ey) = floats.start, floats.end if path.beyond is None else _pair(path.beyond)
+        out = []
+        for s in arcs:
+            if s <= 0.0:
+                out.append((xs[0] + sx * s, ys[0] + sy * s))
+            elif s >= cum[-1]:
+                out.append((xs[-1] + ex * (s - cum[-1]), ys[-1] + ey * (s - cum[-1])))
+            else:
+                out.append((pose1.interp(s, cum, xs), pose1.interp(s, cum, ys)))
+        return out
 
     def _solve(self, t: float, root: np.ndarray, yaw: float, feet: dict[str, np.ndarray], body: np.ndarray,
-               foot_rotations: np.ndarray, planted: dict[str, bool]) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+               foot_rotations: list[pose1.Quat], planted: dict[str, bool]) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         """Joint rotations for the root and feet: FK, a smooth root drop where a foot is out
         of reach, two-bone IK per leg; returns (joints, root, feet) as reached."""
         sampler = self._sampler()
         sk = self.skeleton
-        count = sk.joint_count
+        body = body[:sk.joint_count]
         facing = (math.cos(0.5 * yaw), 0.0, math.sin(0.5 * yaw), 0.0)
-        rotations: list[pose1.Quat] = list(map(tuple, body[:count].tolist()))
+        rotations: list[pose1.Quat] = list(map(tuple, body.tolist()))
         rotations[0] = pose1.qmul(facing, rotations[0])
         offsets = self._offsets
         root_world = tuple(_to_world(root))
         global_rot, global_pos = pose1.forward(sk.parents, offsets, rotations, root_world, self._leg_joints)
-        ankle_h = sampler.ankle_height * self.scale
+        ankle_h = sampler.ankle_height * (self.finger_mm / 1000.0 / sampler.leg)  # the scale, of this sampler
         targets = {side: self._catch_up(side, _to_world(feet[side], ankle_h), planted[side]) for side in SIDES}
+        speed_limit = self._joint_speed_limit()
         drop = self._reach_drop(t, global_pos, targets)
-        px, pz = self._reach_pull(t, global_pos, targets, planted, drop)
+        px, pz = self._reach_pull(t, global_pos, targets, planted, drop, speed_limit)
         if drop > 0.0 or px or pz:
             root_world = (root_world[0] + px, root_world[1] - drop, root_world[2] + pz)
-            global_pos = [p if p is None else (p[0] + px, p[1] - drop, p[2] + pz) for p in global_pos]
+            for j in self._leg_joints:
+                p = global_pos[j]
+                global_pos[j] = (p[0] + px, p[1] - drop, p[2] + pz)
         ankles = {}
         for i, side in enumerate(SIDES):
             leg = self._legs[side]
-            foot = pose1.qmul(facing, tuple(foot_rotations[i].tolist()))
+            foot = pose1.qmul(facing, foot_rotations[i])
             ankles[side] = pose1.solve_leg(rotations, sk.parents, leg.hip, leg.knee, leg.ankle, global_rot, global_pos,
                                            targets[side], foot)
-        if any(j in self._leg_joints for j in self._limit_speed(t, rotations)):
+        held = self._limit_speed(t, rotations, speed_limit)
+        if any(j in self._leg_joints for j in held):
             # a leg (or the root) held back: the ankles are where its rotations take them
             _, reached = pose1.forward(sk.parents, offsets, rotations, root_world, self._leg_joints)
             ankles = {side: reached[self._legs[side].ankle] for side in SIDES}
         root_world, ankles = self._stand(t, root_world, ankles, targets, planted, ankle_h)
         out_feet = {side: _to_table((a[0], a[1] - ankle_h, a[2])) for side, a in ankles.items()}
-        return _quaternions(rotations), _to_table(root_world), out_feet
+        return self._joints_array(body, rotations, held), _to_table(root_world), out_feet
+
+    def _joints_array(self, body: np.ndarray, rotations: list[pose1.Quat], held: list[int]) -> np.ndarray:
+        """``rotations`` as a (J, 4) array: ``body``'s, with the joints the solve changed
+        (the root's facing, the legs, the joints held back) written over, row by row (a copy
+        and a few rows cost less than an array of every row, or one of those rows)."""
+        joints = body.copy()
+        for j in self._solved_joints + held:
+            joints[j] = rotations[j]
+        return joints
 
     def _stand(self, t: float, root: tuple[float, float, float], ankles: dict[str, tuple[float, float, float]],
                targets: dict[str, tuple[float, float, float]], planted: dict[str, bool],
@@ -768,34 +797,35 @@ class LiveCharacter:
         as far as the body did lifts the body instead of going through the table (a foot
         that is down before one in the air: lifting the body for a swing leg that lags
         would take the stance foot off the table)."""
-        near, moved = (fl * self.finger_mm / 1000.0 for fl in (ON_FOOTPRINT_FL, ON_FOOTPRINT_MOVE_FL))
+        near, moved = self._on_footprint_m
         was_on = self._on_footprint
         anchored = [side for side in SIDES if planted[side] and side in was_on and math.dist(was_on[side], targets[side]) < moved]
         # in floats: a handful of numbers, where numpy's cost per call outweighs the arithmetic
         if anchored:
-            shift = [sum(targets[side][i] - ankles[side][i] for side in anchored) / len(anchored) for i in range(3)]
+            shift = _mean_shift(targets, ankles, anchored)
         else:  # the foot it stood on lifted (or was planted anew): the body comes back, not at once
             dt = t - self._last_t if math.isfinite(self._last_t) else 0.0
-            shift = [v * math.exp(-dt / STAND_RELEASE_S) for v in self._held_back]
-        dx, dy, dz = (0.0 if abs(v) < STAND_ROUNDING_M else v for v in shift)  # legs that reached their targets: rounding
+            k = math.exp(-dt / STAND_RELEASE_S)
+            shift = [v * k for v in self._held_back]
+        dx, dy, dz = [0.0 if abs(v) < STAND_ROUNDING_M else v for v in shift]  # legs that reached their targets: rounding
         self._held_back = (dx, dy, dz)
-        bearing = [side for side in SIDES if planted[side]] or list(SIDES)
-        dy += max(0.0, -min(ankles[side][1] + dy - ankle_h for side in bearing))
+        bearing = [side for side in SIDES if planted[side]] or SIDES
+        dy += max(0.0, -min([ankles[side][1] + dy - ankle_h for side in bearing]))
         ankles = {side: (a[0] + dx, a[1] + dy, a[2] + dz) for side, a in ankles.items()}
         self._on_footprint = {side: targets[side] for side in SIDES
                               if planted[side] and math.dist(ankles[side], targets[side]) < near}
         self._ankles = ankles
         return (root[0] + dx, root[1] + dy, root[2] + dz), ankles
 
-    def _limit_speed(self, t: float, rotations: list[pose1.Quat]) -> list[int]:
-        """Hold every joint (in place) within ``JOINT_SPEED_MARGIN`` times the clip's
-        fastest turn of where it was at the last pose; returns the joints it held."""
+    def _limit_speed(self, t: float, rotations: list[pose1.Quat], speed_limit: float) -> list[int]:
+        """Hold every joint (in place) within ``speed_limit`` (:meth:`_joint_speed_limit`)
+        of where it was at the last pose; returns the joints it held."""
         previous = self._last_joints
         self._last_joints = rotations
         self._held = False  # whether a joint is still catching up (then the pose cannot stand still)
         if previous is None or not math.isfinite(self._last_t):
             return []
-        held = pose1.limit_turns(previous, rotations, self._joint_speed_limit() * (t - self._last_t), self._turning)
+        held = pose1.limit_turns(previous, rotations, speed_limit * (t - self._last_t), self._turning)
         self._held = bool(held)
         return held
 
@@ -841,11 +871,11 @@ class LiveCharacter:
 
     def _reach_pull(self, t: float, global_pos: list[tuple[float, float, float]],
                     targets: dict[str, tuple[float, float, float]], planted: dict[str, bool],
-                    drop: float) -> tuple[float, float]:
+                    drop: float, speed_limit: float) -> tuple[float, float]:
         """How far (world x, z) the root must move toward a planted foot still out of reach
         once dropped (a finger that landed further than the body had come): the body is
         drawn after the foot, never the foot off its footprint; the pull follows the need
-        as fast as a leg at the joint speed limit moves and lets go as fast."""
+        as fast as a leg at the joint speed limit (``speed_limit``) moves and lets go as fast."""
         need_x = need_z = 0.0
         for side in SIDES:
             if not planted[side]:
@@ -862,7 +892,7 @@ class LiveCharacter:
                 excess = (horizontal - allowed) / horizontal
                 need_x, need_z = need_x + dx * excess, need_z + dz * excess
         dt = t - self._last_t if math.isfinite(self._last_t) else 0.0
-        speed = self._joint_speed_limit() * self.finger_mm / 1000.0
+        speed = speed_limit * self.finger_mm / 1000.0
         px, pz = self._pull
         ex, ez = need_x - px, need_z - pz
         gap = math.hypot(ex, ez)
@@ -912,10 +942,20 @@ def _end_direction(points: np.ndarray, cumulative: np.ndarray, start: bool) -> n
     return direction / norm if norm > 1e-9 else np.array([0.0, -1.0])
 
 
-def _quaternions(rotations: list[pose1.Quat]) -> np.ndarray:
-    """(J, 4) of ``rotations`` (from one flat run of floats: a third less than np.array's
-    look at every row)."""
-    return np.fromiter(chain.from_iterable(rotations), float, 4 * len(rotations)).reshape(-1, 4)
+def _quats(rows: np.ndarray) -> tuple[pose1.Quat, ...]:
+    return tuple(map(tuple, rows.tolist()))
+
+
+def _mean_shift(targets: Mapping[str, Sequence[float]], reached: Mapping[str, Sequence[float]],
+                sides: list[str]) -> list[float]:
+    """The mean over ``sides`` of ``targets`` minus ``reached``, per coordinate (added up
+    in ``sides`` order from zero, as ``sum()`` would)."""
+    x = y = z = 0.0
+    for side in sides:
+        (ax, ay, az), (bx, by, bz) = targets[side], reached[side]
+        x, y, z = x + (ax - bx), y + (ay - by), z + (az - bz)
+    n = len(sides)
+    return [x / n, y / n, z / n]
 
 
 def _pair(xy: np.ndarray) -> tuple[float, float]:

@@ -372,7 +372,7 @@ class StepModel:
             xy = first.xy + left_of(self.heading()) * sign * 2 * LATERAL_FL * self.finger_mm
             return FootState(np.array([xy[0], xy[1], 0.0]), True, None)
         if own.t_up is None or t < own.t_up:
-            return FootState(np.array([own.x, own.y, 0.0]), True, own)
+            return self._kept(f"{side} planted", lambda: FootState(_read_only(np.array([own.x, own.y, 0.0])), True, own))
         t_lift = float(own.t_up)
         target, t_land = self.predict(side)
         if self.stopped_at is not None:  # a closing step lifted late still takes its time

@@ -31,6 +31,14 @@ def qconj(q: Quat) -> Quat:
     return (q[0], -q[1], -q[2], -q[3])
 
 
+def qmul_conj(a: Quat, b: Quat) -> Quat:
+    """``qmul(qconj(a), b)`` to the last bit (a negation is exact), in one step."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (aw * bw + ax * bx + ay * by + az * bz, aw * bx - ax * bw - ay * bz + az * by,
+            aw * by + ax * bz - ay * bw - az * bx, aw * bz - ax * by + ay * bx - az * bw)
+
+
 def qnormalize(q: Quat) -> Quat:
     n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]) or 1.0
     return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
@@ -101,18 +109,20 @@ def _angle(u: Vec, v: Vec) -> float:
 
 
 def between(a: Vec, b: Vec) -> Quat:
-    """Shortest rotation taking direction ``a`` to direction ``b``."""
-    na, nb = max(norm(a), 1e-12), max(norm(b), 1e-12)
-    a = (a[0] / na, a[1] / na, a[2] / na)
-    b = (b[0] / nb, b[1] / nb, b[2] / nb)
-    w = 1.0 + dot(a, b)
+    """Shortest rotation taking direction ``a`` to direction ``b`` (norm, dot and cross
+    written out: it runs for both legs of every pose)."""
+    ax, ay, az = a
+    bx, by, bz = b
+    na, nb = math.sqrt(ax * ax + ay * ay + az * az), math.sqrt(bx * bx + by * by + bz * bz)
+    na, nb = 1e-12 if 1e-12 > na else na, 1e-12 if 1e-12 > nb else nb  # max(n, 1e-12)
+    ax, ay, az, bx, by, bz = ax / na, ay / na, az / na, bx / nb, by / nb, bz / nb
+    w = 1.0 + (ax * bx + ay * by + az * bz)
     if w < 1e-9:  # opposite: any perpendicular axis
-        side = cross(a, (1.0, 0.0, 0.0))
+        side = cross((ax, ay, az), (1.0, 0.0, 0.0))
         if norm(side) < 1e-6:
-            side = cross(a, (0.0, 1.0, 0.0))
+            side = cross((ax, ay, az), (0.0, 1.0, 0.0))
         return qnormalize((0.0, *side))
-    c = cross(a, b)
-    return qnormalize((w, c[0], c[1], c[2]))
+    return qnormalize((w, ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx))
 
 
 def forward(parents: Sequence[int], offsets: Sequence[Vec], rotations: Sequence[Quat],
@@ -159,9 +169,9 @@ def solve_leg(rotations: list[Quat], parents: Sequence[int], hip: int, knee: int
     # r_knee * knee_rot; each local one is its parent's old global rotation (the joints
     # in between held rigid) undone from that, which cancels to these products
     swing_hip = qmul(r_swing, r_hip)
-    rotations[hip] = qmul(qconj(global_rot[parents[hip]]), qmul(swing_hip, hip_rot))
-    rotations[knee] = qmul(qconj(global_rot[parents[knee]]), qmul(r_knee, knee_rot))
-    rotations[ankle] = qnormalize(qmul(qconj(global_rot[parents[ankle]]), qmul(qconj(qmul(swing_hip, r_knee)), foot)))
+    rotations[hip] = qmul_conj(global_rot[parents[hip]], qmul(swing_hip, hip_rot))
+    rotations[knee] = qmul_conj(global_rot[parents[knee]], qmul(r_knee, knee_rot))
+    rotations[ankle] = qnormalize(qmul_conj(global_rot[parents[ankle]], qmul_conj(qmul(swing_hip, r_knee), foot)))
     return add(global_pos[hip], qrot(r_swing, bent))
 
 
