@@ -217,11 +217,12 @@ def _rounded(values: np.ndarray, decimals: int) -> list[Any]:
 
 
 def _rounded_point(point: np.ndarray, decimals: int) -> list[float]:
-    """:func:`_rounded` of a few floats, in Python (numpy's cost per call is most of theirs):
-    the same rounding, numpy's (the nearest whole number, even at a tie, of the value
-    scaled by a power of ten, scaled back), and an integer has no negative zero."""
+    """:func:`_rounded` of a point's three floats, in Python (numpy's cost per call is most
+    of theirs): the same rounding, numpy's (the nearest whole number, even at a tie, of the
+    value scaled by a power of ten, scaled back), and an integer has no negative zero."""
     scale = 10.0 ** decimals
+    x, y, z = point.tolist()  # written out: three numbers, three times a message
     try:
-        return [round(v * scale) / scale for v in point.tolist()]
+        return [round(x * scale) / scale, round(y * scale) / scale, round(z * scale) / scale]
     except (ValueError, OverflowError):  # not finite: numpy writes it as it is
         return _rounded(point, decimals)

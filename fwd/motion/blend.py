@@ -63,7 +63,7 @@ class RotationOffset:
         self._duration = 0.0
         # the slerp from no rotation to the value, and its end's product matrices, made
         # at the first pose that needs them (every pose of a fade reads them)
-        self._slerp: tuple[quat.SlerpTable, np.ndarray] | None = None
+        self._slerp: tuple[quat.SlerpTable, np.ndarray, np.ndarray] | None = None
         self._turns = False  # whether the value turns any joint by more than NO_TURN
 
     def at(self, t: float) -> np.ndarray:
@@ -86,10 +86,11 @@ class RotationOffset:
             return rotations  # nothing (left) to fade: the identity would change nothing
         # the slerp is sin((1 - w) a) / sin(a) of no rotation plus sin(w a) / sin(a) of the
         # value: its product with the rotations is the same weights of the rotations and of
-        # the value's product with them
-        table, end = self._table()
+        # the value's product with them (both sines in one call: every pose of a fade)
+        table, end, start_w = self._table()
         product = np.matmul(end, rotations[..., None])[..., 0]
-        return np.sin((1.0 - w) * table.angle) * table.start[..., :1] * rotations + np.sin(w * table.angle) * product
+        sines = np.sin(table.angle * (1.0 - w, w))
+        return sines[..., :1] * start_w * rotations + sines[..., 1:] * product
 
     def clear(self, index: int) -> None:
         """No offset on joint ``index`` from now on (it takes its target at once)."""
@@ -107,8 +108,9 @@ class RotationOffset:
         self._slerp = None
         self._turns = bool(np.abs(self._value[..., 1:]).max(initial=0.0) >= NO_TURN)
 
-    def _table(self) -> tuple[quat.SlerpTable, np.ndarray]:
+    def _table(self) -> tuple[quat.SlerpTable, np.ndarray, np.ndarray]:
+        """The slerp table, its end's product matrices and its start's w (the identity's)."""
         if self._slerp is None:
             table = quat.SlerpTable.of(quat.identity(self._value.shape[:-1]), self._value)
-            self._slerp = table, quat.left_matrix(table.end)
+            self._slerp = table, quat.left_matrix(table.end), table.start[..., :1]
         return self._slerp
