@@ -18,7 +18,8 @@ def _answers(model: StepModel, t: float) -> dict[str, object]:
     """Every kept query, as plain values."""
     out: dict[str, object] = {"period": model.period(), "heading": model.heading().tolist(),
                               "stride": model.stride().tolist(), "phase": model.phase(t),
-                              "latest": {side: plant.touch for side, plant in model.latest_by_side().items()}}
+                              "latest": {side: plant.touch for side, plant in model.latest_by_side().items()},
+                              "stops": [model.should_stop(t + dt) for dt in (0.0, 0.5, 1.0, 2.0)]}
     for side in SIDES:
         place, when = model.predict(side)
         out[f"predict {side}"] = (np.asarray(place).tolist(), when)

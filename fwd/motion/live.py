@@ -270,6 +270,7 @@ class LiveCharacter:
         self._legs = find_legs(skeleton)  # as ClipGeometry finds them, without its whole-clip kinematics
         # what solving the legs reads: the joints from the root down to each ankle
         self._leg_joints = sorted({j for leg in self._legs.values() for j in _ancestors(skeleton.parents, leg.ankle)})
+        self._leg_joint_set = frozenset(self._leg_joints)
         # an end site has no rotation of its own (the identity in every clip): it never turns
         self._turning = [j for j, end in enumerate(skeleton.end_sites) if not end]
         offsets = skeleton.offsets * self.scale
@@ -754,7 +755,9 @@ class LiveCharacter:
         root_world = tuple(_to_world(root))
         global_rot, global_pos = pose1.forward(sk.parents, offsets, rotations, root_world, self._leg_joints)
         ankle_h = sampler.ankle_height * (self.finger_mm / 1000.0 / sampler.leg)  # the scale, of this sampler
-        targets = {side: self._catch_up(side, _to_world(feet[side], ankle_h), planted[side]) for side in SIDES}
+        targets = {}
+        for side in SIDES:
+            targets[side] = self._catch_up(side, _to_world(feet[side], ankle_h), planted[side])
         speed_limit = self._joint_speed_limit()
         drop = self._reach_drop(t, global_pos, targets)
         px, pz = self._reach_pull(t, global_pos, targets, planted, drop, speed_limit)
@@ -770,12 +773,14 @@ class LiveCharacter:
             ankles[side] = pose1.solve_leg(rotations, sk.parents, leg.hip, leg.knee, leg.ankle, global_rot, global_pos,
                                            targets[side], foot)
         held = self._limit_speed(t, rotations, speed_limit)
-        if any(j in self._leg_joints for j in held):
+        if held and not self._leg_joint_set.isdisjoint(held):
             # a leg (or the root) held back: the ankles are where its rotations take them
             _, reached = pose1.forward(sk.parents, offsets, rotations, root_world, self._leg_joints)
             ankles = {side: reached[self._legs[side].ankle] for side in SIDES}
         root_world, ankles = self._stand(t, root_world, ankles, targets, planted, ankle_h)
-        out_feet = {side: _to_table((a[0], a[1] - ankle_h, a[2])) for side, a in ankles.items()}
+        out_feet = {}
+        for side, (x, y, z) in ankles.items():
+            out_feet[side] = _to_table((x, y - ankle_h, z))
         return self._joints_array(body, rotations, held), _to_table(root_world), out_feet
 
     def _joints_array(self, body: np.ndarray, rotations: list[pose1.Quat], held: list[int]) -> np.ndarray:
@@ -855,7 +860,11 @@ class LiveCharacter:
         if kind not in CADENCE_RANK or len(self.steps.plants) < 2:
             return kind
         period = self.steps.period()
-        timing = next((gait for shorter, gait in CADENCE_GAITS if period < shorter), "walk")
+        timing = "walk"
+        for shorter, gait in CADENCE_GAITS:
+            if period < shorter:
+                timing = gait
+                break
         faster, slower = CADENCE_RANK[kind] > CADENCE_RANK[timing], CADENCE_RANK[kind] < CADENCE_RANK[timing]
         return timing if faster or (slower and self._default_in_flight()) else kind
 

@@ -184,13 +184,18 @@ class StepModel:
         """No landing for ``STOP_PERIODS`` step periods (and not stopped yet)."""
         if self.stopped_at is not None or len(self.plants) < 2:
             return False
-        period = self.period()
+        on_table, in_air = self._kept("stop after", self._stop_after)
         if any(p.t_up is None or p.t_up > t for p in self.latest_by_side().values()):
-            return t > self.plants[-1].t_down + STOP_PERIODS * period
+            return t > on_table
+        return t > in_air
+
+    def _stop_after(self) -> tuple[float, float]:
+        """When the walk has stopped with a foot on the table, and with both in the air."""
+        period = self.period()
         # in the air: the landing that did not come is soon overdue (the swing foot
         # would otherwise stride on out of reach)
         due = min(self.predict(side)[1] for side in SIDES)
-        return t > due + AIRBORNE_GRACE_PERIODS * period
+        return self.plants[-1].t_down + STOP_PERIODS * period, due + AIRBORNE_GRACE_PERIODS * period
 
     def stop(self, t: float) -> None:
         """The walk has stopped: one foot (one that is down, else the one that was down
@@ -244,12 +249,13 @@ class StepModel:
         return alternate
 
     # -- what the plants say ---------------------------------------------------------------
-    def _kept(self, name: str, compute: Callable[[], _Known]) -> _Known:
-        """``compute()``, once per change of the plants (see ``_known``)."""
-        known = self._known
-        if name not in known:
-            known[name] = compute()
-        return known[name]  # type: ignore[no-any-return]
+    def _kept(self, name: str, compute: Callable[..., _Known], *args: Any) -> _Known:
+        """``compute(*args)``, once per change of the plants (see ``_known``)."""
+        try:
+            return self._known[name]  # type: ignore[no-any-return]
+        except KeyError:
+            value = self._known[name] = compute(*args)
+            return value
 
     def latest_by_side(self) -> Mapping[str, Plant]:
         """Each side's latest plant, in ``SIDES`` order (kept: read it, never change it)."""
@@ -283,11 +289,11 @@ class StepModel:
 
     def heading(self) -> np.ndarray:
         """Unit direction of travel (table xy) from the recent plants (read-only: it is kept)."""
-        return self._kept("heading", lambda: _read_only(self._heading()))
+        return self._kept("heading", _read_only_of, self._heading)
 
     def stride(self) -> np.ndarray:
         """Predicted displacement of a foot from one plant to its next (table mm; read-only)."""
-        return self._kept("stride", lambda: _read_only(self._stride()))
+        return self._kept("stride", _read_only_of, self._stride)
 
     def _heading(self) -> np.ndarray:
         strides = self._strides()
@@ -337,7 +343,7 @@ class StepModel:
     def predict(self, side: str) -> tuple[np.ndarray, float]:
         """Where and when ``side`` lands next (table xy mm, stream seconds; the place
         read-only: it is kept)."""
-        return self._kept(side, lambda: self._predict(side))
+        return self._kept(side, self._predict, side)
 
     def _predict(self, side: str) -> tuple[np.ndarray, float]:
         period = self.period()
@@ -372,21 +378,28 @@ class StepModel:
             xy = first.xy + left_of(self.heading()) * sign * 2 * LATERAL_FL * self.finger_mm
             return FootState(np.array([xy[0], xy[1], 0.0]), True, None)
         if own.t_up is None or t < own.t_up:
-            return self._kept(f"{side} planted", lambda: FootState(_read_only(np.array([own.x, own.y, 0.0])), True, own))
-        t_lift = float(own.t_up)
-        target, t_land = self.predict(side)
-        if self.stopped_at is not None:  # a closing step lifted late still takes its time
-            t_land = max(t_land, t_lift + 0.5 * self.period())
-        duration = max(t_land - t_lift, MIN_SWING_S)
+            return self._kept(f"{side} planted", _planted_state, own)
+        t_lift, (tx, ty), duration = self._kept(f"{side} swing", self._swing, side, own)
         # the swing is done a little before the landing is due and the foot waits just
         # above the ground (not on it: it would slide there to the real footprint): a
         # finger that lands early then finds the foot nearly down
         u = min(max((t - t_lift) / (SWING_DONE * duration), 0.0), 1.0)
-        (tx, ty), along = target.tolist(), smoothstep5(u)  # in floats: a swing foot's every pose
+        along = smoothstep5(u)  # in floats: a swing foot's every pose
         top = swing_height_fl * self.finger_mm
         low = 0.0 if u < 0.5 else min(HOVER_FL * self.finger_mm, top)
         lift = low + (top - low) * math.sin(math.pi * u) ** 1.5
         return FootState(np.array([own.x + (tx - own.x) * along, own.y + (ty - own.y) * along, lift]), False, own)
+
+    def _swing(self, side: str, own: Plant) -> tuple[float, tuple[float, float], float]:
+        """(lift-off time, where it lands, seconds it takes) of the swing of ``side`` off
+        ``own``: the same at every pose of the swing."""
+        assert own.t_up is not None
+        t_lift = float(own.t_up)
+        target, t_land = self.predict(side)
+        if self.stopped_at is not None:  # a closing step lifted late still takes its time
+            t_land = max(t_land, t_lift + 0.5 * self.period())
+        x, y = target.tolist()
+        return t_lift, (x, y), max(t_land - t_lift, MIN_SWING_S)
 
     def phase(self, t: float) -> float:
         """Gait-cycle phase in [0, 1): 0 when the left foot lands, 0.5 the right; between
@@ -405,3 +418,12 @@ def _read_only(values: np.ndarray) -> np.ndarray:
     """``values``, which can no longer be changed in place (a kept result is shared)."""
     values.flags.writeable = False
     return values
+
+
+def _read_only_of(compute: Callable[[], np.ndarray]) -> np.ndarray:
+    return _read_only(compute())
+
+
+def _planted_state(plant: Plant) -> FootState:
+    """A foot standing on ``plant`` (the same at every pose until it lifts)."""
+    return FootState(_read_only(np.array([plant.x, plant.y, 0.0])), True, plant)
