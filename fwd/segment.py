@@ -134,12 +134,15 @@ class Segmenter:
 
     def feed_all(self, events: Iterable[TouchEvent]) -> list[SegmentEvent]:
         """:meth:`feed` of each event in turn, their output joined: a frame's events at once.
-        Most are moves that decide nothing, at a time already checked for idle performers:
-        those go to their handler straight."""
+        Most are moves that decide nothing, at a time already checked for idle performers,
+        and most of those of a touch no performer owns (excluded): those are passed over."""
         out: list[SegmentEvent] = []
+        owner = self._touch_owner
         for event in events:
-            if event.kind == "move" and event.contact.t <= self._idle_checked:
-                said = self._on_move(event)
+            contact = event.contact
+            if event.kind == "move" and contact.t <= self._idle_checked:
+                performer = owner.get(contact.id)
+                said = self._moved(performer, contact.t) if performer is not None else None
             else:
                 said = self.feed(event)
             if said:
@@ -208,7 +211,11 @@ class Segmenter:
         performer = self._touch_owner.get(contact.id)
         if performer is None:
             return []
-        t = performer.last_activity = contact.t
+        return self._moved(performer, contact.t)
+
+    def _moved(self, performer: _Performer, t: float) -> list[SegmentEvent]:
+        """One of ``performer``'s touches moved at ``t``."""
+        performer.last_activity = t
         if len(performer.pending) < 2 or performer.merges_checked == t:
             return []  # no pair of touches to merge, or none that was not merged at t already
         performer.merges_checked = t

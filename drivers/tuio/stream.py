@@ -73,7 +73,8 @@ class SourceStream:
         if update.alive:
             self._take_alive(update.alive)
         for profile, samples in update.samples.items():
-            self._take_samples(profile, samples)
+            if samples:  # a cursor frame sets no blob, and the other way round
+                self._take_samples(profile, samples)
         frame_t = self._frame_time(t, update.device_time)
         contacts = [c for s in self._sessions.values() if (c := s.contact(frame_t)) is not None]
         if not contacts and self._last_frame_empty:
@@ -128,18 +129,19 @@ class SourceStream:
                 session.blob = None
 
     def _take_samples(self, profile: Profile, samples: dict[int, Sample]) -> None:
-        alive = self._alive[profile]
+        alive, sessions, place = self._alive[profile], self._sessions, self._place
+        cursor = profile == "cursor"
         for session_id, sample in samples.items():
             if session_id not in alive:
                 continue  # a set for a session its alive list does not hold is stale
-            session = self._sessions.get(session_id)
+            session = sessions.get(session_id)
             if session is None:
-                session = self._sessions[session_id] = Session(self._next_contact_id)
+                session = sessions[session_id] = Session(self._next_contact_id)
                 self._next_contact_id += 1
-            if profile == "cursor":
-                session.cursor = self._place(sample, session.cursor)
+            if cursor:
+                session.cursor = place(sample, session.cursor)
             else:
-                session.blob = self._place(sample, session.blob)
+                session.blob = place(sample, session.blob)
 
     def _place(self, sample: Sample, placement: Placement | None) -> Placement:
         """``sample`` in mm, written over the session's last ``placement`` when it has one:
