@@ -9,8 +9,9 @@ is read with one ``struct`` call into the update the full reader would make of i
 other (a finger landed or lifted, a value the full reader would repair) goes to the full
 reader, which may learn its layout in turn.
 
-A layout's update holds the layout's own samples, written over at each read: the decoder
-applies an update before it reads the next datagram, and the stream copies what it needs.
+Every read returns the layout's own update, its samples and frame id written over: the
+decoder applies an update before it reads the next datagram, and the stream copies what it
+needs.
 """
 
 from __future__ import annotations
@@ -55,9 +56,9 @@ class FrameLayout:
         #: from the end of the bundle header: fixed bytes skipped, sets' values and the frame id read
         self.values = struct.Struct(">" + values)
         self.cursors = cursors
-        self._source = learned.source
-        self._alive = learned.alive
-        self._alive_duplicates = learned.duplicate_ids  # the sets repeat no session (see learn)
+        # the sets repeat no session (see learn): the duplicates counted are the alive list's
+        self._update = FrameUpdate("tuio", learned.source, -1, None, dict(learned.alive), {"cursor": {}, "blob": {}},
+                                   0, learned.duplicate_ids, 0)
         self._samples = [Sample(0.0, 0.0) for _ in range(cursors)]
 
     def read(self, data: bytes) -> FrameUpdate | None:
@@ -65,7 +66,9 @@ class FrameLayout:
         if self._pattern.fullmatch(data) is None:  # another length, or other fixed bytes
             return None
         values = self.values.unpack_from(data, BUNDLE_HEADER)
-        cursors: dict[int, Sample] = {}
+        update = self._update
+        cursors = update.samples["cursor"]
+        cursors.clear()
         k = 0
         for sample in self._samples:
             x, y = values[k + 1], values[k + 2]
@@ -76,8 +79,8 @@ class FrameLayout:
             k += 3
         if len(cursors) != self.cursors:
             return None  # a session set twice: the full reader counts it
-        return FrameUpdate("tuio", self._source, values[-1], None, dict(self._alive), {"cursor": cursors, "blob": {}},
-                           0, self._alive_duplicates, 0)
+        update.fseq = values[-1]
+        return update
 
 
 def learn(data: bytes, datagram: OscDatagram, updates: Sequence[FrameUpdate], issues: Sequence[object]) -> FrameLayout | None:
