@@ -104,6 +104,14 @@ def test_a_slerp_table_is_slerp_at_every_weight() -> None:
     assert np.abs(table[3].at(0.3) - quat.slerp(a[3], b[3], np.array(0.3))).max() < 1e-12
 
 
+def test_a_left_matrix_product_is_the_quaternion_product() -> None:
+    rng = np.random.default_rng(17)
+    q, r = _unit(rng, 24), _unit(rng, 24)
+    matrices = quat.left_matrix(q)
+    assert matrices.shape == (24, 4, 4) and matrices.flags.c_contiguous  # the layout a stack gives
+    assert np.abs(np.matmul(matrices, r[..., None])[..., 0] - quat.multiply(q, r)).max() < 1e-15
+
+
 def test_a_rotation_offset_applies_its_slerp_before_the_rotations() -> None:
     rng = np.random.default_rng(7)
     offset = RotationOffset(5)

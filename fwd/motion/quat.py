@@ -126,12 +126,17 @@ class SlerpTable:
         return SlerpTable(self.angle[index], self.start[index], self.end[index])
 
 
+# the rows of left_matrix: which component of q goes where, and its sign
+_LEFT_COMPONENTS = np.array([[0, 1, 2, 3], [1, 0, 3, 2], [2, 3, 0, 1], [3, 2, 1, 0]])
+_LEFT_SIGNS = np.array([[1.0, -1.0, -1.0, -1.0], [1.0, 1.0, -1.0, 1.0], [1.0, 1.0, 1.0, -1.0], [1.0, -1.0, 1.0, 1.0]])
+
+
 def left_matrix(q: Array) -> Array:
     """(..., 4, 4) matrices M with ``M @ r == multiply(q, r)`` (one matmul for a product
-    whose left factor is used again)."""
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return np.stack([np.stack([w, -x, -y, -z], axis=-1), np.stack([x, w, -z, y], axis=-1),
-                     np.stack([y, z, w, -x], axis=-1), np.stack([z, -y, x, w], axis=-1)], axis=-2)
+    whose left factor is used again): rows (w, -x, -y, -z), (x, w, -z, y), (y, z, w, -x),
+    (z, -y, x, w), taken in one step (a live fade makes one at its first pose). C order, as
+    stacking them made it: matmul takes another path, rounding otherwise, on other strides."""
+    return np.multiply(q[..., _LEFT_COMPONENTS], _LEFT_SIGNS, order="C")
 
 
 def angle(q: Array) -> Array:
