@@ -11,8 +11,12 @@ time, a recording or an unpaced simulation, only its frames advance its time).
 Every performance that begins ends exactly once: when its idle gap passes, or when its
 device closes, is lost or fails, on reload and on shutdown; as ``end`` (then analysed) or
 ``end`` with ``discarded`` and the reason. Messages about a device go out in stream-time
-order: each carries, as ``t``, the stream time at which it was decided. Performance numbers
-come from one counter for the daemon's life (the service shares it across reloads).
+order: each carries, as ``t``, the stream time at which it was decided. A live source's
+``pose`` messages are the exception: each carries its own time on the pose clock, and goes out
+after the frames that were ready when it fell due (a frame waits behind one pose at most), up
+to ``fwd.live.POSE_SLACK_S`` before or after that time so that it shares the wake of a frame.
+Performance numbers come from one counter for the daemon's life (the service shares it across
+reloads).
 
 Analysis runs on a thread of its own (fwd/analysis_thread.py), not on the work loop. An ended
 performance's messages (its ``end``, which carries the analysis, the live character's final
@@ -262,19 +266,11 @@ class Daemon:
             self.publisher.pump()
         budget_end = self.clock() + STEP_BUDGET_S
         handled = self._release_parked(STEP_MESSAGES, budget_end) if self._parked else 0
-        late = False
-        while message is not None:
-            self._handle(message, late=late)
-            handled += 1
-            if handled >= STEP_MESSAGES or self.clock() >= budget_end:
-                self.busy_steps += bool(self._inbox)
-                break
-            message = self._waiting()
-            if message is None:
-                message = self._waiting_inline(inline)
-                late = message is not None and message.frame is not None  # there already: the loop is behind
+        handled = self._work_off(message, inline, handled, budget_end)
         self._tick_idle()
-        self._live_poses()
+        handled = self._live_poses(inline, handled, budget_end)
+        if self._inbox and (handled >= STEP_MESSAGES or self.clock() >= budget_end):
+            self.busy_steps += 1
         if self.publisher is not None:
             if self.publisher.heartbeat_due():
                 self.publisher.heartbeat(len(self.slots), self.device_stats())
@@ -294,6 +290,23 @@ class Daemon:
     def stop(self) -> None:
         self.stop_event.set()
         self.waiter.wake()
+
+    def _work_off(self, message: _DeviceMessage | None, inline: tuple[str, DeviceSlot] | None,
+                  handled: int, budget_end: float) -> int:
+        """Handle ``message``, taken already (None: none), then those ready behind it while the
+        step's bounds allow; returns the step's count of messages handled."""
+        while message is not None:
+            self._handle(message)
+            handled += 1
+            message = self._ready(inline) if self._within_bounds(handled, budget_end) else None
+        return handled
+
+    def _within_bounds(self, handled: int, budget_end: float) -> bool:
+        return handled < STEP_MESSAGES and self.clock() < budget_end
+
+    def _ready(self, inline: tuple[str, DeviceSlot] | None) -> _DeviceMessage | None:
+        """A message that is there already: queued, or in the buffer of the inline device."""
+        return self._waiting() or self._waiting_inline(inline)
 
     def _first_message(self, inline: tuple[str, DeviceSlot] | None, wait: float) -> _DeviceMessage | None:
         """A step's first message, after sleeping up to ``wait`` for it or for whatever else
@@ -526,8 +539,7 @@ class Daemon:
         self.left_unread += 1
         return True
 
-    def _handle(self, message: _DeviceMessage, *, unparked: bool = False, late: bool = False) -> None:
-        """``late``: a frame that was waiting in its device's buffer (the loop is behind)."""
+    def _handle(self, message: _DeviceMessage, *, unparked: bool = False) -> None:
         if message is _ANALYSED:
             if self._unpublished:
                 self._publish_analysed()
@@ -554,15 +566,10 @@ class Daemon:
         if message is not slot.inline_message:  # a frame the loop read itself took no room in the backlog
             slot.backlog.release()
         self.frames += 1
-        if self.live is not None and late and slot.paced:
-            # behind a live source: its frames first, the poses skipped until it is caught up
-            # (the frame numbers show the gap), or they would hold it behind for good
-            self.live.skip(message.device, message.frame.t)
-        elif self.live is not None:  # the poses due before this frame, from what came before it
-            # (a live source's frames after a stall skip the stale poses, as between frames:
-            # working them off would hold up every frame behind them)
-            for kind, device, body in self.live.due(message.device, message.frame.t, before=True,
-                                                    catch_up=not slot.paced):
+        if self.live is not None and not slot.paced:
+            # a source read faster than real time: the poses due before this frame, from what
+            # came before it (a live source's come after the frames that are ready: _live_poses)
+            for kind, device, body in self.live.due(message.device, message.frame.t, before=True):
                 self._emit(kind, device, body)
         slot.last_frame_t = message.frame.t
         slot.last_frame_host = self.clock()
@@ -601,16 +608,23 @@ class Daemon:
             timeout = min(timeout, due)
         return timeout
 
-    def _live_poses(self) -> None:
-        if self.live is None:
-            return
-        now = self.clock()
+    def _live_poses(self, inline: tuple[str, DeviceSlot] | None, handled: int, budget_end: float) -> int:
+        """The live sources' poses due now, one at a time: the frames that came meanwhile are
+        handled before the next one, so a frame waits behind one pose at most (a source read
+        faster than real time has its poses with its frames: _handle). Returns the step's
+        count of messages handled."""
+        live = self.live
+        if live is None:
+            return handled
         for name, slot in self.slots.items():
-            stream_now = self._stream_now(slot, now)
-            # a source read faster than real time: its poses come with its frames alone
-            if stream_now is not None and slot.paced:
-                for kind, device, body in self.live.due(name, stream_now, catch_up=False):
-                    self._emit(kind, device, body)
+            while slot.paced and (stream_now := self._stream_now(slot, self.clock())) is not None:
+                pose = live.next_pose(name, stream_now)
+                if pose is None:
+                    break
+                self._emit(*pose)
+                if self._within_bounds(handled, budget_end):
+                    handled = self._work_off(self._ready(inline), inline, handled, budget_end)
+        return handled
 
     def _tick_idle(self) -> None:
         for name, slot in self.slots.items():

@@ -29,6 +29,9 @@ SWITCH_PROBABILITY = 0.5
 #: further behind than this (a stalled or starved loop): skip to now. A pose sent late is
 #: of no use to a player at the rate, and computing it holds up the frames behind it
 MAX_BACKLOG_FRAMES = 1
+#: a live source's pose may be worked out this long before its time, or after it, so that it
+#: shares a wake of the loop with a frame or another pose instead of waking it alone
+POSE_SLACK_S = 0.002
 POSITION_DECIMALS = 2  # mm
 ROTATION_DECIMALS = 5
 
@@ -126,23 +129,34 @@ class LiveStage:
 
     # -- poses -------------------------------------------------------------------------
     def next_due(self, slot: str) -> float | None:
-        """Stream time of the next pose of device slot ``slot`` (None: nothing under way)."""
-        times = [p.t0 + p.frame * self.period for p in self._of_slot(slot)]
-        return min(times) if times else None
+        """Stream time at which the loop must wake for the poses of device slot ``slot``, a
+        live source (None: nothing under way): ``POSE_SLACK_S`` after the earliest is due, so
+        a frame that comes meanwhile wakes the loop for both (:meth:`next_pose`)."""
+        due = self._earliest(slot)
+        return None if due is None else due[0] + POSE_SLACK_S
 
-    def due(self, slot: str, stream_now: float, *, before: bool = False, catch_up: bool = True) -> list[Message]:
-        """The poses of slot ``slot``'s performers due up to ``stream_now`` (``before``:
-        only those due before it, e.g. ahead of a frame stamped ``stream_now``).
+    def next_pose(self, slot: str, stream_now: float) -> Message | None:
+        """The earliest pose of a live source's slot ``slot`` due by ``stream_now``, or due
+        within ``POSE_SLACK_S`` after it (worked out a little early rather than in a wake of
+        its own); None if there is none. One at a time, so the loop takes the frames that came
+        in between (a frame waits behind one pose at most). Its ``t`` is its own time whatever
+        the wake. A performer more than ``MAX_BACKLOG_FRAMES`` behind (a stalled or starved
+        loop) skips to now: the skipped frame numbers show the gap."""
+        due = self._earliest(slot)
+        if due is None or due[0] > stream_now + POSE_SLACK_S:
+            return None
+        performer = due[1]
+        behind = int((stream_now - performer.t0) / self.period) - performer.frame
+        if behind > MAX_BACKLOG_FRAMES:
+            performer.frame += behind
+        return self._pose_message(performer, performer.t0 + performer.frame * self.period, True)
 
-        ``catch_up`` False: when the loop has fallen more than a few frames behind, skip to
-        now (the skipped frame numbers show the gap) instead of sending a burst of stale poses.
-        """
+    def due(self, slot: str, stream_now: float, *, before: bool = False) -> list[Message]:
+        """Every pose of slot ``slot``'s performers due up to ``stream_now`` (``before``: only
+        those due before it, e.g. ahead of a frame stamped ``stream_now``), none skipped: for
+        a source read faster than real time, whose poses come with its frames."""
         out: list[Message] = []
         for performer in self._of_slot(slot):
-            if not catch_up:
-                behind = int((stream_now - performer.t0) / self.period) - performer.frame
-                if behind > MAX_BACKLOG_FRAMES:
-                    performer.frame += behind
             while True:
                 t = performer.t0 + performer.frame * self.period
                 if t > stream_now or (before and t >= stream_now):
@@ -150,12 +164,14 @@ class LiveStage:
                 out.append(self._pose_message(performer, t, True))
         return out
 
-    def skip(self, slot: str, stream_now: float) -> None:
-        """Send none of the poses of slot ``slot`` due before ``stream_now`` (a loop behind
-        its source); the next pose sent is the one due then, its frame number past the gap."""
+    def _earliest(self, slot: str) -> tuple[float, _Performer] | None:
+        """The time of slot ``slot``'s next pose, and whose it is."""
+        earliest: tuple[float, _Performer] | None = None
         for performer in self._of_slot(slot):
-            due = int(math.ceil((stream_now - performer.t0) / self.period - 1e-9))
-            performer.frame = max(performer.frame, due)
+            t = performer.t0 + performer.frame * self.period
+            if earliest is None or t < earliest[0]:
+                earliest = (t, performer)
+        return earliest
 
     def finish(self, perf: Performance) -> list[Message]:
         """The performance ended: its final pose, of the final type (not provisional)."""
