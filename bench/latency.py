@@ -20,11 +20,14 @@ Latency is send -> subscriber receive (CLOCK_MONOTONIC is system-wide); the send
 its frame number into the cursors' y, so every relay's output names the frame it carries.
 CPU is the relay process's own on-CPU time (all its threads, /proc schedstat) divided by
 the round's wall time, in cores; also with no input at all, what a relay's loop costs while
-nothing comes. The HID row replays a real recording through
+nothing comes. Wakes are the relay's main thread going to sleep (its voluntary context
+switches, /proc status) per second: at least one a frame. The HID row replays a real recording through
 ``fwd run --device replay:FILE?realtime=1``: its latency has no external send time, so it
 is given above the fastest message of the run (jitter), next to its CPU.
 
-Run: ``python bench/latency.py`` (about two minutes; ``--quick`` for a short check).
+Run: ``python bench/latency.py`` (about two minutes; ``--quick`` for a short check). The
+daemon's CPU at one table with the pose stream on and off, and its wakes:
+``python bench/latency.py --load 60x2 --only fwd --only 'fwd -poses' --no-extras --rounds 6``.
 Figures on a shared machine are noisy: compare the ratios within one run.
 """
 
@@ -277,12 +280,23 @@ def cpu_seconds(pid: int) -> float:
     return total / 1e9
 
 
+def wakes(pid: int) -> int:
+    """How often the main thread of ``pid`` has gone to sleep so far (its voluntary context
+    switches): the relay's loop wakes once for each."""
+    with open(f"/proc/{pid}/status") as f:
+        for line in f:
+            if line.startswith("voluntary_ctxt_switches:"):
+                return int(line.split()[1])
+    return 0
+
+
 @dataclass
 class Result:
     latencies: list[float] = field(default_factory=list)  # seconds
     cpu: float = 0.0
     wall: float = 0.0
     expected: int = 0
+    wakes: int = 0  # of the relay's main thread
 
     def percentile(self, q: float) -> float:
         if not self.latencies:
@@ -293,6 +307,10 @@ class Result:
     @property
     def cores(self) -> float:
         return self.cpu / self.wall if self.wall else math.nan
+
+    @property
+    def wakes_per_s(self) -> float:
+        return self.wakes / self.wall if self.wall else math.nan
 
     @property
     def lost(self) -> int:
@@ -306,7 +324,7 @@ def run_round(relay: Relay, sender: multiprocessing.connection.Connection, hz: f
     received: dict[int, float] = {}
     time.sleep(max(0.0, relay.lifted_at + PERFORMANCE_END_S - time.monotonic()))
     settle(relay.process.pid)
-    cpu0, wall0 = cpu_seconds(relay.process.pid), time.monotonic()
+    cpu0, wall0, wakes0 = cpu_seconds(relay.process.pid), time.monotonic(), wakes(relay.process.pid)
     sender.send((relay.port, hz, cursors, frames, False))
     sent: list[float] | None = None
     quiet_since = None
@@ -329,6 +347,7 @@ def run_round(relay: Relay, sender: multiprocessing.connection.Connection, hz: f
         if sent is None and sender.poll():
             sent = sender.recv()
     into.cpu += cpu_seconds(relay.process.pid) - cpu0
+    into.wakes += wakes(relay.process.pid) - wakes0
     into.wall += time.monotonic() - wall0
     into.expected += frames
     into.latencies += [received[k] - sent[k] for k in received]
@@ -404,12 +423,12 @@ def measure(relays: list[Relay], sender: multiprocessing.connection.Connection, 
 
 def print_table(title: str, results: dict[str, Result]) -> None:
     print(f"\n{title}")
-    print(f"{'relay':<12}{'p50 µs':>9}{'p99 µs':>9}{'p99.9 µs':>10}{'CPU cores':>11}{'lost':>6}"
+    print(f"{'relay':<12}{'p50 µs':>9}{'p99 µs':>9}{'p99.9 µs':>10}{'CPU cores':>11}{'wakes/s':>9}{'lost':>6}"
           f"{'p50 ×':>8}{'p99 ×':>8}{'p99.9 ×':>9}{'CPU ×':>8}")
     floor = results.get("floor")
     for name, r in results.items():
         row = f"{name:<12}{r.percentile(50) * 1e6:9,.0f}{r.percentile(99) * 1e6:9,.0f}" \
-              f"{r.percentile(99.9) * 1e6:10,.0f}{r.cores:11.3f}{r.lost:6d}"
+              f"{r.percentile(99.9) * 1e6:10,.0f}{r.cores:11.3f}{r.wakes_per_s:9.1f}{r.lost:6d}"
         if floor is not None:
             ratios = [r.percentile(q) / floor.percentile(q) for q in (50, 99, 99.9)] + [r.cores / floor.cores]
             row += "".join(f"{x:{w}.2f}" for x, w in zip(ratios, (8, 8, 9, 8)))
@@ -425,6 +444,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="1 round of 2 s, 5 s of HID")
     parser.add_argument("--thread-hop", action="store_true",
                         help="also fwd with a reader thread in front of the work loop (what the hop costs)")
+    parser.add_argument("--load", action="append", metavar="HZxN",
+                        help="frame rate and cursors of a table (repeatable; default 240x10 and 60x2)")
+    parser.add_argument("--only", action="append", metavar="RELAY",
+                        help="measure this relay alone (repeatable; e.g. --only fwd --only 'fwd -poses'; "
+                        "the floor is always measured)")
+    parser.add_argument("--no-extras", action="store_true", help="leave out the no-input and HID rows")
     parser.add_argument("--relay", nargs=3, metavar=("NAME", "PORT", "ENDPOINT"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.relay:
@@ -434,9 +459,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.quick:
         args.rounds, args.seconds, args.hid_seconds, args.idle_seconds = 1, 2.0, 5.0, 2.0
+    loads = [(float(hz), int(n)) for hz, n in (load.split("x") for load in args.load or ["240x10", "60x2"])]
     context = zmq.Context.instance()
     NO_POSES.write_text("[live]\nrate_hz = 0\n")
-    relays = make_relays(args.thread_hop)
+    relays = [r for r in make_relays(args.thread_hop) if not args.only or r.name in ("floor", *args.only)]
     spawn = multiprocessing.get_context("spawn")
     ours, theirs = spawn.Pipe()
     sender = spawn.Process(target=sender_main, args=(theirs,), daemon=True)
@@ -448,9 +474,11 @@ def main(argv: list[str] | None = None) -> int:
             wait_ready(relay, ours)
         print(f"python {sys.version.split()[0]}, {os.cpu_count()} cores, {args.rounds} alternating rounds "
               f"of {args.seconds:g} s per relay; UDP and ZeroMQ tcp on loopback")
-        for hz, cursors in ((240.0, 10), (60.0, 2)):
+        for hz, cursors in loads:
             results = measure(relays, ours, hz, cursors, args.seconds, args.rounds)
             print_table(f"TUIO 1.1, {hz:g} Hz x {cursors} cursors (× = ratio to the floor)", results)
+        if args.no_extras:
+            return 0
         idle = cores_without_input(relays, args.idle_seconds)
         print(f"\nNo input for {args.idle_seconds:g} s, CPU cores: "
               + ", ".join(f"{name} {cores:.4f}" for name, cores in idle.items()))
