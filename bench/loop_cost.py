@@ -14,7 +14,9 @@ alone, not by the load on the machine:
   CPU       the loop thread's CPU time per frame (varies with the machine's load)
 
 For instruction counts, which do not depend on the load at all, run it under callgrind with
-two lengths and take the difference (start-up cancels)::
+two lengths and take the difference per frame (start-up cancels; what is left includes the
+simulated sender's building and sending of each datagram and ZeroMQ's threads, the same for
+any version of the loop, so compare versions, not with the floor)::
 
     valgrind --tool=callgrind --callgrind-out-file=/dev/null python bench/loop_cost.py --seconds 2
     valgrind --tool=callgrind --callgrind-out-file=/dev/null python bench/loop_cost.py --seconds 12
