@@ -59,10 +59,18 @@ class Relay:
     def subscribe(self) -> queue.Queue[str]:
         page: queue.Queue[str] = queue.Queue(maxsize=2000)
         with self._lock:
-            for event in [*self._latest.values(), *self._poses.values()]:
+            for event in self._replayed():
                 page.put_nowait(event)
             self._pages.append(page)
         return page
+
+    def latest(self) -> list[str]:
+        """What a page that opens now is given first (the events ``subscribe`` replays)."""
+        with self._lock:
+            return self._replayed()
+
+    def _replayed(self) -> list[str]:
+        return [*self._latest.values(), *self._poses.values()]
 
     def unsubscribe(self, page: queue.Queue[str]) -> None:
         with self._lock:
@@ -162,8 +170,20 @@ def host_allowed(header: str | None, allowed: frozenset[str], any_address_port: 
     return port == str(any_address_port)
 
 
+#: where the page holds the events it draws before its stream opens
+INITIAL_EVENTS = b'<script id="initial" type="application/json">[]</script>'
+
+
 def page_html() -> bytes:
     return resources.files("fwd").joinpath("data/viewer.html").read_bytes()
+
+
+def page_with(html: bytes, events: list[str]) -> bytes:
+    """The page with ``events`` written into it, so its first paint shows the latest state
+    instead of an empty table until the stream's first messages arrive. ``<`` is escaped:
+    no text in an event can close the script element it sits in."""
+    initial = ("[" + ",".join(events) + "]").replace("<", "\\u003c").encode()
+    return html.replace(INITIAL_EVENTS, INITIAL_EVENTS.replace(b"[]", initial), 1)
 
 
 def make_handler(relay: Relay, timeout: float = CONNECTION_TIMEOUT_S) -> type[BaseHTTPRequestHandler]:
@@ -184,7 +204,7 @@ def make_handler(relay: Relay, timeout: float = CONNECTION_TIMEOUT_S) -> type[Ba
                 self.server.refused_hosts += 1
                 self._send(421, "text/plain", b"this server does not answer for that Host\n")
             elif self.path in ("/", "/index.html"):
-                self._send(200, "text/html; charset=utf-8", html)
+                self._send(200, "text/html; charset=utf-8", page_with(html, relay.latest()))
             elif self.path == "/events":
                 self._stream()
             else:

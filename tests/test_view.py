@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import socket
 import threading
 import time
@@ -12,6 +13,8 @@ import zmq
 
 from fwd.publish import Publisher
 from fwd.viewer import RELAYED_KINDS, REPLAYED_POSES, Relay, allowed_hosts, host_allowed, serve
+
+INITIAL = re.compile(r'<script id="initial" type="application/json">(.*?)</script>', re.DOTALL)
 
 
 def test_page_and_event_stream_relay_published_messages() -> None:
@@ -85,6 +88,37 @@ def test_a_late_page_is_not_given_a_character_whose_performance_has_ended() -> N
                                                       "provisional": False}).encode())
     assert live_page.qsize() == 1  # a page already open is still sent the final pose
     assert relay.subscribe().empty()
+
+
+def test_the_page_is_served_with_the_latest_state_written_in_for_its_first_paint() -> None:
+    relay = Relay("tcp://127.0.0.1:1")
+    hostile = "</script><script>alert(1)</script>"  # a device name must not end the page's script
+    relay._fan_out(b"fwd.v1.device.sim.", json.dumps({"v": 1, "seq": 1, "device": hostile, "state": "open"}).encode())
+    relay._fan_out(b"fwd.v1.pose.sim.", json.dumps({"v": 1, "seq": 2, "device": "sim", "performance": 3,
+                                                      "provisional": True, "frame": 7}).encode())
+    server = serve(relay, "127.0.0.1", 0)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        page = urllib.request.urlopen(f"http://127.0.0.1:{server.server_address[1]}/", timeout=5).read().decode()
+    finally:
+        server.shutdown()
+    assert "<script>alert(1)" not in page
+    blocks = INITIAL.findall(page)
+    assert len(blocks) == 1
+    events = json.loads(blocks[0])
+    assert [e["kind"] for e in events] == ["device", "pose"]
+    assert events[0]["body"]["device"] == hostile and events[1]["body"]["frame"] == 7
+    assert events == [json.loads(e) for e in relay.latest()]
+
+
+def test_a_page_opened_before_anything_was_published_starts_empty() -> None:
+    server = serve(Relay("tcp://127.0.0.1:1"), "127.0.0.1", 0)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        page = urllib.request.urlopen(f"http://127.0.0.1:{server.server_address[1]}/", timeout=5).read().decode()
+    finally:
+        server.shutdown()
+    assert INITIAL.findall(page) == ["[]"]
 
 
 def test_a_body_that_is_not_an_object_is_malformed_and_not_relayed() -> None:
