@@ -134,15 +134,12 @@ class Segmenter:
 
     def feed_all(self, events: Iterable[TouchEvent]) -> list[SegmentEvent]:
         """:meth:`feed` of each event in turn, their output joined: a frame's events at once.
-        Most are moves that decide nothing, at a time already checked for idle performers,
-        and most of those of a touch no performer owns (excluded): those are passed over."""
+        Most are moves at a time already checked for idle performers: those go to the move
+        handler straight."""
         out: list[SegmentEvent] = []
-        owner = self._touch_owner
         for event in events:
-            contact = event.contact
-            if event.kind == "move" and contact.t <= self._idle_checked:
-                performer = owner.get(contact.id)
-                said = self._moved(performer, contact.t) if performer is not None else None
+            if event.kind == "move" and event.contact.t <= self._idle_checked:
+                said = self._on_move(event)  # nothing idle to end at its time: feed's move alone
             else:
                 said = self.feed(event)
             if said:

@@ -286,7 +286,10 @@ class LiveCharacter:
     @property
     def scale(self) -> float:
         """Finger-scale metres per metre of the (human) canonical clip."""
-        return (self.finger_mm / 1000.0) / self._sampler().leg
+        return self._scale_of(self._sampler())
+
+    def _scale_of(self, sampler: GaitSampler) -> float:
+        return (self.finger_mm / 1000.0) / sampler.leg
 
     def skeleton_json(self) -> dict[str, Any]:
         """Names, parents and offsets (mm at finger scale, the skeleton's own Y-up axes)."""
@@ -754,7 +757,7 @@ class LiveCharacter:
         offsets = self._offsets
         root_world = tuple(_to_world(root))
         global_rot, global_pos = pose1.forward(sk.parents, offsets, rotations, root_world, self._leg_joints)
-        ankle_h = sampler.ankle_height * (self.finger_mm / 1000.0 / sampler.leg)  # the scale, of this sampler
+        ankle_h = sampler.ankle_height * self._scale_of(sampler)
         targets = {}
         for side in SIDES:
             targets[side] = self._catch_up(side, _to_world(feet[side], ankle_h), planted[side])

@@ -401,12 +401,15 @@ class StepModel:
         x, y = target.tolist()
         return t_lift, (x, y), max(t_land - t_lift, MIN_SWING_S)
 
+    def _last_landing(self) -> Plant:
+        return max(self.plants, key=_T_DOWN)
+
     def phase(self, t: float) -> float:
         """Gait-cycle phase in [0, 1): 0 when the left foot lands, 0.5 the right; between
         landings it runs at the cadence and waits just short of the next landing."""
         if len(self.plants) < 2:
             return 0.0  # standing until a second footprint gives the walk a direction
-        last = self._kept("last landing", lambda: max(self.plants, key=_T_DOWN))
+        last = self._kept("last landing", self._last_landing)
         if last.t_down > t:  # a landing stamped later than ``t``: the last one before it
             last = max((p for p in self.plants if p.t_down <= t), key=_T_DOWN, default=self.plants[0])
         base = 0.0 if last.side == "left" else 0.5
