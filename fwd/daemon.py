@@ -171,6 +171,7 @@ class Daemon:
         options: SegmenterOptions | None = None,
         on_performance: PerformanceHook | None = None,
         on_event: EventHook | None = None,
+        event_poses: bool = True,
         clock: Callable[[], float] = time.monotonic,
         driver_factory: Callable[[str], Driver] = open_driver,
         live: LiveStage | None = None,
@@ -189,6 +190,9 @@ class Daemon:
         self.collector = collector if collector is not None else Collector()
         #: the live characters and their pose stream (None: no poses)
         self.live = live
+        # event_poses: whether on_event takes pose messages (an event sink that ignores them
+        # says False, so that poses no subscriber takes either are not worked out)
+        self._wire_live(live, publisher, on_event is not None and event_poses)
         self.options = options
         self.on_performance = on_performance
         self.on_event = on_event
@@ -219,6 +223,26 @@ class Daemon:
         self._unpublished = 0  # ended performances in outboxes
         self._pump = True  # whether this step pumps the publisher's subscriptions
         self._parked = 0  # messages in parked queues
+
+    @staticmethod
+    def _wire_live(live: LiveStage | None, publisher: Publisher | None, sink_poses: bool) -> None:
+        """Who takes the live poses: ``on_event`` all of them when it wants poses
+        (``event_poses``, e.g. a VMC or OSC output), else the publisher's subscribers of each
+        performer's topic (none without a publisher); poses nobody takes are not worked out.
+        The heartbeat carries the stage's counters (a publisher kept across a reload drops
+        those of a stage the new configuration turned off)."""
+        if live is None:
+            if publisher is not None:
+                publisher.reports.pop("live", None)
+            return
+        if sink_poses:
+            live.wants = None
+        elif publisher is not None:
+            live.wants = publisher.wants
+        else:
+            live.wants = _nobody
+        if publisher is not None:
+            publisher.reports["live"] = live.stats
 
     # -- lifecycle ---------------------------------------------------------------------
     def start(self) -> None:
@@ -854,6 +878,10 @@ class Daemon:
         while name in self.slots:
             name, n = f"{base}-{n}", n + 1
         return name
+
+
+def _nobody(topic: bytes) -> bool:
+    return False
 
 
 def _log_failure(device: str, perf: Performance, error: Exception) -> None:

@@ -6,11 +6,19 @@ for the poses due up to a stream time; it never blocks and keeps no thread. The 
 type is asked again at every landing and decided footprint; a different guess is taken when
 the classifier gives it at least ``SWITCH_PROBABILITY`` or guesses it twice running, so one
 odd footprint does not make the character change gait back and forth.
+
+A performer's poses are worked out only while somebody takes them (``wants``, asked with the
+performer's pose topic). Meanwhile its pose clock runs on: the poses due are passed over as a
+stalled loop's are (counted in ``unwanted``), nothing is computed and the loop is not woken
+for them, so a subscriber that comes gets the next pose due, on the same grid of frame
+numbers. What the character is told (landings, lifts, types) it is told all along, so that
+pose is right; a performance's skeleton and final pose go out whoever listens.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -43,6 +51,8 @@ class _Performer:
     device: str
     character: LiveCharacter
     t0: float
+    #: its poses' topic, which ``LiveStage.wants`` is asked with
+    topic: bytes
     frame: int = 0
     footprints: dict[tuple[int, ...], Footprint] = field(default_factory=dict)
     last_guess: str = ""
@@ -62,7 +72,14 @@ class LiveStage:
         self.finger_mm = finger_mm if finger_mm and math.isfinite(finger_mm) else DEFAULT_FINGER_MM
         self.model = model
         self._performers: dict[int, _Performer] = {}
+        #: a pose topic -> whether anybody takes its poses now (None: always)
+        self.wants: Callable[[bytes], bool] | None = None
         self.poses = 0
+        #: poses passed over because nobody took them
+        self.unwanted = 0
+
+    def stats(self) -> dict[str, int]:
+        return {"poses": self.poses, "unwanted": self.unwanted}
 
     @staticmethod
     def prepare() -> None:
@@ -100,7 +117,7 @@ class LiveStage:
 
     def _begin(self, slot: str, device: str, perf: Performance) -> Message:
         character = LiveCharacter(self.finger_mm)
-        performer = _Performer(perf, slot, device, character, perf.t_begin)
+        performer = _Performer(perf, slot, device, character, perf.t_begin, wire.topic("pose", device))
         self._performers[perf.index] = performer
         return "skeleton", device, wire.skeleton_body(perf.t_begin, perf.index, character.skeleton_json())
 
@@ -130,8 +147,9 @@ class LiveStage:
     # -- poses -------------------------------------------------------------------------
     def next_due(self, slot: str) -> float | None:
         """Stream time at which the loop must wake for the poses of device slot ``slot``, a
-        live source (None: nothing under way): ``POSE_SLACK_S`` after the earliest is due, so
-        a frame that comes meanwhile wakes the loop for both (:meth:`next_pose`)."""
+        live source (None: nothing under way that anybody takes): ``POSE_SLACK_S`` after the
+        earliest is due, so a frame that comes meanwhile wakes the loop for both
+        (:meth:`next_pose`)."""
         due = self._earliest(slot)
         return None if due is None else due[0] + POSE_SLACK_S
 
@@ -141,12 +159,13 @@ class LiveStage:
         its own); None if there is none. One at a time, so the loop takes the frames that came
         in between (a frame waits behind one pose at most). Its ``t`` is its own time whatever
         the wake. A performer more than ``MAX_BACKLOG_FRAMES`` behind (a stalled or starved
-        loop) skips to now: the skipped frame numbers show the gap."""
-        due = self._earliest(slot)
+        loop) skips to now: the skipped frame numbers show the gap. One nobody takes skips
+        past now, posed or not (:meth:`_earliest`)."""
+        due = self._earliest(slot, stream_now)
         if due is None or due[0] > stream_now + POSE_SLACK_S:
             return None
         performer = due[1]
-        behind = int((stream_now - performer.t0) / self.period) - performer.frame
+        behind = self._behind(performer, stream_now)
         if behind > MAX_BACKLOG_FRAMES:
             performer.frame += behind
         return self._pose_message(performer, performer.t0 + performer.frame * self.period, True)
@@ -154,24 +173,50 @@ class LiveStage:
     def due(self, slot: str, stream_now: float, *, before: bool = False) -> list[Message]:
         """Every pose of slot ``slot``'s performers due up to ``stream_now`` (``before``: only
         those due before it, e.g. ahead of a frame stamped ``stream_now``), none skipped: for
-        a source read faster than real time, whose poses come with its frames."""
+        a source read faster than real time, whose poses come with its frames. Those of a
+        performer nobody takes are passed over."""
         out: list[Message] = []
         for performer in self._of_slot(slot):
+            wanted = self._wanted(performer)
             while True:
                 t = performer.t0 + performer.frame * self.period
                 if t > stream_now or (before and t >= stream_now):
                     break
-                out.append(self._pose_message(performer, t, True))
+                if wanted:
+                    out.append(self._pose_message(performer, t, True))
+                else:
+                    performer.frame += 1
+                    self.unwanted += 1
         return out
 
-    def _earliest(self, slot: str) -> tuple[float, _Performer] | None:
-        """The time of slot ``slot``'s next pose, and whose it is."""
+    def _earliest(self, slot: str, stream_now: float | None = None) -> tuple[float, _Performer] | None:
+        """The time of slot ``slot``'s next pose that somebody takes, and whose it is. Given
+        ``stream_now``, the pose clocks of the performers nobody takes are moved on to it."""
         earliest: tuple[float, _Performer] | None = None
         for performer in self._of_slot(slot):
+            if not self._wanted(performer):
+                if stream_now is not None:
+                    self._pass_over(performer, stream_now)
+                continue
             t = performer.t0 + performer.frame * self.period
             if earliest is None or t < earliest[0]:
                 earliest = (t, performer)
         return earliest
+
+    def _behind(self, performer: _Performer, stream_now: float) -> int:
+        """How many frames the pose due last by ``stream_now`` is past the performer's next."""
+        return int((stream_now - performer.t0) / self.period) - performer.frame
+
+    def _pass_over(self, performer: _Performer, stream_now: float) -> None:
+        """Nobody takes the performer's poses: as a stalled loop does, it skips to now, and
+        the pose due then is passed over too, so the next one is the first due after now."""
+        behind = self._behind(performer, stream_now)
+        if behind >= 0:
+            performer.frame += behind + 1
+            self.unwanted += behind + 1
+
+    def _wanted(self, performer: _Performer) -> bool:
+        return self.wants is None or self.wants(performer.topic)
 
     def finish(self, perf: Performance) -> list[Message]:
         """The performance ended: its final pose, of the final type (not provisional)."""

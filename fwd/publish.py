@@ -33,6 +33,10 @@ does (``QUOTA_BYTES``: the handshake and its whole quota of the longest prefixes
 subscribed and unsubscribed once) is cut (:mod:`fwd.connections`) and counted in ``cut``: what
 it held is freed, and a peer that reconnects starts from nothing. The kernel's count of what a
 connection sent runs ahead of what the publisher has handled, so a flood is cut early.
+
+:meth:`Publisher.wants` says whether any subscription applied now lets a topic through, so the
+daemon works out only what somebody takes (the live poses): an answer is kept per topic until
+a subscription comes or goes.
 """
 
 from __future__ import annotations
@@ -137,10 +141,16 @@ class Publisher:
         self.subscriptions = 0  # accepted so far
         self.refused: Counter[str] = Counter()  # by reason: foreign, too_long, too_many
         self.cut = 0  # connections shut down for flooding
+        #: more counters each heartbeat carries, by name (the daemon's live stage: its poses)
+        self.reports: dict[str, Callable[[], dict[str, Any]]] = {}
         # a subscription was refused, or a backlog built up, since the connections were looked over
         self._flooded = False
         self._last_cut = float("-inf")
         self._subscribers = Subscribers(MAX_SUBSCRIPTIONS)
+        #: wants()'s answers by topic, good while the subscribers' version is this one
+        self._wanted: dict[bytes, bool] = {}
+        self._wanted_version = -1
+        self._applied: frozenset[bytes] = frozenset()
         self._ended: Counter[bytes] = Counter()  # unsubscriptions without a User-Id not yet explained
         self._seq: Counter[bytes] = Counter()
         self._cache: dict[bytes, tuple[dict[str, Any], bytes]] = {}  # topic -> (message, payload), oldest first
@@ -170,6 +180,21 @@ class Publisher:
                 del self._cache[next(iter(self._cache))]
         return self._send(kind, topic, payload)
 
+    def wants(self, topic: bytes) -> bool:
+        """Whether some subscription applied now is a prefix of ``topic`` (a message on it
+        would reach somebody). Asked per pose of every performer: a look in a dict, unless a
+        subscription came or went since the last ask."""
+        if self._subscribers.version != self._wanted_version:
+            self._wanted_version = self._subscribers.version
+            self._applied = self._subscribers.prefixes()
+            self._wanted = {}
+        wanted = self._wanted.get(topic)
+        if wanted is None:
+            wanted = any(topic.startswith(prefix) for prefix in self._applied)
+            if len(self._wanted) < MAX_TOPICS:
+                self._wanted[topic] = wanted
+        return wanted
+
     def heartbeat(self, devices: int, stats: dict[str, dict[str, Any]] | None = None) -> bool:
         """``stats``: each device's counters, so losses show while they happen; the
         publisher's own go with them (``publisher``)."""
@@ -179,6 +204,8 @@ class Publisher:
                                 "publisher": self.stats()}
         if stats is not None:
             body["stats"] = stats
+        for name, report in self.reports.items():
+            body[name] = report()
         return self.publish("hb", "fwd", body)
 
     def heartbeat_due(self) -> bool:

@@ -9,6 +9,9 @@ apart there: one record is dropped and its id joins the other's, so whichever of
 connected keeps the count it had (its next message claims the record).
 
 In-process (``inproc://``) peers have no handshake and no User-Id; they share one record.
+
+``version`` changes whenever what is held may have changed, so a reader of :meth:`prefixes`
+(the publisher's "is anybody listening to this topic") can keep its answers until then.
 """
 
 from __future__ import annotations
@@ -39,6 +42,8 @@ class Subscribers:
         self.max_prefixes = max_prefixes
         self.max_records = max_records
         self._by_id: dict[bytes, Connection] = {}
+        #: bumped whenever an accepted prefix may have come or gone
+        self.version = 0
 
     def __len__(self) -> int:
         """Connections holding a subscription (in-process peers count as one)."""
@@ -52,8 +57,13 @@ class Subscribers:
         record = self._by_id.get(user)
         return record is not None and prefix in record.accepted
 
+    def prefixes(self) -> frozenset[bytes]:
+        """Every accepted prefix some connection holds now."""
+        return frozenset(prefix for record in self._by_id.values() for prefix in record.accepted)
+
     def accept(self, user: bytes, prefix: bytes) -> None:
         self._record(user).accepted.add(prefix)
+        self.version += 1
 
     def refuse(self, user: bytes, prefix: bytes) -> None:
         record = self._record(user)
@@ -66,6 +76,7 @@ class Subscribers:
         if record is None:
             return
         self._claim(user, record)
+        self.version += 1
         record.accepted.discard(prefix)
         record.refused.discard(prefix)
         if not record.held:
@@ -77,6 +88,7 @@ class Subscribers:
         explains a connection is taken out of it. The largest fitting record first. When
         ``final``, what no record explains is an in-process peer's unsubscription, or a refused
         prefix past the bound; else it may still be an ended connection's first part."""
+        self.version += 1
         records = sorted(((r, frozenset(r.held)) for r in {id(r): r for u, r in self._by_id.items()
                                                           if u != IN_PROCESS}.values()),
                          key=lambda item: len(item[1]), reverse=True)
@@ -103,6 +115,7 @@ class Subscribers:
         if record is None:
             if len(self._by_id) >= self.max_records:
                 del self._by_id[next(iter(self._by_id))]
+                self.version += 1
             record = self._by_id[user] = Connection({user})
         else:
             self._claim(user, record)

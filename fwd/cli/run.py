@@ -19,7 +19,7 @@ from fwd.service.config import (
     option_type, udp_target,
 )
 from fwd.service.journal import setup_logging
-from fwd.service.stages import EngineSink, performance_hook
+from fwd.service.stages import EngineSink, engines_take_poses, performance_hook
 from fwd.service.supervisor import Service
 
 
@@ -71,6 +71,8 @@ def run(args: argparse.Namespace) -> int:
         extra_devices=[source_uri(u) for u in args.device or []],
         performance_hook=lambda s: performance_hook(s, args.finger_mm),
         on_event=lambda kind, device, body: on_event(kind, device, body, args.quiet, engines),
+        # the printed lines carry no poses: only a VMC or OSC target takes every one
+        event_poses=lambda reloaded: engines_take_poses(_engine_targets(reloaded, args)),
         reconnect=not args.once,
     )
     engines.current = lambda: service.settings  # a reload (SIGHUP) replaces them

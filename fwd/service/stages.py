@@ -67,6 +67,11 @@ def live_stage(settings: Settings) -> LiveStage | None:
     return LiveStage(settings.live.rate_hz, settings.profile.finger_mm, analysis_model(settings.analysis))
 
 
+def engines_take_poses(settings: Settings) -> bool:
+    """Whether the engine outputs take the live poses: VMC streams them, OSC sends each root."""
+    return bool(settings.vmc.target or settings.osc.target)
+
+
 def engine_outputs(settings: Settings) -> EngineOutputs | None:
     """The VMC and OSC senders the configuration asks for (None when both are off)."""
     if not settings.vmc.target and not settings.osc.target:

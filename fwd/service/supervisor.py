@@ -147,6 +147,7 @@ class Service:
         make_publisher: PublisherFactory = make_publisher,
         performance_hook: PerformanceHookFactory | None = None,
         on_event: EventHook | None = None,
+        event_poses: Callable[[Settings], bool] | None = None,
         reconnect: bool = True,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
@@ -160,6 +161,9 @@ class Service:
         self.make_publisher = make_publisher
         self.performance_hook = performance_hook
         self.on_event = on_event
+        #: whether on_event takes pose messages under a configuration (None: always), asked
+        #: at each start and reload: poses nobody takes are not worked out
+        self.event_poses = event_poses
         self.reconnect = reconnect
         self.clock = clock
         self.stop_event = threading.Event()
@@ -308,6 +312,7 @@ class Service:
         daemon = Daemon(
             [d.uri for d in settings.enabled_devices], self.publisher,
             options=segmenter_options(settings), on_performance=hook, on_event=self.on_event,
+            event_poses=self.event_poses is None or self.event_poses(settings),
             clock=self.clock, driver_factory=factory, live=live_stage(settings), numbers=self.numbers,
             waiter=self.waiter,
         )
