@@ -7,10 +7,14 @@ of three relays, each its own process:
   floor       receive the datagram, send it on ZeroMQ unchanged (the transport alone)
   python-osc  a hand-written relay: python-osc parse -> json contact list -> ZeroMQ
   fwd         ``fwd run --device tuio:udp://127.0.0.1:PORT`` (decode, tracking,
-              segmentation, the live character's pose stream, publishing)
-  fwd -poses  the same with the pose stream off (``[live] rate_hz = 0``): the contact path
-  fwd thread  (``--thread-hop``) fwd -poses with the socket read by a reader thread that
-              queues frames to the work loop, as for every other kind of device
+              segmentation, the live characters, publishing); its subscriber takes the
+              contacts alone, so no pose is worked out (fwd poses only for a subscriber)
+  fwd +poses  the same, its subscriber also subscribed to ``fwd.v1.pose.``: the pose
+              stream flows (latency is still the contacts'; the poses are counted, and
+              the poses a second it received are given under the table)
+  fwd thread  (``--thread-hop``) fwd with the pose stream off (``[live] rate_hz = 0``)
+              and the socket read by a reader thread that queues frames to the work
+              loop, as for every other kind of device
 
 Relays take turns round by round, so a load change on the machine hits all of them alike.
 In a round the cursors land, move for the round's length and are lifted only after it, so
@@ -27,7 +31,7 @@ is given above the fastest message of the run (jitter), next to its CPU.
 
 Run: ``python bench/latency.py`` (about two minutes; ``--quick`` for a short check). The
 daemon's CPU at one table with the pose stream on and off, and its wakes:
-``python bench/latency.py --load 60x2 --only fwd --only 'fwd -poses' --no-extras --rounds 6``.
+``python bench/latency.py --load 60x2 --only fwd --only 'fwd +poses' --no-extras --rounds 6``.
 Figures on a shared machine are noisy: compare the ratios within one run.
 """
 
@@ -58,6 +62,7 @@ TABLE_MM = 1000.0  # width and height the relays convert normalised coordinates 
 Y0, Y_SPAN = 0.05, 0.9  # frame k of n is at y = Y0 + Y_SPAN * k / n: a steady stroke
 FLOOR_TOPIC = b"floor"
 CONTACT_TOPIC = b"fwd.v1.contact."
+POSE_TOPIC = b"fwd.v1.pose."
 DEVICE_TOPIC = b"fwd.v1.device."
 READY_TIMEOUT_S = 120.0  # fwd starts in seconds, more on a loaded machine
 NO_POSES = Path(tempfile.gettempdir()) / "fwd-latency-no-poses.toml"
@@ -175,6 +180,8 @@ class Relay:
     endpoint: str
     topic: bytes
     frame_of: Callable[[bytes, int], int | None]
+    #: also subscribed to, not timed: only counted (so the relay publishes them for somebody)
+    counted: tuple[bytes, ...] = ()
     process: subprocess.Popen | None = None
     socket: zmq.Socket | None = None
     log: IO[bytes] | None = None  # the relay's stderr, shown if it fails
@@ -211,15 +218,15 @@ def fwd_with_a_reader_thread(port: int, endpoint: str) -> None:
 
 def make_relays(thread_hop: bool) -> list[Relay]:
     relays = []
-    for name in ("floor", "python-osc", "fwd", "fwd -poses", *(["fwd thread"] if thread_hop else [])):
+    for name in ("floor", "python-osc", "fwd", "fwd +poses", *(["fwd thread"] if thread_hop else [])):
         port, endpoint = free_port(socket.SOCK_DGRAM), f"tcp://127.0.0.1:{free_port(socket.SOCK_STREAM)}"
         if name == "fwd thread":
             command = [sys.executable, __file__, "--relay", "fwd-thread", str(port), endpoint]
             relays.append(Relay(name, command, port, endpoint, CONTACT_TOPIC, contact_frame))
         elif name.startswith("fwd"):
             uri = f"tuio:udp://127.0.0.1:{port}?width_mm={TABLE_MM:g}&height_mm={TABLE_MM:g}"
-            command = fwd_command(uri, endpoint, *(["--config", str(NO_POSES)] if "poses" in name else []))
-            relays.append(Relay(name, command, port, endpoint, CONTACT_TOPIC, contact_frame))
+            counted = (POSE_TOPIC,) if name == "fwd +poses" else ()
+            relays.append(Relay(name, fwd_command(uri, endpoint), port, endpoint, CONTACT_TOPIC, contact_frame, counted))
         else:
             command = [sys.executable, __file__, "--relay", name, str(port), endpoint]
             topic = FLOOR_TOPIC if name == "floor" else CONTACT_TOPIC
@@ -236,7 +243,8 @@ def start(relay: Relay, context: zmq.Context) -> None:
     relay.process = subprocess.Popen(relay.command, stdout=subprocess.DEVNULL, stderr=relay.log)
     relay.socket = context.socket(zmq.SUB)
     relay.socket.setsockopt(zmq.RCVHWM, 100_000)
-    relay.socket.setsockopt(zmq.SUBSCRIBE, relay.topic)
+    for topic in (relay.topic, *relay.counted):
+        relay.socket.setsockopt(zmq.SUBSCRIBE, topic)
     relay.socket.connect(relay.endpoint)
 
 
@@ -297,6 +305,11 @@ class Result:
     wall: float = 0.0
     expected: int = 0
     wakes: int = 0  # of the relay's main thread
+    counted: int = 0  # messages of the relay's counted topics received
+
+    @property
+    def counted_per_s(self) -> float:
+        return self.counted / self.wall if self.wall else math.nan
 
     def percentile(self, q: float) -> float:
         if not self.latencies:
@@ -317,11 +330,32 @@ class Result:
         return self.expected - len(self.latencies)
 
 
+def take_waiting(relay: Relay, frames: int, received: dict[int, float]) -> tuple[int, int]:
+    """The messages waiting for the subscriber: each timed one's frame and arrival into
+    ``received``; returns how many were timed and how many only counted."""
+    assert relay.socket is not None
+    timed = counted = 0
+    while True:
+        try:
+            topic, payload = relay.socket.recv_multipart(zmq.NOBLOCK)
+        except zmq.Again:
+            return timed, counted
+        now = time.monotonic()
+        if relay.counted and topic.startswith(relay.counted):
+            counted += 1
+            continue
+        timed += 1
+        frame = relay.frame_of(payload, frames)
+        if frame is not None and 0 <= frame < frames and frame not in received:
+            received[frame] = now
+
+
 def run_round(relay: Relay, sender: multiprocessing.connection.Connection, hz: float, cursors: int,
               seconds: float, into: Result) -> None:
     assert relay.socket is not None and relay.process is not None
     frames = int(hz * seconds)
     received: dict[int, float] = {}
+    counted = 0
     time.sleep(max(0.0, relay.lifted_at + PERFORMANCE_END_S - time.monotonic()))
     settle(relay.process.pid)
     cpu0, wall0, wakes0 = cpu_seconds(relay.process.pid), time.monotonic(), wakes(relay.process.pid)
@@ -329,18 +363,13 @@ def run_round(relay: Relay, sender: multiprocessing.connection.Connection, hz: f
     sent: list[float] | None = None
     quiet_since = None
     while True:
+        timed = 0
         if relay.socket.poll(20):
-            while True:
-                try:
-                    topic, payload = relay.socket.recv_multipart(zmq.NOBLOCK)
-                except zmq.Again:
-                    break
-                now = time.monotonic()
-                frame = relay.frame_of(payload, frames)
-                if frame is not None and 0 <= frame < frames and frame not in received:
-                    received[frame] = now
+            timed, extra = take_waiting(relay, frames, received)
+            counted += extra
+        if timed:
             quiet_since = None
-        elif sent is not None:
+        elif sent is not None:  # quiet once the timed messages stop: the poses flow on meanwhile
             quiet_since = quiet_since or time.monotonic()
             if time.monotonic() - quiet_since >= DRAIN_S:
                 break
@@ -350,6 +379,7 @@ def run_round(relay: Relay, sender: multiprocessing.connection.Connection, hz: f
     into.wakes += wakes(relay.process.pid) - wakes0
     into.wall += time.monotonic() - wall0
     into.expected += frames
+    into.counted += counted
     into.latencies += [received[k] - sent[k] for k in received]
     sender.send((relay.port, hz, cursors, 0, True))  # every cursor up, after the measurement
     sender.recv()
@@ -433,6 +463,9 @@ def print_table(title: str, results: dict[str, Result]) -> None:
             ratios = [r.percentile(q) / floor.percentile(q) for q in (50, 99, 99.9)] + [r.cores / floor.cores]
             row += "".join(f"{x:{w}.2f}" for x, w in zip(ratios, (8, 8, 9, 8)))
         print(row)
+    for name, r in results.items():
+        if r.counted:
+            print(f"{name}: its subscriber also received {r.counted_per_s:,.0f} poses/s")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -447,7 +480,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--load", action="append", metavar="HZxN",
                         help="frame rate and cursors of a table (repeatable; default 240x10 and 60x2)")
     parser.add_argument("--only", action="append", metavar="RELAY",
-                        help="measure this relay alone (repeatable; e.g. --only fwd --only 'fwd -poses'; "
+                        help="measure this relay alone (repeatable; e.g. --only fwd --only 'fwd +poses'; "
                         "the floor is always measured)")
     parser.add_argument("--no-extras", action="store_true", help="leave out the no-input and HID rows")
     parser.add_argument("--relay", nargs=3, metavar=("NAME", "PORT", "ENDPOINT"), help=argparse.SUPPRESS)
