@@ -66,6 +66,8 @@ class Orienter:
         if orientation.rotation not in (0, 90, 180, 270):
             raise ValueError(f"rotation must be 0, 90, 180 or 270, got {orientation.rotation}")
         self.orientation = orientation
+        #: asked of every frame: an unturned device's frames pass as they are
+        self._identity = orientation.identity
         width, height = info.width_mm, info.height_mm
         self.scale_x = self.scale_y = 1.0
         if orientation.width_mm is not None and orientation.height_mm is not None:
@@ -89,7 +91,7 @@ class Orienter:
 
     def frame(self, frame: Frame, device: str | None = None) -> Frame:
         device = device or frame.device
-        if self.orientation.identity:
+        if self._identity:
             # every frame of an unturned device: frames are values, so the same one serves
             return frame if device == frame.device else Frame(frame.t, device, frame.contacts)
         return Frame(frame.t, device, tuple(self.contact(c) for c in frame.contacts))

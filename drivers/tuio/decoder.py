@@ -17,7 +17,7 @@ from fwd.drivers.decoding import MAX_CONTACTS
 from fwd.drivers.tuio.geometry import TableGeometry
 from fwd.drivers.tuio.layout import FrameLayout, learn
 from fwd.drivers.tuio.osc import TuioDatagramError, parse_datagram
-from fwd.drivers.tuio.protocol import FrameUpdate, updates_from
+from fwd.drivers.tuio.protocol import FrameUpdate, Version, updates_from
 from fwd.drivers.tuio.stream import SourceStream
 from fwd.errors import ParseError
 from fwd.model import Frame
@@ -69,6 +69,9 @@ class TuioDecoder:
         self._layouts: dict[int, FrameLayout] = {}
         #: datagrams read by a layout instead of in full
         self.layout_reads = 0
+        #: no source with contacts was last seen before this (inf: none has contacts), so
+        #: :meth:`tick` releases nothing while less than ``release_timeout`` has passed since
+        self._oldest_seen = math.inf
 
     def discards(self) -> dict[str, int]:
         """What was thrown away, by reason (only the reasons that happened)."""
@@ -112,19 +115,28 @@ class TuioDecoder:
         return updates, issues
 
     def tick(self, t: float) -> list[Frame]:
+        if t - self._oldest_seen < self.release_timeout:
+            return []  # every read asks, and mostly no source has been silent for long
         frames: list[Frame] = []
+        oldest = math.inf
         for stream in self._streams.values():
-            if stream.has_contacts and t - stream.last_seen >= self.release_timeout:
-                self.counters["timeout_releases"] += 1
-                frames.append(stream.release(t))
+            if stream.has_contacts:
+                if t - stream.last_seen >= self.release_timeout:
+                    self.counters["timeout_releases"] += 1
+                    frames.append(stream.release(t))
+                elif stream.last_seen < oldest:
+                    oldest = stream.last_seen
+        self._oldest_seen = oldest
         return frames
 
     def next_release(self) -> float:
         """The ``t`` from which :meth:`tick` releases a silent source's contacts; inf if none are down."""
         due = math.inf
+        if self._oldest_seen == math.inf:
+            return due
         for stream in self._streams.values():
-            if stream.has_contacts:
-                due = min(due, stream.last_seen + self.release_timeout)
+            if stream.has_contacts and stream.last_seen + self.release_timeout < due:
+                due = stream.last_seen + self.release_timeout
         return due
 
     # -- internals ----------------------------------------------------------------------
@@ -136,18 +148,23 @@ class TuioDecoder:
             counters["duplicate_ids"] += update.duplicate_ids
             counters["out_of_range"] += update.out_of_range
         source = update.source or DEFAULT_SOURCE
-        if not self._wanted(source, update.protocol):
+        if self.source_filter is not None and not self._wanted(source, update.protocol):
             self.counters["filtered_sources"] += 1
             return None
         decodable = update.decodable
-        if not decodable and (update.protocol, source) not in self._streams:
-            return None  # e.g. a 2Dobj-only bundle: no device to create
-        stream = self._stream(update.protocol, source)
+        key = (update.protocol, source)
+        stream = self._streams.get(key)
         if stream is None:
-            self.counters["too_many_sources"] += 1
-            return None
+            if not decodable:
+                return None  # e.g. a 2Dobj-only bundle: no device to create
+            stream = self._new_stream(key)
+            if stream is None:
+                self.counters["too_many_sources"] += 1
+                return None
         verdict = stream.order.judge(update.fseq, t)
         stream.last_seen = t
+        if t < self._oldest_seen:  # the source may have contacts after this frame
+            self._oldest_seen = t
         if verdict == "late":
             self.counters["late_frames"] += 1
             return None
@@ -162,14 +179,13 @@ class TuioDecoder:
             frame = Frame(frame.t, frame.device, frame.contacts[:MAX_CONTACTS])
         return frame
 
-    def _stream(self, protocol: str, source: str) -> SourceStream | None:
-        key = (protocol, source)
-        stream = self._streams.get(key)
-        if stream is None:
-            if len(self._streams) >= MAX_SOURCES and not self._forget_an_idle_source():
-                return None
-            stream = SourceStream(self._unique_device(protocol, source), self.geometry, self.release_timeout)
-            self._streams[key] = stream
+    def _new_stream(self, key: tuple[Version, str]) -> SourceStream | None:
+        """The stream of a source seen first now; None when too many are down to make room."""
+        if len(self._streams) >= MAX_SOURCES and not self._forget_an_idle_source():
+            return None
+        protocol, source = key
+        stream = self._streams[key] = SourceStream(self._unique_device(protocol, source), self.geometry,
+                                                   self.release_timeout)
         return stream
 
     def _forget_an_idle_source(self) -> bool:
@@ -191,8 +207,7 @@ class TuioDecoder:
 
     def _wanted(self, source: str, protocol: str) -> bool:
         wanted = self.source_filter
-        if wanted is None:
-            return True
+        assert wanted is not None, "no filter: every source is wanted"
         name = re.split(r"[@:]", source, maxsplit=1)[0]
         return wanted in (source, name, device_id(protocol, source))
 

@@ -76,6 +76,8 @@ def decoder_params(uri: DeviceURI) -> dict[str, Any]:
 class TuioDriver(Driver):
     scheme: ClassVar[str] = "tuio"
     releases_contacts = True  # per sender: on alive messages, and after its release_timeout
+    #: a socket never runs out (a lost TCP connection raises); a plain attribute, as every read asks
+    exhausted = False
 
     def __init__(
         self, uri: DeviceURI, *, clock: Clock = time.monotonic, sock: socket.socket | None = None,
@@ -151,23 +153,25 @@ class TuioDriver(Driver):
         self._transport.close()
 
     def _read_internal(self, timeout: float | None) -> Frame | None:
-        if not self._pending:
-            self._pending.extend(self.decoder.tick(self.clock()))
-        if not self._pending:
-            wait = self._poll if timeout is None else min(timeout, self._poll)
-            self._receive(wait)
-        return self._pending.popleft() if self._pending else None
+        pending = self._pending
+        if not pending:
+            pending.extend(self.decoder.tick(self.clock()))
+        if not pending:
+            poll = self._poll
+            self._receive(poll if timeout is None or timeout > poll else timeout)
+        return pending.popleft() if pending else None
 
     def _receive(self, wait: float) -> None:
+        transport = self._transport
         try:
-            data = self._transport.receive(wait)
+            data = transport.receive(wait)
         except TuioDatagramError as error:
             # a TCP stream out of sync cannot be trusted again: the connection is lost, and the
             # service reconnects with backoff and says so (a server that keeps sending junk
             # must not be hammered with connections)
             self._count_error(error)
             raise DeviceGone(f"{self.uri.text}: {error}") from None
-        self.stats.kernel_drops = self._transport.kernel_drops
+        self.stats.kernel_drops = transport.kernel_drops
         if data is None:
             return
         t = self.clock()

@@ -22,6 +22,10 @@ NO_SHAPE = Ellipse()
 
 @dataclass(frozen=True, slots=True)
 class TableGeometry:
+    """The table's size, and whether its axes run against TUIO's: a normalised point (in
+    0..1) is ``(1 - x if flip_x else x) * width_mm`` across (the source stream converts
+    its samples so), and alike down."""
+
     width_mm: float
     height_mm: float
     flip_x: bool = False
@@ -32,14 +36,6 @@ class TableGeometry:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive number of millimetres, got {value!r}")
-
-    def point(self, x: float, y: float) -> tuple[float, float]:
-        """A normalised point (already in 0..1) in mm."""
-        if self.flip_x:
-            x = 1.0 - x
-        if self.flip_y:
-            y = 1.0 - y
-        return x * self.width_mm, y * self.height_mm
 
     def box(self, width: float, height: float, angle: float) -> Ellipse:
         """A rotated normalised box (TUIO 2Dblb / tuio2 bnd) as an ellipse in mm.

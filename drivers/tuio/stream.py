@@ -38,16 +38,6 @@ class Session:
     #: a cursor's blob only shapes it: once the cursor left, the blob must not revive it
     retired: bool = False
 
-    def contact(self, t: float) -> Contact | None:
-        spot = self.cursor or self.blob
-        if self.retired or spot is None or spot.hover:
-            return None
-        shape = self.blob.shape if self.blob is not None else spot.shape
-        return Contact(
-            self.contact_id, t, spot.x, spot.y, shape.major, shape.minor, shape.angle,
-            spot.pressure,
-        )
-
 
 class SourceStream:
     def __init__(self, device: str, geometry: TableGeometry, restart_silence: float) -> None:
@@ -61,12 +51,9 @@ class SourceStream:
         self._alive_ids: dict[Profile, list[int]] = {}  # the alive lists as last received
         self._sessions: dict[int, Session] = {}
         self._next_contact_id = FIRST_CONTACT_ID
-        self._last_frame_empty = True
+        #: the last frame said had contacts (a source with none has nothing to release)
+        self.has_contacts = False
         self.frames = 0
-
-    @property
-    def has_contacts(self) -> bool:
-        return not self._last_frame_empty
 
     def apply(self, t: float, update: FrameUpdate) -> Frame | None:
         """Apply one accepted frame; the frame to emit, or None if nothing is to be said."""
@@ -75,20 +62,22 @@ class SourceStream:
         for profile, samples in update.samples.items():
             if samples:  # a cursor frame sets no blob, and the other way round
                 self._take_samples(profile, samples)
-        frame_t = self._frame_time(t, update.device_time)
-        contacts = [c for s in self._sessions.values() if (c := s.contact(frame_t)) is not None]
-        if not contacts and self._last_frame_empty:
+        sender_time = update.device_time
+        frame_t = t if sender_time is None else min(t, self.clock.map(sender_time, t))
+        if frame_t < self._last_t:
+            frame_t = self._last_t  # never before the frame said last
+        contacts = self._contacts(frame_t)
+        if not contacts and not self.has_contacts:
             return None  # nothing was down and nothing is: no frame (no phantom devices)
-        self._last_frame_empty = not contacts
+        self.has_contacts = bool(contacts)
         self._last_t = frame_t
         self.frames += 1
-        # already in contact id order: sessions are kept in creation order, ids ascend with it
         return Frame(frame_t, self.device, tuple(contacts))
 
     def release(self, t: float) -> Frame:
         """The sender went silent: every contact is up now."""
         self._reset_sessions()
-        self._last_frame_empty = True
+        self.has_contacts = False
         self._last_t = max(t, self._last_t)
         self.frames += 1
         return Frame(self._last_t, self.device, ())
@@ -99,6 +88,22 @@ class SourceStream:
         self.clock.reset()
 
     # -- internals ----------------------------------------------------------------------
+    def _contacts(self, t: float) -> list[Contact]:
+        """The contact of every session that touches the table, in contact id order (sessions
+        are kept in creation order, and ids ascend with it). A session touches while its
+        cursor or, lacking one, its blob is there and not hovering; a cursor's blob shapes it,
+        and a retired cursor's blob does not bring it back."""
+        contacts = []
+        for session in self._sessions.values():
+            blob = session.blob
+            spot = session.cursor or blob
+            if session.retired or spot is None or spot.hover:
+                continue
+            shape = spot.shape if blob is None else blob.shape
+            contacts.append(Contact(session.contact_id, t, spot.x, spot.y, shape.major, shape.minor, shape.angle,
+                                    spot.pressure))
+        return contacts
+
     def _reset_sessions(self) -> None:
         self._sessions.clear()
         self._alive = {"cursor": frozenset(), "blob": frozenset()}
@@ -129,8 +134,13 @@ class SourceStream:
                 session.blob = None
 
     def _take_samples(self, profile: Profile, samples: dict[int, Sample]) -> None:
-        alive, sessions, place = self._alive[profile], self._sessions, self._place
+        """Each sample in mm, written over its session's last placement when it has one: only
+        its session holds a placement, and a contact copies what it needs of it. The work of
+        one sample is in this loop, not in calls: ten of them a frame on a busy table."""
+        alive, sessions = self._alive[profile], self._sessions
         cursor = profile == "cursor"
+        geometry = self.geometry
+        flip_x, flip_y, width, height = geometry.flip_x, geometry.flip_y, geometry.width_mm, geometry.height_mm
         for session_id, sample in samples.items():
             if session_id not in alive:
                 continue  # a set for a session its alive list does not hold is stale
@@ -138,30 +148,28 @@ class SourceStream:
             if session is None:
                 session = sessions[session_id] = Session(self._next_contact_id)
                 self._next_contact_id += 1
-            if cursor:
-                session.cursor = place(sample, session.cursor)
+            # the normalised point (in 0..1 already) in mm, flipped as the table asks
+            x = (1.0 - sample.x if flip_x else sample.x) * width
+            y = (1.0 - sample.y if flip_y else sample.y) * height
+            if sample.box_width != sample.box_width and sample.radius != sample.radius:
+                shape = NO_SHAPE  # both NaN: a bare cursor, the usual sample
             else:
-                session.blob = place(sample, session.blob)
+                shape = self._shape(sample)
+            placement = session.cursor if cursor else session.blob
+            if placement is None:
+                placement = Placement(x, y, shape, sample.pressure, sample.hover)
+                if cursor:
+                    session.cursor = placement
+                else:
+                    session.blob = placement
+            else:
+                placement.x, placement.y, placement.shape = x, y, shape
+                placement.pressure, placement.hover = sample.pressure, sample.hover
 
-    def _place(self, sample: Sample, placement: Placement | None) -> Placement:
-        """``sample`` in mm, written over the session's last ``placement`` when it has one:
-        only its session holds a placement, and a contact copies what it needs of it."""
-        x, y = self.geometry.point(sample.x, sample.y)
-        box_width, radius = sample.box_width, sample.radius
-        if box_width != box_width and radius != radius:  # both NaN: a bare cursor, the usual sample
-            shape = NO_SHAPE
-        elif math.isfinite(box_width):
-            shape = self.geometry.box(box_width, sample.box_height, sample.box_angle)
-        elif math.isfinite(radius):
-            shape = self.geometry.circle(radius)
-        else:
-            shape = NO_SHAPE
-        if placement is None:
-            return Placement(x, y, shape, sample.pressure, sample.hover)
-        placement.x, placement.y, placement.shape = x, y, shape
-        placement.pressure, placement.hover = sample.pressure, sample.hover
-        return placement
-
-    def _frame_time(self, t: float, sender_time: float | None) -> float:
-        frame_t = t if sender_time is None else min(t, self.clock.map(sender_time, t))
-        return max(frame_t, self._last_t)
+    def _shape(self, sample: Sample) -> Ellipse:
+        """The ellipse of a sample with a box (a blob, a TUIO 2.0 bnd) or a radius (a ptr)."""
+        if math.isfinite(sample.box_width):
+            return self.geometry.box(sample.box_width, sample.box_height, sample.box_angle)
+        if math.isfinite(sample.radius):
+            return self.geometry.circle(sample.radius)
+        return NO_SHAPE

@@ -113,9 +113,8 @@ class UdpTransport:
     def descriptor(self) -> int | None:
         return None if self._sock is None else self._sock.fileno()
 
-    @property
-    def buffered(self) -> bool:
-        return False  # a datagram waits in the kernel alone
+    #: a datagram waits in the kernel alone (a plain attribute: the driver asks twice a frame)
+    buffered = False
 
     def open(self) -> None:
         if self._sock is None:

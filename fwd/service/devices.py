@@ -65,7 +65,13 @@ class ConfiguredDriver(WrappingDriver):
         self.recording: RecordingWriter | None = None
         self._writer = writer
         self._orienter: Orienter | None = None
+        #: the frames' devices as this device names them (_device_of), by the source's own name
+        self._devices: dict[str, str] = {}
         self._first_source: str | None = None
+        #: the device id once open: a driver's id is fixed by then, and it is asked per frame published
+        self._own_id = ""
+        #: ``inner.read``, bound once open: it is called for every frame
+        self._inner_read = inner.read
         self.orientation = Orientation(
             settings.width_mm, settings.height_mm, settings.rotation, settings.flip_x, settings.flip_y
         )
@@ -79,7 +85,7 @@ class ConfiguredDriver(WrappingDriver):
 
     @property
     def device_id(self) -> str:
-        return self.settings.name or self.inner.device_id
+        return self._own_id or self.settings.name or self.inner.device_id
 
     @property
     def decoder_facts(self) -> Any:
@@ -88,6 +94,8 @@ class ConfiguredDriver(WrappingDriver):
     def _open(self) -> None:
         self.inner.raw_sink = self._forward_raw
         self.inner.open()
+        self._own_id = self.settings.name or self.inner.device_id
+        self._inner_read = self.inner.read
         self._orienter = Orienter(self.orientation, self.inner.info)
         if self.recording_dir is not None:
             try:
@@ -108,29 +116,42 @@ class ConfiguredDriver(WrappingDriver):
                 else:
                     log.info("%s: recording %s closed (%d records)", self.device_id, recording.path, recording.records)
 
-    def _read_internal(self, timeout: float | None) -> Frame | None:
-        frame = self.inner.read(timeout)
+    def read(self, timeout: float | None = None) -> Frame | None:
+        """The inner driver's next frame as this device's: a read of an open driver makes
+        no call here but the inner driver's read (which keeps the deadline and the counts)."""
+        if self._closed or not self._opened:
+            return super().read(timeout)  # raises after close; opens, then comes back here
+        frame = self._inner_read(timeout)
         if frame is None:
             return None
-        device = self._device_of(frame.device)
-        if self.recording is not None and self.inner.stats.reports == 0:
-            try:
-                # sources without raw records are recorded as frames, a further source's with its device
-                self.recording.write_frame(frame, None if device == self.device_id else device)
-            except OSError as exc:
-                self._recording_failed(exc, self.recording.path)
-        assert self._orienter is not None
-        return self._orienter.frame(frame, device)
+        device = self._devices.get(frame.device) or self._device_of(frame.device)
+        if self.recording is not None and self.stats.reports == 0:
+            self._record_frame(frame, device)
+        orienter = self._orienter
+        assert orienter is not None
+        return orienter.frame(frame, device)
+
+    def _read_internal(self, timeout: float | None) -> Frame | None:
+        return self.read(timeout)
+
+    def _record_frame(self, frame: Frame, device: str) -> None:
+        """Sources without raw records are recorded as frames, a further source's with its device."""
+        assert self.recording is not None
+        try:
+            self.recording.write_frame(frame, None if device == self.device_id else device)
+        except OSError as exc:
+            self._recording_failed(exc, self.recording.path)
 
     def _device_of(self, source: str) -> str:
         """The device a frame belongs to: the driver's own device, or the first source it
         delivers, takes this device's id; further sources it carries (more TUIO senders on
-        one port) keep their own, so they stay apart in the daemon, recordings and the wire."""
+        one port) keep their own, so they stay apart in the daemon, recordings and the wire.
+        Kept per source: the ids are fixed once the driver is open."""
         if self._first_source is None:
             self._first_source = source
-        if source in (self._first_source, self.inner.device_id):
-            return self.device_id
-        return source
+        device = self.device_id if source in (self._first_source, self.inner.device_id) else source
+        self._devices[source] = device
+        return device
 
     def _start_recording(self, directory: Path) -> None:
         directory.mkdir(parents=True, exist_ok=True)
