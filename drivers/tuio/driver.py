@@ -94,6 +94,8 @@ class TuioDriver(Driver):
             transport = TcpTransport(host, port, sock) if self.transport_kind == "tcp" else UdpTransport(host, port, sock)
         self._transport: Transport = transport
         self._pending: deque[Frame] = deque()
+        #: what due() says until the next read (None: not asked since)
+        self._due: float | None = None
         self._device_id = ""  # known once open
         # wake up often enough to release contacts of a silent sender on time
         self._poll = max(0.01, self.decoder_params["release_timeout"] / 4)
@@ -126,6 +128,13 @@ class TuioDriver(Driver):
         return getattr(self._transport, "descriptor", None)
 
     def due(self) -> float:
+        # asked twice or more between two reads, and only a read changes it: kept until the next
+        due = self._due
+        if due is None:
+            due = self._due = self._next_due()
+        return due
+
+    def _next_due(self) -> float:
         if self._pending or getattr(self._transport, "buffered", False):
             return -math.inf
         return self.decoder.next_release()
@@ -153,6 +162,7 @@ class TuioDriver(Driver):
         self._transport.close()
 
     def _read_internal(self, timeout: float | None) -> Frame | None:
+        self._due = None
         pending = self._pending
         if not pending:
             pending.extend(self.decoder.tick(self.clock()))

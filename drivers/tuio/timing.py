@@ -28,23 +28,20 @@ class FrameOrder:
     late_run: int = 0
 
     def judge(self, fseq: int, t: float) -> Verdict:
-        silent = t - self.last_t >= self.restart_silence
         if fseq < 0:
             self.last_t = t
             return "accept"
-        if self.last_fseq is None or fseq >= self.last_fseq:
-            self._accept(fseq, t)
-            return "accept"
-        if self.last_fseq - fseq > RESTART_JUMP or silent or self.late_run + 1 >= RESTART_RUN:
-            self._accept(fseq, t)
-            return "restart"
-        self.late_run += 1
-        return "late"
-
-    def _accept(self, fseq: int, t: float) -> None:
-        self.last_fseq = fseq
-        self.last_t = t
-        self.late_run = 0
+        last = self.last_fseq
+        verdict: Verdict
+        if last is None or fseq >= last:
+            verdict = "accept"
+        elif last - fseq > RESTART_JUMP or t - self.last_t >= self.restart_silence or self.late_run + 1 >= RESTART_RUN:
+            verdict = "restart"
+        else:
+            self.late_run += 1
+            return "late"
+        self.last_fseq, self.last_t, self.late_run = fseq, t, 0
+        return verdict
 
 
 @dataclass(slots=True)

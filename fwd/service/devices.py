@@ -96,6 +96,8 @@ class ConfiguredDriver(WrappingDriver):
         self.inner.open()
         self._own_id = self.settings.name or self.inner.device_id
         self._inner_read = self.inner.read
+        # the inner driver's own, bound: the daemon asks it twice a frame, and this adds nothing to it
+        self.due = self.inner.due  # type: ignore[method-assign]
         self._orienter = Orienter(self.orientation, self.inner.info)
         if self.recording_dir is not None:
             try:
