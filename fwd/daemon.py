@@ -58,7 +58,7 @@ from fwd.collector import Collector
 from fwd.drivers.base import Driver
 from fwd.drivers.registry import open_driver
 from fwd.errors import DeviceGone, DriverUnavailable, FwdError
-from fwd.model import DeviceInfo, Frame, Performance
+from fwd.model import DeviceInfo, Frame, Performance, TouchEvent
 from fwd.pipeline import Pipeline, Step
 from fwd.publish import Publisher
 from fwd.segment import SegmenterOptions
@@ -597,8 +597,7 @@ class Daemon:
                 self._emit(kind, device, body)
         slot.last_frame_t = message.frame.t
         slot.last_frame_host = self.clock()
-        step = slot.pipeline.feed(message.frame)
-        self._dispatch(message.device, slot, step, message.frame.t)
+        self._feed(message.device, slot, message.frame)
 
     def _stream_now(self, slot: DeviceSlot, now: float) -> float | None:
         if slot.last_frame_t is None:
@@ -685,22 +684,47 @@ class Daemon:
         return Pipeline(self.options, numbers=self.numbers)
 
     def _dispatch(self, name: str, slot: DeviceSlot, step: Step, t: float, cause: str = "idle") -> None:
-        """Publish what one frame, tick or flush decided at stream time ``t``."""
+        """Publish what one tick or flush decided at stream time ``t``."""
         t = self._said_at(slot, t)
         if not step.touch_events and not step.segment_events:
             return  # most ticks decide nothing: no per-pass dictionaries for them
-        own = slot.driver.device_id if slot.driver is not None else name
-        # one driver may carry several devices (TUIO sources on one socket): each keeps its
-        # own topic; the driver's own device is published under the slot's unique name
-        label = {own: name}
+        label = self._labels(name, slot)
+        self._publish_contacts(label, step.touch_events, t)
+        self._publish_decisions(name, slot, label, step, t, cause)
+
+    def _feed(self, name: str, slot: DeviceSlot, frame: Frame) -> None:
+        """One frame through the pipeline. Its contacts go out as soon as the tracker has
+        named them, before the segmenter's part: a renderer of contacts waits for nothing else."""
+        t = self._said_at(slot, frame.t)
+        pipeline = slot.pipeline
+        touch_events = pipeline.track(frame)
+        label = self._labels(name, slot)
+        if touch_events:
+            self._publish_contacts(label, touch_events, t)
+        step = pipeline.segment(frame, touch_events)
+        if touch_events or step.segment_events:
+            self._publish_decisions(name, slot, label, step, t, "idle")
+
+    @staticmethod
+    def _labels(name: str, slot: DeviceSlot) -> dict[str, str]:
+        """One driver may carry several devices (TUIO sources on one socket): each keeps its
+        own topic; the driver's own device is published under the slot's unique name."""
+        return {slot.driver.device_id if slot.driver is not None else name: name}
+
+    def _publish_contacts(self, label: dict[str, str], touch_events: list[TouchEvent], t: float) -> None:
+        """One ``contact`` message per device of ``touch_events`` (stream time ``t``, said already)."""
         by_device: dict[str, list] = {}
-        for touch_event in step.touch_events:
+        for touch_event in touch_events:
             events = by_device.get(touch_event.device)
             if events is None:  # not setdefault: it would make a list for every event
                 events = by_device[touch_event.device] = []
             events.append(touch_event)
         for device, events in by_device.items():
             self._emit("contact", label.get(device, device), wire.contact_body(t, events))
+
+    def _publish_decisions(self, name: str, slot: DeviceSlot, label: dict[str, str], step: Step, t: float,
+                           cause: str) -> None:
+        """What the segmenter (and the live stage) made of a step, at stream time ``t`` (said already)."""
         if self.live is not None:
             for kind, device, body in self.live.observe(name, label, step):
                 self._emit(kind, device, body)

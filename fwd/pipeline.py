@@ -48,10 +48,20 @@ class Pipeline:
         self._numbers = numbers or itertools.count().__next__
 
     def feed(self, frame: Frame) -> Step:
+        return self.segment(frame, self.track(frame))
+
+    def track(self, frame: Frame) -> list[TouchEvent]:
+        """The first half of :meth:`feed`: the frame's touch events, for a caller that
+        publishes them before the segmenter's half (:meth:`segment`) has run."""
         self.frames += 1
+        return self.tracker.feed(frame)
+
+    def segment(self, frame: Frame, touch_events: list[TouchEvent]) -> Step:
+        """The second half of :meth:`feed`: ``frame``'s touch events (from :meth:`track`)
+        through its device's segmenter."""
         segmenter = self._segmenter(frame.device)
-        step = Step(self.tracker.feed(frame), segmenter.tick(frame.t))
-        said = segmenter.feed_all(step.touch_events)  # a frame's events are its device's
+        step = Step(touch_events, segmenter.tick(frame.t))
+        said = segmenter.feed_all(touch_events)  # a frame's events are its device's
         if said:
             step.segment_events += said
         return step

@@ -63,3 +63,28 @@ def test_each_device_of_a_driver_has_its_own_topics_and_performances() -> None:
         assert len(xs) == 6 and all((x < 400) == (device == "left") for x in xs)
     assert len({body["performance"] for _, body in ends}) == 2  # numbered apart
     assert any(kind == "device" and device == "two" for kind, device, _ in seen)
+
+
+def test_a_frames_contacts_go_out_before_the_segmenter_sees_them() -> None:
+    """A renderer of contacts waits for the tracker alone: when a frame's ``contact`` message
+    is published, that frame has not been through the segmenter yet (its footprints follow)."""
+    segmented: list[float] = []  # the frames' times, as the segmenter takes them
+    seen_then: list[int] = []  # how many frames were segmented when each contact message went out
+    daemon = Daemon(["two:"], None, driver_factory=lambda uri: TwoSources(DeviceURI.parse(uri)),
+                    on_event=lambda kind, device, body: kind == "contact" and seen_then.append(len(segmented)))
+    daemon.start()
+    pipeline = daemon.slots["two"].pipeline
+    segment = pipeline.segment
+
+    def watched(frame, touch_events):  # type: ignore[no-untyped-def]
+        segmented.append(frame.t)
+        return segment(frame, touch_events)
+
+    pipeline.segment = watched  # type: ignore[method-assign]
+    daemon.run(seconds=10)
+    frames = 6 * 12 * 2
+    assert len(segmented) == frames
+    # one contact message per frame, the n-th when the n frames before it were segmented; then
+    # the lifts at the end of the stream (no frame of their own)
+    assert seen_then[:frames] == list(range(frames))
+    assert seen_then[frames:] and set(seen_then[frames:]) == {frames}
