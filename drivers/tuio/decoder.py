@@ -88,9 +88,11 @@ class TuioDecoder:
         update = layout.read(data) if layout is not None else None
         if update is not None:  # laid out as a frame read in full: its changing values alone
             self.layout_reads += 1
-            updates, issues = [update], []
-        else:
-            updates, issues = self._read_in_full(data)
+            frame = self._apply(t, update)
+            if frame is not None:
+                frames.append(frame)
+            return frames
+        updates, issues = self._read_in_full(data)
         for issue in issues:
             self._report(issue)
         for update in updates:

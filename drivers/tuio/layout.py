@@ -16,7 +16,6 @@ needs.
 
 from __future__ import annotations
 
-import re
 import struct
 from collections.abc import Sequence
 
@@ -51,8 +50,10 @@ class FrameLayout:
         self.length = length
         #: (offset, bytes) that must be the same in every datagram of this layout
         self.fixed = tuple(fixed)
-        #: the same as one pattern of the whole datagram: one match instead of a call per part
-        self._pattern = _pattern(length, self.fixed)
+        #: the same read in one call, each part as bytes: one comparison of the tuple it
+        #: makes checks them all (memcmp each, where a pattern would step through every byte)
+        self._fixed_parts = _fixed_parts(self.fixed)
+        self._fixed_bytes = tuple(chunk for _, chunk in self.fixed)
         #: from the end of the bundle header: fixed bytes skipped, sets' values and the frame id read
         self.values = struct.Struct(">" + values)
         self.cursors = cursors
@@ -63,8 +64,8 @@ class FrameLayout:
 
     def read(self, data: bytes) -> FrameUpdate | None:
         """The update of ``data`` if it has this layout and nothing the full reader would repair."""
-        if self._pattern.fullmatch(data) is None:  # another length, or other fixed bytes
-            return None
+        if len(data) != self.length or self._fixed_parts.unpack_from(data) != self._fixed_bytes:
+            return None  # another length, or other fixed bytes
         values = self.values.unpack_from(data, BUNDLE_HEADER)
         update = self._update
         cursors = update.samples["cursor"]
@@ -113,14 +114,13 @@ def learn(data: bytes, datagram: OscDatagram, updates: Sequence[FrameUpdate], is
     return FrameLayout(len(data), fixed, values, update, sets)
 
 
-def _pattern(length: int, fixed: Sequence[tuple[int, bytes]]) -> re.Pattern[bytes]:
-    """A pattern of ``length`` bytes with ``fixed`` ((offset, bytes), in order) at their places."""
-    parts, end = [], 0
+def _fixed_parts(fixed: Sequence[tuple[int, bytes]]) -> struct.Struct:
+    """Reads ``fixed`` ((offset, bytes), in order, apart) as bytes objects, skipping what is between."""
+    fields, end = [], 0
     for offset, chunk in fixed:
-        parts += [b".{%d}" % (offset - end), re.escape(chunk)]
+        fields.append(f"{offset - end}x{len(chunk)}s")
         end = offset + len(chunk)
-    parts.append(b".{%d}" % (length - end))
-    return re.compile(b"".join(parts), re.DOTALL)
+    return struct.Struct(">" + "".join(fields))
 
 
 def _elements(data: bytes) -> list[tuple[int, int]] | None:
