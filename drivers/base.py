@@ -31,14 +31,19 @@ class DriverStats:
     parse_errors: Counter[str] = field(default_factory=Counter)
     #: frames the daemon could not take in time from a live source (it was overloaded)
     drops: int = 0
-    #: datagrams the kernel dropped before fwd could read them (its receive buffer was full)
-    kernel_drops: int = 0
+    #: asks the source how many datagrams the kernel dropped before fwd could read them (its
+    #: receive buffer was full); None when it cannot tell. Asked when the stats are read.
+    kernel_drop_count: Callable[[], int] | None = None
     last_error: str = ""
     #: the decoder's counts of what it threw away, by reason (read when the stats are sent)
     discards: Callable[[], Mapping[str, int]] | None = None
     #: ended performances the daemon published without their analysis, by reason
     #: (``fwd.wire.UNANALYSED_REASONS``: it failed, too many were waiting, or it was cut short)
     unanalysed: Counter[str] = field(default_factory=Counter)
+
+    @property
+    def kernel_drops(self) -> int:
+        return 0 if self.kernel_drop_count is None else self.kernel_drop_count()
 
     def to_json(self) -> dict[str, Any]:
         return {

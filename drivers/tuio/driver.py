@@ -90,6 +90,7 @@ class TuioDriver(Driver):
         self.decoder_params = decoder_params(uri)
         self.decoder = TuioDecoder(**self.decoder_params, on_error=self._count_error)
         self.stats.discards = self.decoder.discards
+        self.stats.kernel_drop_count = self._kernel_drops
         if transport is None:
             transport = TcpTransport(host, port, sock) if self.transport_kind == "tcp" else UdpTransport(host, port, sock)
         self._transport: Transport = transport
@@ -155,6 +156,9 @@ class TuioDriver(Driver):
             self._device_id = name
         return name
 
+    def _kernel_drops(self) -> int:
+        return self._transport.kernel_drops
+
     def _open(self) -> None:
         self._transport.open()
 
@@ -181,7 +185,6 @@ class TuioDriver(Driver):
             # must not be hammered with connections)
             self._count_error(error)
             raise DeviceGone(f"{self.uri.text}: {error}") from None
-        self.stats.kernel_drops = transport.kernel_drops
         if data is None:
             return
         t = self.clock()

@@ -17,9 +17,11 @@ UDP_BUFFER = 65536
 #: a TCP length prefix above this is a desynchronised stream, not a TUIO packet
 MAX_TCP_PACKET = 1 << 20
 _LENGTH = struct.Struct(">i")
-#: Linux: every datagram carries, as ancillary data, how many the socket has dropped so far
-SO_RXQ_OVFL = getattr(socket, "SO_RXQ_OVFL", 40)
-_DROP_COUNT = struct.Struct("=I")
+#: Linux: a socket's memory counters, asked with getsockopt; the last is how many datagrams
+#: it dropped (the count SO_RXQ_OVFL would attach to datagrams, without a recvmsg per datagram)
+SO_MEMINFO = getattr(socket, "SO_MEMINFO", 55)
+_MEMINFO = struct.Struct("=9I")
+_MEMINFO_DROPS = 8
 
 
 class Transport(Protocol):
@@ -91,11 +93,11 @@ class UdpTransport:
     def __init__(self, host: str, port: int, sock: socket.socket | None = None) -> None:
         self._host, self._port = host, port
         self._sock = sock
-        self._ancillary = 0  # room for the drop count, once the kernel agreed to send it
+        self._asks_drops = False  # the kernel tells the socket's drop count (checked on open)
+        self._drops = 0  # what it told last
         #: waits for the socket, which is non-blocking from the first receive on: switching it
         #: between a read's timeout and none costs a system call each way, twice per frame
         self._poller: select.poll | None = None
-        self.kernel_drops = 0
         self._bound: tuple[str, int] | None = None
 
     @property
@@ -132,13 +134,26 @@ class UdpTransport:
         if not sys.platform.startswith("linux"):
             return
         try:
-            sock.setsockopt(socket.SOL_SOCKET, SO_RXQ_OVFL, 1)
+            sock.getsockopt(socket.SOL_SOCKET, SO_MEMINFO, _MEMINFO.size)
         except OSError:
             return  # an old kernel: drops stay unknown
-        self._ancillary = socket.CMSG_SPACE(_DROP_COUNT.size)
+        self._asks_drops = True
+
+    @property
+    def kernel_drops(self) -> int:
+        """The socket's total so far, asked of the kernel (a system call) when the stats are
+        read, not for every datagram; after close, what it was then."""
+        sock = self._sock
+        if self._asks_drops and sock is not None and sock.fileno() >= 0:
+            try:
+                self._drops = _MEMINFO.unpack(sock.getsockopt(socket.SOL_SOCKET, SO_MEMINFO, _MEMINFO.size))[_MEMINFO_DROPS]
+            except OSError:
+                pass  # keeps the count told last
+        return self._drops
 
     def close(self) -> None:
         if self._sock is not None:
+            self._drops = self.kernel_drops  # the socket cannot be asked once closed
             self._sock.close()
 
     def receive(self, timeout: float | None) -> bytes | None:
@@ -150,17 +165,11 @@ class UdpTransport:
         if timeout != 0 and not poller.poll(None if timeout is None else max(timeout, 0.0) * 1000.0):
             return None  # the wait is here: the socket itself never blocks
         try:
-            if not self._ancillary:
-                return sock.recv(UDP_BUFFER)
-            data, ancillary, _, _ = sock.recvmsg(UDP_BUFFER, self._ancillary)
+            return sock.recv(UDP_BUFFER)
         except (TimeoutError, BlockingIOError, InterruptedError):
             return None
         except ConnectionRefusedError:  # ICMP from an earlier send on this socket; harmless
             return None
-        for level, kind, value in ancillary:
-            if level == socket.SOL_SOCKET and kind == SO_RXQ_OVFL and len(value) >= _DROP_COUNT.size:
-                self.kernel_drops = _DROP_COUNT.unpack_from(value)[0]  # the socket's total so far
-        return data
 
 
 class TcpTransport:
