@@ -223,6 +223,8 @@ class Daemon:
         self._unpublished = 0  # ended performances in outboxes
         self._pump = True  # whether this step pumps the publisher's subscriptions
         self._parked = 0  # messages in parked queues
+        #: how often a device's state was set (the service's retries look again when it moves)
+        self.state_changes = 0
 
     @staticmethod
     def _wire_live(live: LiveStage | None, publisher: Publisher | None, sink_poses: bool) -> None:
@@ -425,6 +427,7 @@ class Daemon:
         slot.said_t = None
         slot.final = False
         slot.state = "starting"
+        self.state_changes += 1
         self._start_reader(name, slot)
 
     def drop(self, name: str, error: str) -> None:
@@ -874,6 +877,7 @@ class Daemon:
         self._post(_ANALYSED)
 
     def _set_state(self, name: str, slot: DeviceSlot, state: str, error: str = "") -> None:
+        self.state_changes += 1
         changed = state != slot.state
         slot.state = state
         driver = slot.driver

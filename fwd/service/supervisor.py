@@ -175,7 +175,13 @@ class Service:
         self.daemon: Daemon | None = None
         self.backoffs: dict[str, Backoff] = {}
         self._reopened: set[str] = set()  # reopened devices that have not delivered frames yet
+        #: the daemon and its count of device state changes when the retries last looked
+        self._states_seen: tuple[Daemon | None, int] = (None, 0)
+        #: the earliest retry of an ended device (inf: none waits)
+        self._retry_due = math.inf
         self._activity: dict[str, tuple[int, float]] = {}  # name -> (reports + frames, when it last changed)
+        #: each device's settings by URI, for the settings they were read from (asked every pass)
+        self._devices_of: tuple[Settings | None, dict[str, DeviceSettings]] = (None, {})
         self.performances = 0
         self.discarded = 0
         self.frames = 0
@@ -287,9 +293,7 @@ class Service:
         limit = min(self.pinger.due_in(), self._status_due - now)
         if deadline is not None:
             limit = min(limit, deadline - now)
-        for backoff in self.backoffs.values():
-            if backoff.retry_at is not None:
-                limit = min(limit, backoff.retry_at - now)
+        limit = min(limit, self._retry_due - now)
         for name, (_, since) in self._activity.items():
             timeout = self._silence_timeout(name)
             if timeout is not None:
@@ -319,6 +323,7 @@ class Service:
         daemon.start()
         self.backoffs = {}
         self._reopened = set()
+        self._retry_due = math.inf
         return daemon
 
     def _stop_daemon(self, cause: str = "shutdown") -> None:
@@ -331,12 +336,26 @@ class Service:
 
     # -- reconnecting --------------------------------------------------------------
     def _supervise(self) -> bool:
-        """Retry ended devices; True when nothing is left to run (reconnect off)."""
+        """Watch for silent devices; retry ended ones; True when nothing is left to run
+        (reconnect off). What the retries decide changes only when a device's state does, a
+        retry falls due or a reopened device has yet to deliver: the passes in between (a
+        frame's, mostly) only look for silence."""
         daemon = self.daemon
         assert daemon is not None
         now = self.clock()
         for name, slot in daemon.slots.items():
             self._check_silence(name, slot, now)
+        states = (daemon, daemon.state_changes)
+        if states == self._states_seen and not self._reopened and now < self._retry_due:
+            return False
+        self._states_seen = states
+        ended = self._retry_ended(daemon, now)
+        self._retry_due = min((b.retry_at for b in self.backoffs.values() if b.retry_at is not None),
+                              default=math.inf)
+        return ended
+
+    def _retry_ended(self, daemon: Daemon, now: float) -> bool:
+        for name, slot in daemon.slots.items():
             backoff = self._backoff(name)
             if backoff.failures and slot.pipeline.frames > 0 and name in self._reopened:
                 log.info("%s: back after %d attempt(s)", name, backoff.failures)
@@ -376,10 +395,17 @@ class Service:
             self.daemon.drop(name, f"silent for {timeout:g} s (no data from the source)")
 
     def _device_settings(self, slot: DeviceSlot) -> DeviceSettings:
-        for device in self.settings.devices:
-            if device.uri == slot.uri:
-                return device
-        return DeviceSettings(uri=slot.uri)
+        """The first configured device of the slot's URI, or the defaults for one given
+        beside the configuration; kept until the settings change, as the work loop asks at
+        every pass and making the defaults checks the URI."""
+        settings_of, by_uri = self._devices_of
+        if settings_of is not self.settings:
+            by_uri = {device.uri: device for device in reversed(self.settings.devices)}  # the first wins
+            self._devices_of = (self.settings, by_uri)
+        device = by_uri.get(slot.uri)
+        if device is None:
+            device = by_uri[slot.uri] = DeviceSettings(uri=slot.uri)
+        return device
 
     def _reopen(self, name: str, slot: DeviceSlot, backoff: Backoff, now: float) -> None:
         assert self.daemon is not None
