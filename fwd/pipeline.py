@@ -46,6 +46,8 @@ class Pipeline:
         self.segmenters: dict[str, Segmenter] = {}
         self.frames = 0
         self._numbers = numbers or itertools.count().__next__
+        #: what next_tick says, until the tracker or a segmenter changes (None: to work out)
+        self._next_tick: float | None = None
 
     def feed(self, frame: Frame) -> Step:
         return self.segment(frame, self.track(frame))
@@ -54,12 +56,14 @@ class Pipeline:
         """The first half of :meth:`feed`: the frame's touch events, for a caller that
         publishes them before the segmenter's half (:meth:`segment`) has run."""
         self.frames += 1
+        self._next_tick = None
         return self.tracker.feed(frame)
 
     def segment(self, frame: Frame, touch_events: list[TouchEvent]) -> Step:
         """The second half of :meth:`feed`: ``frame``'s touch events (from :meth:`track`)
         through its device's segmenter."""
         segmenter = self._segmenter(frame.device)
+        self._next_tick = None
         step = Step(touch_events, segmenter.tick(frame.t))
         said = segmenter.feed_all(touch_events)  # a frame's events are its device's
         if said:
@@ -67,6 +71,7 @@ class Pipeline:
         return step
 
     def tick(self, t: float) -> Step:
+        self._next_tick = None
         step = Step(self.tracker.tick(t))
         if step.touch_events:
             self._segment(step)
@@ -77,15 +82,20 @@ class Pipeline:
 
     def next_tick(self) -> float:
         """The stream time from which :meth:`tick` can decide something (a silent device's
-        touches released, an idle performance ended); inf while time alone can end nothing."""
-        due = self.tracker.next_release()
-        for segmenter in self.segmenters.values():
-            if segmenter.under_way:
-                due = min(due, segmenter.next_end())
+        touches released, an idle performance ended); inf while time alone can end nothing.
+        Kept until the pipeline is next fed, ticked or changed: the work loop asks twice a pass."""
+        due = self._next_tick
+        if due is None:
+            due = self.tracker.next_release()
+            for segmenter in self.segmenters.values():
+                if segmenter.under_way:
+                    due = min(due, segmenter.next_end())
+            self._next_tick = due
         return due
 
     def flush(self) -> Step:
         """End of stream (or end on request): release touches, end performances."""
+        self._next_tick = None
         step = Step(self.tracker.flush())
         self._segment(step)
         for segmenter in self.segmenters.values():
@@ -97,6 +107,7 @@ class Pipeline:
         contacts (then the tracker never times them out: one owner per release)."""
         self.set_area(driver.info.width_mm, driver.info.height_mm)
         self.tracker.release_timeout = release_timeout_for(driver)
+        self._next_tick = None
 
     def set_area(self, width_mm: float, height_mm: float) -> None:
         """The device's active area, so contacts far outside it are excluded (if unset)."""

@@ -242,3 +242,28 @@ def test_a_frames_events_at_once_say_what_they_say_one_by_one() -> None:
     said_all += at_once.flush()
     assert _said(said_all) == _said(said_one)
     assert {"merge", "footprint_final", "end"} <= {e.kind for e in said_all}
+
+
+def test_pipeline_next_tick_follows_every_change() -> None:
+    """The pipeline keeps what next_tick said until it is fed, ticked or flushed: each of
+    those moves the time from which a tick decides something."""
+    from fwd.model import Frame
+
+    pipeline = Pipeline()  # the tracker's last resort: a silent device's touches go after 1 s
+    down = [Frame(t, "d", (Contact(7, t, 10.0 + t, 20.0),)) for t in (0.0, 0.1, 0.2, 0.3)]
+    for frame in down[:3]:
+        pipeline.feed(frame)
+    assert pipeline.next_tick() == 1.2  # the last frame, 0.2 s, and the release timeout
+    assert pipeline.next_tick() == 1.2  # asked again: kept
+    pipeline.feed(down[3])
+    assert pipeline.next_tick() == 1.3
+    pipeline.feed(Frame(0.5, "d", ()))  # the finger lifts: the performance's idle gap runs from then
+    assert pipeline.next_tick() == 0.5 + 0.8
+    pipeline.tick(1.0)
+    assert pipeline.next_tick() == 0.5 + 0.8  # not idle long enough yet
+    pipeline.tick(1.3)  # it ends (a stray tap, as it is too short, but ended all the same)
+    assert pipeline.next_tick() == float("inf")
+    pipeline.feed(Frame(2.0, "d", (Contact(8, 2.0, 1.0, 1.0),)))
+    assert pipeline.next_tick() == 3.0
+    pipeline.flush()
+    assert pipeline.next_tick() == float("inf")
