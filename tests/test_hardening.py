@@ -396,6 +396,20 @@ def test_kernel_receive_drops_are_counted_and_every_discard_class_is_in_the_devi
     sock.close()
 
 
+@linux_only
+def test_kernel_drops_are_still_told_once_the_socket_is_closed() -> None:
+    from test_tuio_wire import tuio2_frame
+
+    from fwd.drivers.tuio.driver import TuioDriver
+
+    sock = tiny_udp_socket()
+    driver = TuioDriver(DeviceURI.parse("tuio:udp://127.0.0.1:0"), sock=sock)
+    with driver:
+        flood_udp(sock.getsockname()[1], [tuio2_frame(1, {1: (0.5, 0.5)})] * 200)  # none read
+    assert driver.stats.kernel_drops > 0
+    assert driver.stats.to_json()["kernel_drops"] == driver.stats.kernel_drops
+
+
 def test_the_heartbeat_carries_every_devices_stats(zmq_context: Any) -> None:
     import zmq
 

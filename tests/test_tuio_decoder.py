@@ -150,6 +150,18 @@ def test_silent_sender_is_released_after_timeout_but_a_talking_one_is_not() -> N
     assert back.contacts[0].id == 2
 
 
+def test_a_source_that_lands_after_every_release_is_released_in_its_turn() -> None:
+    decoder = make(release_timeout=0.2)
+    decoder.feed(0.0, tuio1_frame(1, {1: (0.1, 0.1)}, source="a"))
+    assert decoder.tick(0.2) == [Frame(0.2, "tuio-a", ())]
+    assert decoder.next_release() == math.inf  # nothing is down
+    decoder.feed(0.5, tuio1_frame(1, {1: (0.5, 0.5)}, source="b"))
+    assert decoder.next_release() == pytest.approx(0.7)
+    assert decoder.tick(0.69) == []
+    assert decoder.tick(0.75) == [Frame(0.75, "tuio-b", ())]
+    assert decoder.counters["timeout_releases"] == 2
+
+
 def test_duplicate_ids_and_out_of_range_coordinates_are_counted_and_repaired() -> None:
     address = "/tuio/2Dcur"
     data = bundle(
