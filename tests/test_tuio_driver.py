@@ -305,3 +305,30 @@ def test_driver_releases_contacts_of_a_sender_that_fell_silent() -> None:
     assert released is not None and released.contacts == () and released.device == "tuio-gone"
     assert released.t - down.t >= 0.2
     assert driver.decoder.counters["timeout_releases"] == 1
+
+
+def test_a_configured_driver_keeps_the_device_ids_of_a_bounded_number_of_sources() -> None:
+    """A sender that names a new source in every datagram makes nothing grow without end."""
+    import socket
+
+    from fwd.service.config import DeviceSettings
+    from fwd.service.devices import MAX_KEPT_SOURCES, ConfiguredDriver
+
+    driver = ConfiguredDriver(TuioDriver(DeviceURI.parse("tuio:udp://127.0.0.1:0")), DeviceSettings(uri="tuio:udp://127.0.0.1:0"))
+    driver.open()
+    host, port = driver.inner.address
+    out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    devices = set()
+    try:
+        for n in range(MAX_KEPT_SOURCES + 40):
+            source = f"src{n}@10.0.0.{n % 250}"
+            for datagram in (tuio1_frame(1, {1: (0.5, 0.5)}, source=source), tuio1_frame(2, {}, source=source)):
+                out.sendto(datagram, (host, port))  # a touch, then its lift: the source may be forgotten
+                frame = driver.read(1.0)
+                assert frame is not None
+                devices.add(frame.device)
+    finally:
+        driver.close()
+        out.close()
+    assert len(driver._devices) == MAX_KEPT_SOURCES
+    assert len(devices) == MAX_KEPT_SOURCES + 40  # every source still its own device

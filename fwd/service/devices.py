@@ -43,6 +43,9 @@ def effective_uri(device: DeviceSettings) -> str:
     return device.uri + separator + urlencode({"quirks": ",".join(device.quirks)}, safe=",+-")
 
 
+#: sources whose device id a configured driver keeps (more are worked out per frame)
+MAX_KEPT_SOURCES = 256
+
 class ConfiguredDriver(WrappingDriver):
     """Delegates to ``inner``; shares its statistics so counters stay the driver's own."""
 
@@ -152,7 +155,8 @@ class ConfiguredDriver(WrappingDriver):
         if self._first_source is None:
             self._first_source = source
         device = self.device_id if source in (self._first_source, self.inner.device_id) else source
-        self._devices[source] = device
+        if len(self._devices) < MAX_KEPT_SOURCES:  # a sender naming ever new sources grows nothing here
+            self._devices[source] = device
         return device
 
     def _start_recording(self, directory: Path) -> None:
