@@ -41,6 +41,7 @@ a subscription comes or goes.
 
 from __future__ import annotations
 
+import math
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -83,6 +84,10 @@ MAX_TOPICS = 4096
 #: last values kept for late subscribers (a daemon has a few devices, three cached kinds each)
 MAX_CACHED = 1024
 HANDSHAKE_MS = 2000
+#: a loop passing often asks ZeroMQ for waiting subscriptions once in this many passes, and
+#: always before it sleeps longer than LONG_SLEEP_S (Publisher.due_in)
+SUBSCRIPTION_CHECK_PASSES = 8
+LONG_SLEEP_S = 0.02
 #: (un)subscriptions handled per :meth:`Publisher.pump`: a flood of them cannot hold up the
 #: work loop that pumps (the rest wait in ZeroMQ for the next pass)
 MAX_EVENTS_PER_PUMP = 256
@@ -146,6 +151,7 @@ class Publisher:
         # a subscription was refused, or a backlog built up, since the connections were looked over
         self._flooded = False
         self._last_cut = float("-inf")
+        self._passes = 0  # due_in's since it last asked ZeroMQ
         self._subscribers = Subscribers(MAX_SUBSCRIPTIONS)
         #: wants()'s answers by topic, good while the subscribers' version is this one
         self._wanted: dict[bytes, bool] = {}
@@ -218,11 +224,20 @@ class Publisher:
         subscription came); :meth:`due_in` then says whether there is something to pump."""
         return self._socket.getsockopt(_FD)
 
-    def due_in(self) -> float:
-        """Seconds until the publisher needs its loop: 0 while subscriptions wait (asking also
-        re-arms :attr:`descriptor`), the flood check's or the heartbeat's time otherwise."""
-        if self._socket.getsockopt(_EVENTS) & _POLLIN:
-            return 0.0
+    def due_in(self, sleep: float = math.inf) -> float:
+        """Seconds until the publisher needs its loop, asked by a loop about to sleep up to
+        ``sleep``: 0 while subscriptions wait (asking ZeroMQ also re-arms :attr:`descriptor`),
+        the flood check's or the heartbeat's time otherwise.
+
+        Asking ZeroMQ costs a system call. A loop that passes often (for frames) wakes again
+        soon whatever the descriptor says, so it is asked every ``SUBSCRIPTION_CHECK_PASSES``
+        passes, and always before a sleep longer than ``LONG_SLEEP_S``: a subscription waits
+        a few frames at most, and a sleeping loop wakes for it."""
+        self._passes += 1
+        if sleep > LONG_SLEEP_S or self._passes >= SUBSCRIPTION_CHECK_PASSES:
+            self._passes = 0
+            if self._socket.getsockopt(_EVENTS) & _POLLIN:
+                return 0.0
         now = self.clock()
         due = self._last_heartbeat + self.heartbeat_s
         if self._flooded:

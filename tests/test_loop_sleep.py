@@ -115,6 +115,35 @@ def test_the_watchdog_pinger_says_when_the_next_ping_is_due() -> None:
     assert pinger.due_in() == 0.75
 
 
+def test_a_loop_passing_often_asks_zeromq_for_subscriptions_every_few_passes() -> None:
+    """Between frames a short sleep ends soon anyway: ZeroMQ (a system call) is asked once in
+    SUBSCRIPTION_CHECK_PASSES passes; before a longer sleep, always (it re-arms the descriptor)."""
+    from fwd.publish import LONG_SLEEP_S, SUBSCRIPTION_CHECK_PASSES
+
+    clock = ManualClock()
+    context = zmq.Context()
+    publisher = Publisher("tcp://127.0.0.1:*", context=context, clock=clock, heartbeat_s=2.0)
+    sub = context.socket(zmq.SUB)
+    try:
+        sub.connect(publisher.bound_endpoint)
+        sub.setsockopt(zmq.SUBSCRIBE, b"fwd.v1.")
+        waiter = Waiter()
+        while publisher.due_in() > 0.0:  # the subscription waits in ZeroMQ
+            waiter.sleep(math.inf, (publisher.descriptor,))
+        waiter.close()
+        short = LONG_SLEEP_S / 2
+        dues = [publisher.due_in(short) for _ in range(3 * SUBSCRIPTION_CHECK_PASSES)]
+        asked = [k for k, due in enumerate(dues) if due == 0.0]
+        assert asked == [SUBSCRIPTION_CHECK_PASSES - 1 + n * SUBSCRIPTION_CHECK_PASSES for n in range(3)]
+        assert set(dues) - {0.0} == {2.0}  # the other passes: the heartbeat's time
+        assert publisher.due_in(2 * LONG_SLEEP_S) == 0.0  # a longer sleep: asked at once
+        publisher.pump()
+        assert publisher.subscriptions == 1 and publisher.due_in(2 * LONG_SLEEP_S) == 2.0
+    finally:
+        sub.close(0)
+        publisher.close()
+
+
 def test_the_publisher_is_due_at_its_heartbeat_or_at_once_for_a_waiting_subscription() -> None:
     clock = ManualClock()
     context = zmq.Context()
