@@ -193,12 +193,15 @@ class LiveStage:
         """The time of slot ``slot``'s next pose that somebody takes, and whose it is. Given
         ``stream_now``, the pose clocks of the performers nobody takes are moved on to it."""
         earliest: tuple[float, _Performer] | None = None
-        for performer in self._of_slot(slot):
-            if not self._wanted(performer):
-                if stream_now is not None:
+        wants, period = self.wants, self.period
+        for performer in self._performers.values():  # asked at every pass of the loop: written out
+            if performer.slot != slot or performer.ended:
+                continue
+            t = performer.t0 + performer.frame * period
+            if wants is not None and not wants(performer.topic):
+                if stream_now is not None and t <= stream_now + POSE_SLACK_S:  # else nothing is due to pass over
                     self._pass_over(performer, stream_now)
                 continue
-            t = performer.t0 + performer.frame * self.period
             if earliest is None or t < earliest[0]:
                 earliest = (t, performer)
         return earliest
