@@ -46,6 +46,7 @@ def effective_uri(device: DeviceSettings) -> str:
 #: sources whose device id a configured driver keeps (more are worked out per frame)
 MAX_KEPT_SOURCES = 256
 
+
 class ConfiguredDriver(WrappingDriver):
     """Delegates to ``inner``; shares its statistics so counters stay the driver's own."""
 
@@ -73,8 +74,6 @@ class ConfiguredDriver(WrappingDriver):
         self._first_source: str | None = None
         #: the device id once open: a driver's id is fixed by then, and it is asked per frame published
         self._own_id = ""
-        #: ``inner.read``, bound once open: it is called for every frame
-        self._inner_read = inner.read
         self.orientation = Orientation(
             settings.width_mm, settings.height_mm, settings.rotation, settings.flip_x, settings.flip_y
         )
@@ -98,9 +97,6 @@ class ConfiguredDriver(WrappingDriver):
         self.inner.raw_sink = self._forward_raw
         self.inner.open()
         self._own_id = self.settings.name or self.inner.device_id
-        self._inner_read = self.inner.read
-        # the inner driver's own, bound: the daemon asks it twice a frame, and this adds nothing to it
-        self.due = self.inner.due  # type: ignore[method-assign]
         self._orienter = Orienter(self.orientation, self.inner.info)
         if self.recording_dir is not None:
             try:
@@ -121,12 +117,9 @@ class ConfiguredDriver(WrappingDriver):
                 else:
                     log.info("%s: recording %s closed (%d records)", self.device_id, recording.path, recording.records)
 
-    def read(self, timeout: float | None = None) -> Frame | None:
-        """The inner driver's next frame as this device's: a read of an open driver makes
-        no call here but the inner driver's read (which keeps the deadline and the counts)."""
-        if self._closed or not self._opened:
-            return super().read(timeout)  # raises after close; opens, then comes back here
-        frame = self._inner_read(timeout)
+    def _read_internal(self, timeout: float | None) -> Frame | None:
+        """The inner driver's next frame as this device's (its read keeps the deadline and the counts)."""
+        frame = self.inner.read(timeout)
         if frame is None:
             return None
         device = self._devices.get(frame.device) or self._device_of(frame.device)
@@ -135,9 +128,6 @@ class ConfiguredDriver(WrappingDriver):
         orienter = self._orienter
         assert orienter is not None
         return orienter.frame(frame, device)
-
-    def _read_internal(self, timeout: float | None) -> Frame | None:
-        return self.read(timeout)
 
     def _record_frame(self, frame: Frame, device: str) -> None:
         """Sources without raw records are recorded as frames, a further source's with its device."""
