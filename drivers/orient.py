@@ -60,14 +60,15 @@ class Orientation:
 
 
 class Orienter:
-    """Maps a device's frames and info into the configured table coordinates."""
+    """Maps a device's frames and info into the configured table coordinates.
+
+    Its users make none for an orientation that is the identity (an unturned device's frames
+    pass as they are), so a frame is never asked whether it needs turning."""
 
     def __init__(self, orientation: Orientation, info: DeviceInfo) -> None:
         if orientation.rotation not in (0, 90, 180, 270):
             raise ValueError(f"rotation must be 0, 90, 180 or 270, got {orientation.rotation}")
         self.orientation = orientation
-        #: asked of every frame: an unturned device's frames pass as they are
-        self._identity = orientation.identity
         width, height = info.width_mm, info.height_mm
         self.scale_x = self.scale_y = 1.0
         if orientation.width_mm is not None and orientation.height_mm is not None:
@@ -90,11 +91,7 @@ class Orienter:
         return replace(info, width_mm=self.out_width, height_mm=self.out_height, name=name or info.name)
 
     def frame(self, frame: Frame, device: str | None = None) -> Frame:
-        device = device or frame.device
-        if self._identity:
-            # every frame of an unturned device: frames are values, so the same one serves
-            return frame if device == frame.device else Frame(frame.t, device, frame.contacts)
-        return Frame(frame.t, device, tuple(self.contact(c) for c in frame.contacts))
+        return Frame(frame.t, device or frame.device, tuple(self.contact(c) for c in frame.contacts))
 
     def contact(self, c: Contact) -> Contact:
         x, y = c.x * self.scale_x, c.y * self.scale_y
@@ -141,6 +138,7 @@ class OrientedDriver(WrappingDriver):
     def __init__(self, inner: Driver, orientation: Orientation) -> None:
         super().__init__(inner)
         self.orientation = orientation
+        #: once open, unless the orientation is the identity (its frames pass as they are)
         self._orienter: Orienter | None = None
 
     def __getattr__(self, name: str) -> Any:
@@ -162,7 +160,8 @@ class OrientedDriver(WrappingDriver):
     def _open(self) -> None:
         self.inner.raw_sink = self._forward_raw
         self.inner.open()
-        self._orienter = Orienter(self.orientation, self.inner.info)
+        if not self.orientation.identity:
+            self._orienter = Orienter(self.orientation, self.inner.info)
 
     def _close(self) -> None:
         self.inner.close()

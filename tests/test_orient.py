@@ -8,6 +8,8 @@ import math
 import pytest
 
 from driver_contract import DriverContract
+from fwd.drivers.base import Driver
+from fwd.drivers.uri import DeviceURI
 from fwd.errors import DriverError
 from fwd.model import Contact, DeviceInfo, Frame
 from fwd.drivers.orient import Orientation, Orienter
@@ -73,10 +75,38 @@ def test_rotation_needs_a_size() -> None:
         Orienter(Orientation(rotation=90), DeviceInfo(name="d", uri="tuio:"))
 
 
-def test_identity_keeps_contacts_and_renames_the_device() -> None:
-    frame = Frame(1.0, "old", (Contact(1, 1.0, 5.0, 6.0),))
-    out = Orienter(Orientation(), INFO).frame(frame, "new")
-    assert out.device == "new" and out.contacts == frame.contacts
+class _Frames(Driver):
+    """Gives the frames it was made with, then none."""
+
+    scheme = "frames"
+
+    def __init__(self, *frames: Frame) -> None:
+        super().__init__(DeviceURI.parse("sim:"))
+        self._frames = list(frames)
+
+    @property
+    def info(self) -> DeviceInfo:
+        return INFO
+
+    def _read_internal(self, timeout: float | None) -> Frame | None:
+        return self._frames.pop(0) if self._frames else None
+
+
+def test_an_unturned_device_passes_its_frames_as_they_are() -> None:
+    from fwd.drivers.orient import OrientedDriver
+    from fwd.service.config import DeviceSettings
+    from fwd.service.devices import ConfiguredDriver
+
+    # an angle outside [0, pi): a turn would fold it, and no turn touches it
+    contact = Contact(1, 1.0, 5.0, 6.0, 10.0, 5.0, 4.0)
+    frame = Frame(1.0, "d", (contact,))
+    assert OrientedDriver(_Frames(frame), Orientation()).open().read(0) is frame
+    assert ConfiguredDriver(_Frames(frame), DeviceSettings(uri="sim:")).open().read(0) is frame
+    renamed = ConfiguredDriver(_Frames(frame), DeviceSettings(uri="sim:", name="table")).open().read(0)
+    assert renamed is not None and renamed.device == "table" and renamed.contacts[0] is contact
+    turned = ConfiguredDriver(_Frames(frame), DeviceSettings(uri="sim:", flip_x=True)).open().read(0)
+    assert turned is not None and turned.device == "d"
+    assert (turned.contacts[0].x, turned.contacts[0].angle) == (395.0, pytest.approx((math.pi - 4.0) % math.pi))
 
 
 def _contacts(driver) -> list[tuple[float, float, float, float]]:

@@ -153,7 +153,8 @@ class TuioDecoder:
         if self.source_filter is not None and not self._wanted(source, update.protocol):
             self.counters["filtered_sources"] += 1
             return None
-        decodable = update.decodable
+        # the frame touches a profile fwd decodes (asked of every frame: no property call)
+        decodable = bool(update.alive) or any(update.samples.values())
         key = (update.protocol, source)
         stream = self._streams.get(key)
         if stream is None:

@@ -132,13 +132,12 @@ class TuioDriver(Driver):
         # asked twice or more between two reads, and only a read changes it: kept until the next
         due = self._due
         if due is None:
-            due = self._due = self._next_due()
+            if self._pending or getattr(self._transport, "buffered", False):
+                due = -math.inf
+            else:
+                due = self.decoder.next_release()
+            self._due = due
         return due
-
-    def _next_due(self) -> float:
-        if self._pending or getattr(self._transport, "buffered", False):
-            return -math.inf
-        return self.decoder.next_release()
 
     @property
     def decoder_settings(self) -> dict[str, Any]:
@@ -166,19 +165,16 @@ class TuioDriver(Driver):
         self._transport.close()
 
     def _read_internal(self, timeout: float | None) -> Frame | None:
+        # one frame a read: each step written out here, as every frame passes through them all
         self._due = None
         pending = self._pending
         if not pending:
             pending.extend(self.decoder.tick(self.clock()))
-        if not pending:
-            poll = self._poll
-            self._receive(poll if timeout is None or timeout > poll else timeout)
-        return pending.popleft() if pending else None
-
-    def _receive(self, wait: float) -> None:
-        transport = self._transport
+        if pending:
+            return pending.popleft()
+        poll = self._poll
         try:
-            data = transport.receive(wait)
+            data = self._transport.receive(poll if timeout is None or timeout > poll else timeout)
         except TuioDatagramError as error:
             # a TCP stream out of sync cannot be trusted again: the connection is lost, and the
             # service reconnects with backoff and says so (a server that keeps sending junk
@@ -186,10 +182,11 @@ class TuioDriver(Driver):
             self._count_error(error)
             raise DeviceGone(f"{self.uri.text}: {error}") from None
         if data is None:
-            return
+            return None
         t = self.clock()
         self._emit_raw(t, "osc", data)
         try:
-            self._pending.extend(self.decoder.feed(t, data))
+            pending.extend(self.decoder.feed(t, data))
         except ParseError as error:
             self._count_error(error)
+        return pending.popleft() if pending else None

@@ -59,11 +59,6 @@ class FrameUpdate:
     duplicate_ids: int = 0
     out_of_range: int = 0
 
-    @property
-    def decodable(self) -> bool:
-        """True when the frame touches a profile fwd decodes."""
-        return bool(self.alive) or any(self.samples.values())
-
 
 def updates_from(datagram: OscDatagram) -> tuple[list[FrameUpdate], list[TuioDatagramError]]:
     """Interpret a parsed datagram; raise when it holds no TUIO message at all."""

@@ -56,17 +56,75 @@ class SourceStream:
         self.frames = 0
 
     def apply(self, t: float, update: FrameUpdate) -> Frame | None:
-        """Apply one accepted frame; the frame to emit, or None if nothing is to be said."""
+        """Apply one accepted frame; the frame to emit, or None if nothing is to be said.
+
+        Every frame of the source passes here, so its steps are written out in this one
+        function rather than in helpers of their own: new alive lists, the samples, the
+        contacts."""
+        sessions = self._sessions
+        # New alive lists; sessions they no longer hold end. A list the same as the last one
+        # (a sender says alive every frame) changes nothing: the sessions already agree with
+        # it, as only sessions it holds were given samples since.
         if update.alive:
-            self._take_alive(update.alive)
+            changed = False
+            alive_ids = self._alive_ids
+            for profile, ids in update.alive.items():
+                if ids != alive_ids.get(profile):
+                    alive_ids[profile] = ids
+                    self._alive[profile] = frozenset(ids)
+                    changed = True
+            if changed:
+                self._drop_dead_sessions()
+        # Each sample in mm, written over its session's last placement when it has one: only
+        # its session holds a placement, and a contact copies what it needs of it.
+        geometry = self.geometry
         for profile, samples in update.samples.items():
-            if samples:  # a cursor frame sets no blob, and the other way round
-                self._take_samples(profile, samples)
+            if not samples:
+                continue  # a cursor frame sets no blob, and the other way round
+            alive = self._alive[profile]
+            cursor = profile == "cursor"
+            flip_x, flip_y, width, height = geometry.flip_x, geometry.flip_y, geometry.width_mm, geometry.height_mm
+            for session_id, sample in samples.items():
+                if session_id not in alive:
+                    continue  # a set for a session its alive list does not hold is stale
+                session = sessions.get(session_id)
+                if session is None:
+                    session = sessions[session_id] = Session(self._next_contact_id)
+                    self._next_contact_id += 1
+                # the normalised point (in 0..1 already) in mm, flipped as the table asks
+                x = (1.0 - sample.x if flip_x else sample.x) * width
+                y = (1.0 - sample.y if flip_y else sample.y) * height
+                if sample.box_width != sample.box_width and sample.radius != sample.radius:
+                    shape = NO_SHAPE  # both NaN: a bare cursor, the usual sample
+                else:
+                    shape = self._shape(sample)
+                placement = session.cursor if cursor else session.blob
+                if placement is None:
+                    placement = Placement(x, y, shape, sample.pressure, sample.hover)
+                    if cursor:
+                        session.cursor = placement
+                    else:
+                        session.blob = placement
+                else:
+                    placement.x, placement.y, placement.shape = x, y, shape
+                    placement.pressure, placement.hover = sample.pressure, sample.hover
         sender_time = update.device_time
         frame_t = t if sender_time is None else min(t, self.clock.map(sender_time, t))
         if frame_t < self._last_t:
             frame_t = self._last_t  # never before the frame said last
-        contacts = self._contacts(frame_t)
+        # The contact of every session that touches the table, in contact id order (sessions
+        # are kept in creation order, and ids ascend with it). A session touches while its
+        # cursor or, lacking one, its blob is there and not hovering; a cursor's blob shapes
+        # it, and a retired cursor's blob does not bring it back.
+        contacts = []
+        for session in sessions.values():
+            blob = session.blob
+            spot = session.cursor or blob
+            if session.retired or spot is None or spot.hover:
+                continue
+            shape = spot.shape if blob is None else blob.shape
+            contacts.append(Contact(session.contact_id, frame_t, spot.x, spot.y, shape.major, shape.minor, shape.angle,
+                                    spot.pressure))
         if not contacts and not self.has_contacts:
             return None  # nothing was down and nothing is: no frame (no phantom devices)
         self.has_contacts = bool(contacts)
@@ -88,39 +146,10 @@ class SourceStream:
         self.clock.reset()
 
     # -- internals ----------------------------------------------------------------------
-    def _contacts(self, t: float) -> list[Contact]:
-        """The contact of every session that touches the table, in contact id order (sessions
-        are kept in creation order, and ids ascend with it). A session touches while its
-        cursor or, lacking one, its blob is there and not hovering; a cursor's blob shapes it,
-        and a retired cursor's blob does not bring it back."""
-        contacts = []
-        for session in self._sessions.values():
-            blob = session.blob
-            spot = session.cursor or blob
-            if session.retired or spot is None or spot.hover:
-                continue
-            shape = spot.shape if blob is None else blob.shape
-            contacts.append(Contact(session.contact_id, t, spot.x, spot.y, shape.major, shape.minor, shape.angle,
-                                    spot.pressure))
-        return contacts
-
     def _reset_sessions(self) -> None:
         self._sessions.clear()
         self._alive = {"cursor": frozenset(), "blob": frozenset()}
         self._alive_ids.clear()
-
-    def _take_alive(self, alive: dict[Profile, list[int]]) -> None:
-        """New alive lists; sessions they no longer hold end. A list the same as the last
-        one (a sender says alive every frame) changes nothing: the sessions already agree
-        with it, as only sessions it holds were given samples since."""
-        changed = False
-        for profile, ids in alive.items():
-            if ids != self._alive_ids.get(profile):
-                self._alive_ids[profile] = ids
-                self._alive[profile] = frozenset(ids)
-                changed = True
-        if changed:
-            self._drop_dead_sessions()
 
     def _drop_dead_sessions(self) -> None:
         cursors, blobs = self._alive["cursor"], self._alive["blob"]
@@ -132,39 +161,6 @@ class SourceStream:
                 session.retired = True
             if session.blob is not None and session_id not in blobs:
                 session.blob = None
-
-    def _take_samples(self, profile: Profile, samples: dict[int, Sample]) -> None:
-        """Each sample in mm, written over its session's last placement when it has one: only
-        its session holds a placement, and a contact copies what it needs of it. The work of
-        one sample is in this loop, not in calls: ten of them a frame on a busy table."""
-        alive, sessions = self._alive[profile], self._sessions
-        cursor = profile == "cursor"
-        geometry = self.geometry
-        flip_x, flip_y, width, height = geometry.flip_x, geometry.flip_y, geometry.width_mm, geometry.height_mm
-        for session_id, sample in samples.items():
-            if session_id not in alive:
-                continue  # a set for a session its alive list does not hold is stale
-            session = sessions.get(session_id)
-            if session is None:
-                session = sessions[session_id] = Session(self._next_contact_id)
-                self._next_contact_id += 1
-            # the normalised point (in 0..1 already) in mm, flipped as the table asks
-            x = (1.0 - sample.x if flip_x else sample.x) * width
-            y = (1.0 - sample.y if flip_y else sample.y) * height
-            if sample.box_width != sample.box_width and sample.radius != sample.radius:
-                shape = NO_SHAPE  # both NaN: a bare cursor, the usual sample
-            else:
-                shape = self._shape(sample)
-            placement = session.cursor if cursor else session.blob
-            if placement is None:
-                placement = Placement(x, y, shape, sample.pressure, sample.hover)
-                if cursor:
-                    session.cursor = placement
-                else:
-                    session.blob = placement
-            else:
-                placement.x, placement.y, placement.shape = x, y, shape
-                placement.pressure, placement.hover = sample.pressure, sample.hover
 
     def _shape(self, sample: Sample) -> Ellipse:
         """The ellipse of a sample with a box (a blob, a TUIO 2.0 bnd) or a radius (a ptr)."""

@@ -68,6 +68,7 @@ class ConfiguredDriver(WrappingDriver):
         self.extra_labels = dict(labels or {})
         self.recording: RecordingWriter | None = None
         self._writer = writer
+        #: once open, unless the orientation is the identity (its frames pass as they are, renamed)
         self._orienter: Orienter | None = None
         #: the frames' devices as this device names them (_device_of), by the source's own name
         self._devices: dict[str, str] = {}
@@ -97,7 +98,8 @@ class ConfiguredDriver(WrappingDriver):
         self.inner.raw_sink = self._forward_raw
         self.inner.open()
         self._own_id = self.settings.name or self.inner.device_id
-        self._orienter = Orienter(self.orientation, self.inner.info)
+        if not self.orientation.identity:
+            self._orienter = Orienter(self.orientation, self.inner.info)
         if self.recording_dir is not None:
             try:
                 self._start_recording(self.recording_dir)
@@ -126,8 +128,10 @@ class ConfiguredDriver(WrappingDriver):
         if self.recording is not None and self.stats.reports == 0:
             self._record_frame(frame, device)
         orienter = self._orienter
-        assert orienter is not None
-        return orienter.frame(frame, device)
+        if orienter is not None:
+            return orienter.frame(frame, device)
+        # frames are values: an unturned one serves as it is, under this device's name
+        return frame if device == frame.device else Frame(frame.t, device, frame.contacts)
 
     def _record_frame(self, frame: Frame, device: str) -> None:
         """Sources without raw records are recorded as frames, a further source's with its device."""
