@@ -18,6 +18,8 @@ from test_service import tuio_bundle
 from fwd.daemon import Daemon
 from fwd.drivers.tuio import TuioDriver
 from fwd.drivers.tuio.decoder import TuioDecoder
+from fwd.drivers.tuio.driver import parse_endpoint
+from fwd.drivers.tuio.transport import UdpTransport
 from fwd.drivers.uri import DeviceURI
 from fwd.model import Contact, Frame
 from fwd.publish import Publisher
@@ -167,16 +169,29 @@ def test_the_publisher_is_due_at_its_heartbeat_or_at_once_for_a_waiting_subscrip
 
 
 # -- the daemon loop ------------------------------------------------------------------------
+class CountingUdp(UdpTransport):
+    """The UDP transport, counting the reads of its socket."""
+
+    def __init__(self, host: str, port: int) -> None:
+        super().__init__(host, port)
+        self.receives = 0
+
+    def receive(self, timeout: float | None) -> bytes | None:
+        self.receives += 1
+        return super().receive(timeout)
+
+
 class CountingTuio(TuioDriver):
     """The tuio: driver, counting the reads of its socket."""
 
     def __init__(self, uri: DeviceURI) -> None:
-        super().__init__(uri)
-        self.receives = 0
+        _, host, port = parse_endpoint(uri)
+        self.counting = CountingUdp(host, port)
+        super().__init__(uri, transport=self.counting)
 
-    def _receive(self, wait: float) -> None:
-        self.receives += 1
-        super()._receive(wait)
+    @property
+    def receives(self) -> int:
+        return self.counting.receives
 
 
 def tuio_daemon() -> tuple[Daemon, CountingTuio, list[tuple[str, dict]]]:

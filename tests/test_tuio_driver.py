@@ -232,18 +232,18 @@ class TestTuioDriverContract(DriverContract):
         return TuioDriver(uri, clock=self.clock, transport=ScriptedTransport(self.clock, contract_walk()))
 
 
-class _SluggishTuio(TuioDriver):
+class _SluggishTransport(ScriptedTransport):
     """Waits for its sender as long as it likes to, whatever the read's timeout."""
 
-    def _receive(self, wait: float) -> None:
-        super()._receive(max(wait, 1.0))
+    def receive(self, timeout: float | None) -> bytes | None:
+        return super().receive(max(timeout or 0.0, 1.0))
 
 
 def test_a_tuio_driver_that_waits_past_its_timeout_fails_the_contract() -> None:
     class Contract(TestTuioDriverContract):
         def make_driver(self) -> Driver:
             uri = DeviceURI.parse("tuio:udp://127.0.0.1:3333")
-            return _SluggishTuio(uri, clock=self.clock, transport=ScriptedTransport(self.clock, contract_walk()))
+            return TuioDriver(uri, clock=self.clock, transport=_SluggishTransport(self.clock, contract_walk()))
 
     honest, sluggish = TestTuioDriverContract(), Contract()
     for contract in (honest, sluggish):
