@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import re
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 from fwd.drivers.decoding import MAX_CONTACTS
 from fwd.drivers.tuio.geometry import TableGeometry
@@ -88,21 +88,57 @@ class TuioDecoder:
         update = layout.read(data) if layout is not None else None
         if update is not None:  # laid out as a frame read in full: its changing values alone
             self.layout_reads += 1
-            frame = self._apply(t, update)
-            if frame is not None:
-                frames.append(frame)
-            return frames
-        updates, issues = self._read_in_full(data)
-        for issue in issues:
-            self._report(issue)
+            updates: Sequence[FrameUpdate] = (update,)
+        else:
+            updates = self._read_in_full(data)
+        # Each update applied to its source's stream. Every frame passes here, so the steps
+        # are written out in this loop rather than in a function of their own.
+        counters = self.counters
         for update in updates:
-            frame = self._apply(t, update)
-            if frame is not None:
-                frames.append(frame)
+            # adding nothing to a count that is there changes nothing: a clean frame skips it
+            if update.ignored or update.duplicate_ids or update.out_of_range or "out_of_range" not in counters:
+                counters["ignored_profiles"] += update.ignored
+                counters["duplicate_ids"] += update.duplicate_ids
+                counters["out_of_range"] += update.out_of_range
+            source = update.source or DEFAULT_SOURCE
+            if self.source_filter is not None and not self._wanted(source, update.protocol):
+                counters["filtered_sources"] += 1
+                continue
+            # the frame touches a profile fwd decodes
+            decodable = bool(update.alive) or any(update.samples.values())
+            key = (update.protocol, source)
+            stream = self._streams.get(key)
+            if stream is None:
+                if not decodable:
+                    continue  # e.g. a 2Dobj-only bundle: no device to create
+                stream = self._new_stream(key)
+                if stream is None:
+                    counters["too_many_sources"] += 1
+                    continue
+            verdict = stream.order.judge(update.fseq, t)
+            stream.last_seen = t
+            if t < self._oldest_seen:  # the source may have contacts after this frame
+                self._oldest_seen = t
+            if verdict == "late":
+                counters["late_frames"] += 1
+                continue
+            if verdict == "restart":
+                counters["restarts"] += 1
+                stream.restart()
+            if not decodable:
+                continue
+            frame = stream.apply(t, update)
+            if frame is None:
+                continue
+            if len(frame.contacts) > MAX_CONTACTS:
+                counters["too_many_contacts"] += len(frame.contacts) - MAX_CONTACTS
+                frame = Frame(frame.t, frame.device, frame.contacts[:MAX_CONTACTS])
+            frames.append(frame)
         return frames
 
-    def _read_in_full(self, data: bytes) -> tuple[list[FrameUpdate], list[TuioDatagramError]]:
-        """Every message of ``data`` read and checked; its layout kept if it is a clean cursor frame."""
+    def _read_in_full(self, data: bytes) -> list[FrameUpdate]:
+        """Every message of ``data`` read and checked, its issues reported; its layout kept
+        if it is a clean cursor frame."""
         try:
             datagram = parse_datagram(data)
             updates, issues = updates_from(datagram)
@@ -114,7 +150,9 @@ class TuioDecoder:
             if len(self._layouts) >= MAX_LAYOUTS:
                 self._layouts.clear()
             self._layouts[len(data)] = layout
-        return updates, issues
+        for issue in issues:
+            self._report(issue)
+        return updates
 
     def tick(self, t: float) -> list[Frame]:
         if t - self._oldest_seen < self.release_timeout:
@@ -142,46 +180,6 @@ class TuioDecoder:
         return due
 
     # -- internals ----------------------------------------------------------------------
-    def _apply(self, t: float, update: FrameUpdate) -> Frame | None:
-        counters = self.counters
-        # adding nothing to a count that is there changes nothing: a clean frame skips it
-        if update.ignored or update.duplicate_ids or update.out_of_range or "out_of_range" not in counters:
-            counters["ignored_profiles"] += update.ignored
-            counters["duplicate_ids"] += update.duplicate_ids
-            counters["out_of_range"] += update.out_of_range
-        source = update.source or DEFAULT_SOURCE
-        if self.source_filter is not None and not self._wanted(source, update.protocol):
-            self.counters["filtered_sources"] += 1
-            return None
-        # the frame touches a profile fwd decodes (asked of every frame: no property call)
-        decodable = bool(update.alive) or any(update.samples.values())
-        key = (update.protocol, source)
-        stream = self._streams.get(key)
-        if stream is None:
-            if not decodable:
-                return None  # e.g. a 2Dobj-only bundle: no device to create
-            stream = self._new_stream(key)
-            if stream is None:
-                self.counters["too_many_sources"] += 1
-                return None
-        verdict = stream.order.judge(update.fseq, t)
-        stream.last_seen = t
-        if t < self._oldest_seen:  # the source may have contacts after this frame
-            self._oldest_seen = t
-        if verdict == "late":
-            self.counters["late_frames"] += 1
-            return None
-        if verdict == "restart":
-            self.counters["restarts"] += 1
-            stream.restart()
-        if not decodable:
-            return None
-        frame = stream.apply(t, update)
-        if frame is not None and len(frame.contacts) > MAX_CONTACTS:
-            self.counters["too_many_contacts"] += len(frame.contacts) - MAX_CONTACTS
-            frame = Frame(frame.t, frame.device, frame.contacts[:MAX_CONTACTS])
-        return frame
-
     def _new_stream(self, key: tuple[Version, str]) -> SourceStream | None:
         """The stream of a source seen first now; None when too many are down to make room."""
         if len(self._streams) >= MAX_SOURCES and not self._forget_an_idle_source():
