@@ -160,6 +160,13 @@ class Driver(ABC):
         ``-inf`` when one is buffered already, ``inf`` (the default) when time alone makes none."""
         return math.inf
 
+    def rename(self, device: str, name: str) -> bool:
+        """From now on, frames of ``device`` (a device this driver's frames carry) carry
+        ``name`` instead, for a wrapper that would otherwise rename every one of them; True
+        when the driver does so, False (the default) when it cannot, and its frames keep
+        coming under ``device``."""
+        return False
+
     @property
     def paced(self) -> bool:
         """True when frames come as the stream's time passes (a live device, a paced replay),

@@ -332,3 +332,23 @@ def test_a_configured_driver_keeps_the_device_ids_of_a_bounded_number_of_sources
         out.close()
     assert len(driver._devices) == MAX_KEPT_SOURCES
     assert len(devices) == MAX_KEPT_SOURCES + 40  # every source still its own device
+
+
+def test_a_configured_driver_has_its_first_source_named_by_the_tuio_driver() -> None:
+    """The first source's frames come under the configured id from the decoder itself (no copy
+    of each frame), and its release too; the decoder's own ids of its sources stay as they were."""
+    from fwd.service.config import DeviceSettings
+    from fwd.service.devices import ConfiguredDriver
+
+    clock = VirtualClock()
+    packets = [(0.0, tuio1_frame(1, {1: (0.3, 0.5)}, source="a")), (0.01, tuio1_frame(1, {4: (0.6, 0.5)}, source="b")),
+               (0.02, tuio1_frame(2, {1: (0.31, 0.5)}, source="a")), (0.03, tuio1_frame(2, {}, source="b"))]
+    inner = TuioDriver(DeviceURI.parse("tuio:?release_timeout=0.5"), clock=clock, transport=ScriptedTransport(clock, packets))
+    driver = ConfiguredDriver(inner, DeviceSettings(uri="tuio:", name="table"))
+    with driver:
+        frames = read_frames(driver, 5, timeout=1.0)
+    assert [(f.device, len(f.contacts)) for f in frames] == [("table", 1), ("tuio-b", 1), ("table", 1), ("tuio-b", 0),
+                                                             ("table", 0)]
+    assert inner.decoder.devices == ["tuio-a", "tuio-b"]
+    assert inner.decoder.feed(2.0, tuio1_frame(3, {1: (0.3, 0.5)}, source="a"))[0].device == "table"
+    assert not inner.rename("tuio-nobody", "x")

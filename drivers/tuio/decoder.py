@@ -82,6 +82,15 @@ class TuioDecoder:
         """Ids of the devices that produced frames, in order of first appearance."""
         return [stream.device for stream in self._streams.values() if stream.frames]
 
+    def rename(self, device: str, name: str) -> bool:
+        """The frames of the source whose device is ``device`` carry ``name`` from now on
+        (its id here stays ``device``); False when no source has that device."""
+        for stream in self._streams.values():
+            if stream.device == device:
+                stream.frames_device = name
+                return True
+        return False
+
     def feed(self, t: float, data: bytes) -> list[Frame]:
         frames = self.tick(t)
         layout = self._layouts.get(len(data))

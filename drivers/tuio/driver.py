@@ -155,6 +155,9 @@ class TuioDriver(Driver):
             self._device_id = name
         return name
 
+    def rename(self, device: str, name: str) -> bool:
+        return self.decoder.rename(device, name)
+
     def _kernel_drops(self) -> int:
         return self._transport.kernel_drops
 

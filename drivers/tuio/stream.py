@@ -41,7 +41,10 @@ class Session:
 
 class SourceStream:
     def __init__(self, device: str, geometry: TableGeometry, restart_silence: float) -> None:
+        #: the source's device id, unique among the decoder's sources
         self.device = device
+        #: the device its frames carry: its id, unless the decoder's user named it otherwise
+        self.frames_device = device
         self.geometry = geometry
         self.order = FrameOrder(restart_silence)
         self.clock = SenderClock()
@@ -130,7 +133,7 @@ class SourceStream:
         self.has_contacts = bool(contacts)
         self._last_t = frame_t
         self.frames += 1
-        return Frame(frame_t, self.device, tuple(contacts))
+        return Frame(frame_t, self.frames_device, tuple(contacts))
 
     def release(self, t: float) -> Frame:
         """The sender went silent: every contact is up now."""
@@ -138,7 +141,7 @@ class SourceStream:
         self.has_contacts = False
         self._last_t = max(t, self._last_t)
         self.frames += 1
-        return Frame(self._last_t, self.device, ())
+        return Frame(self._last_t, self.frames_device, ())
 
     def restart(self) -> None:
         """The sender restarted: its old sessions are gone, its clock is new."""

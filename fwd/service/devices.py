@@ -145,10 +145,13 @@ class ConfiguredDriver(WrappingDriver):
         """The device a frame belongs to: the driver's own device, or the first source it
         delivers, takes this device's id; further sources it carries (more TUIO senders on
         one port) keep their own, so they stay apart in the daemon, recordings and the wire.
-        Kept per source: the ids are fixed once the driver is open."""
+        Kept per source: the ids are fixed once the driver is open. A driver that can name a
+        source's frames itself (:meth:`Driver.rename`) is asked to, so they need no copy."""
         if self._first_source is None:
             self._first_source = source
         device = self.device_id if source in (self._first_source, self.inner.device_id) else source
+        if device != source and self.inner.rename(source, device):
+            source = device  # its next frames come under this device's id: they pass as they are
         if len(self._devices) < MAX_KEPT_SOURCES:  # a sender naming ever new sources grows nothing here
             self._devices[source] = device
         return device
