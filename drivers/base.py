@@ -69,12 +69,14 @@ class Driver(ABC):
     #: frames. The tracker then never times its contacts out; its timeout is only for
     #: drivers that cannot tell a resting finger from a lost one (this default).
     releases_contacts: bool = False
+    #: told of every raw source record (for a recorder); a class default, so that a wrapper
+    #: may make it a property of its own
+    raw_sink: RawSink | None = None
 
     def __init__(self, uri: DeviceURI, *, clock: Clock = time.monotonic) -> None:
         self.uri = uri
         self.clock = clock
         self.stats = DriverStats()
-        self.raw_sink: RawSink | None = None
         #: told of a problem that does not end the driver (e.g. its recording stopped)
         self.on_problem: ProblemSink | None = None
         self._opened = False

@@ -352,3 +352,29 @@ def test_a_configured_driver_has_its_first_source_named_by_the_tuio_driver() -> 
     assert inner.decoder.devices == ["tuio-a", "tuio-b"]
     assert inner.decoder.feed(2.0, tuio1_frame(3, {1: (0.3, 0.5)}, source="a"))[0].device == "table"
     assert not inner.rename("tuio-nobody", "x")
+
+
+def test_a_configured_driver_hands_raw_records_to_a_sink_set_while_open_and_past_a_failed_recording(
+    tmp_path,  # type: ignore[no-untyped-def]
+) -> None:
+    from fwd.record import RecordingWriter
+    from fwd.service.config import DeviceSettings
+    from fwd.service.devices import ConfiguredDriver
+
+    class DiskFull(RecordingWriter):
+        def write_raw(self, t: float, kind: str, data: bytes) -> None:
+            if self.records >= 5:  # the header and four datagrams fit
+                raise OSError(28, "No space left on device")
+            super().write_raw(t, kind, data)
+
+    clock = VirtualClock()
+    packets = [(i / 60, tuio1_frame(i, {1: (0.3 + 0.01 * i, 0.5)}, source="a")) for i in range(8)]
+    inner = TuioDriver(DeviceURI.parse("tuio:"), clock=clock, transport=ScriptedTransport(clock, packets))
+    driver = ConfiguredDriver(inner, DeviceSettings(uri="tuio:"), tmp_path, writer=DiskFull)
+    seen: list[bytes] = []
+    with driver:
+        assert driver.recording is not None and len(read_frames(driver, 2)) == 2
+        driver.raw_sink = lambda t, kind, data: seen.append(data)
+        assert len(read_frames(driver, 6)) == 6
+    assert seen == [data for _, data in packets[2:]]  # each one, before and after the recording stopped
+    assert driver.recording is None and driver.stats.last_error.startswith("recording stopped")

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import urlencode
 
-from fwd.drivers.base import Driver, WrappingDriver
+from fwd.drivers.base import Driver, RawSink, WrappingDriver
 from fwd.drivers.registry import open_driver
 from fwd.drivers.uri import DeviceURI
 from fwd.model import DeviceInfo, Frame
@@ -67,6 +67,7 @@ class ConfiguredDriver(WrappingDriver):
         self.wall_clock = wall_clock
         self.extra_labels = dict(labels or {})
         self.recording: RecordingWriter | None = None
+        self._raw_sink: RawSink | None = None
         self._writer = writer
         #: once open, unless the orientation is the identity (its frames pass as they are, renamed)
         self._orienter: Orienter | None = None
@@ -94,8 +95,23 @@ class ConfiguredDriver(WrappingDriver):
     def decoder_facts(self) -> Any:
         return getattr(self.inner, "decoder_facts", None)
 
+    @property
+    def raw_sink(self) -> RawSink | None:
+        return self._raw_sink
+
+    @raw_sink.setter
+    def raw_sink(self, sink: RawSink | None) -> None:
+        self._raw_sink = sink
+        if self._opened:
+            self._route_raw()
+
+    def _route_raw(self) -> None:
+        """The inner driver's raw records pass through here while a recording takes them,
+        and go straight to the sink otherwise: a record makes no call of this driver's."""
+        self.inner.raw_sink = self._forward_raw if self.recording is not None else self._raw_sink
+
     def _open(self) -> None:
-        self.inner.raw_sink = self._forward_raw
+        self._route_raw()
         self.inner.open()
         self._own_id = self.settings.name or self.inner.device_id
         if not self.orientation.identity:
@@ -170,11 +186,13 @@ class ConfiguredDriver(WrappingDriver):
             dict(decoder) if isinstance(decoder, dict) else {},
         )
         self.recording = self._writer(path, header)
+        self._route_raw()
         log.info("%s: recording to %s", self.device_id, path)
 
     def _recording_failed(self, exc: OSError, where: Path) -> None:
         """Stop recording (what was written stays readable); the device itself goes on."""
         recording, self.recording = self.recording, None
+        self._route_raw()
         if recording is not None:
             recording.abandon()
         problem = f"recording stopped: {where}: {exc.strerror or exc}"
@@ -190,8 +208,8 @@ class ConfiguredDriver(WrappingDriver):
                 self.recording.write_raw(t, kind, data)
             except OSError as exc:
                 self._recording_failed(exc, self.recording.path)
-        if self.raw_sink is not None:
-            self.raw_sink(t, kind, data)
+        if self._raw_sink is not None:
+            self._raw_sink(t, kind, data)
 
 
 def configured_driver_factory(
