@@ -117,31 +117,36 @@ class Segmenter:
 
     # -- public ------------------------------------------------------------------------
     def feed(self, event: TouchEvent) -> list[SegmentEvent]:
-        t = event.contact.t
-        # every event of a frame but the first finds the frame's time checked already
-        out = self._end_idle(t) if self._performers and t > self._idle_checked else []
-        kind = event.kind
-        if kind == "move":  # the usual event: a touch moved
-            said = self._on_move(event)
-        elif kind == "down":
-            said = self._on_down(event)
-        else:
-            said = self._on_up(event)
-        if not out:
-            return said
-        out += said
-        return out
+        return self.feed_all((event,))
 
     def feed_all(self, events: Iterable[TouchEvent]) -> list[SegmentEvent]:
-        """:meth:`feed` of each event in turn, their output joined: a frame's events at once.
-        Most are moves at a time already checked for idle performers: those go to the move
-        handler straight."""
+        """Each event in turn (a frame's at once), what they decide joined. A move, the usual
+        event, is handled here: a frame's moves come ten at a time at the frame's rate, and
+        a call each would cost more than its work."""
         out: list[SegmentEvent] = []
+        owners = self._touch_owner
         for event in events:
-            if event.kind == "move" and event.contact.t <= self._idle_checked:
-                said = self._on_move(event)  # nothing idle to end at its time: feed's move alone
+            contact = event.contact
+            t = contact.t
+            # every event of a frame but the first finds the frame's time checked already
+            if t > self._idle_checked and self._performers:
+                said = self._end_idle(t)
+                if said:
+                    out += said
+            kind = event.kind
+            if kind == "move":
+                performer = owners.get(contact.id)
+                if performer is None:
+                    continue
+                performer.last_activity = t
+                if len(performer.pending) < 2 or performer.merges_checked == t:
+                    continue  # no pair of touches to merge, or none that was not merged at t already
+                performer.merges_checked = t
+                said = self._provisional_merges(performer, t)
+            elif kind == "down":
+                said = self._on_down(event)
             else:
-                said = self.feed(event)
+                said = self._on_up(event)
             if said:
                 out += said
         return out
@@ -202,21 +207,6 @@ class Segmenter:
         landed = Footprint(first.x, first.y, first.t, math.nan, (touch.id,), False)
         out.append(SegmentEvent("footprint", performer.performance, landed, final=False))
         return out
-
-    def _on_move(self, event: TouchEvent) -> list[SegmentEvent]:
-        contact = event.contact
-        performer = self._touch_owner.get(contact.id)
-        if performer is None:
-            return []
-        return self._moved(performer, contact.t)
-
-    def _moved(self, performer: _Performer, t: float) -> list[SegmentEvent]:
-        """One of ``performer``'s touches moved at ``t``."""
-        performer.last_activity = t
-        if len(performer.pending) < 2 or performer.merges_checked == t:
-            return []  # no pair of touches to merge, or none that was not merged at t already
-        performer.merges_checked = t
-        return self._provisional_merges(performer, t)
 
     def _on_up(self, event: TouchEvent) -> list[SegmentEvent]:
         tid = event.contact.id

@@ -199,31 +199,32 @@ _BARE_CONTACT: dict[str, Any] = {"event": "", "id": 0, "x": 0.0, "y": 0.0, "majo
                                  "angle": None, "pressure": None, "confidence": True}
 
 
-def contact_json(event: TouchEvent) -> dict[str, Any]:
-    c: Contact = event.contact
-    major, minor, angle, pressure = c.major, c.minor, c.angle, c.pressure
-    if major != major and minor != minor and angle != angle and pressure != pressure:
-        # all four NaN (only NaN differs from itself): a bare point, as most trackers send
-        body = _BARE_CONTACT.copy()
-        body["event"], body["id"], body["x"], body["y"] = event.kind, c.id, c.x, c.y
-        body["confidence"] = c.confidence
-        return body
-    # json_value's own test for a float, written out (a float is finite exactly when it minus
-    # itself is 0, and NaN, a shape a tracker does not report, becomes null): four calls
-    # per contact of every frame saved
-    return {
-        "event": event.kind, "id": c.id, "x": c.x, "y": c.y,
-        "major": (major if major - major == 0.0 else None) if type(major) is float else json_value(major),
-        "minor": (minor if minor - minor == 0.0 else None) if type(minor) is float else json_value(minor),
-        "angle": (angle if angle - angle == 0.0 else None) if type(angle) is float else json_value(angle),
-        "pressure": (pressure if pressure - pressure == 0.0 else None) if type(pressure) is float
-        else json_value(pressure),
-        "confidence": c.confidence,
-    }
-
-
 def contact_body(t: float, events: list[TouchEvent]) -> dict[str, Any]:
-    return {"t": t, "contacts": [contact_json(e) for e in events]}
+    """A ``contact`` body: each event's contact in the wire's keys (a frame's ten at a time,
+    at its rate: one loop, not a call per contact)."""
+    contacts = []
+    for event in events:
+        c: Contact = event.contact
+        major, minor, angle, pressure = c.major, c.minor, c.angle, c.pressure
+        if major != major and minor != minor and angle != angle and pressure != pressure:
+            # all four NaN (only NaN differs from itself): a bare point, as most trackers send
+            body = _BARE_CONTACT.copy()
+            body["event"], body["id"], body["x"], body["y"] = event.kind, c.id, c.x, c.y
+            body["confidence"] = c.confidence
+        else:
+            # json_value's own test for a float, written out (a float is finite exactly when
+            # it minus itself is 0, and NaN, a shape a tracker does not report, becomes null)
+            body = {
+                "event": event.kind, "id": c.id, "x": c.x, "y": c.y,
+                "major": (major if major - major == 0.0 else None) if type(major) is float else json_value(major),
+                "minor": (minor if minor - minor == 0.0 else None) if type(minor) is float else json_value(minor),
+                "angle": (angle if angle - angle == 0.0 else None) if type(angle) is float else json_value(angle),
+                "pressure": (pressure if pressure - pressure == 0.0 else None) if type(pressure) is float
+                else json_value(pressure),
+                "confidence": c.confidence,
+            }
+        contacts.append(body)
+    return {"t": t, "contacts": contacts}
 
 
 def footprint_body(performance: Performance, footprint: Footprint, final: bool, t: float | None = None) -> dict[str, Any]:

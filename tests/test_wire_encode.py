@@ -25,10 +25,16 @@ def test_a_contact_body_reads_back_as_json_writes_it() -> None:
     assert json.loads(encoded)["contacts"][3]["pressure"] is None and b" " not in encoded
 
 
+def contact_of(event: TouchEvent) -> dict:
+    """The one contact of a body made of ``event`` alone."""
+    (body,) = wire.contact_body(event.contact.t, [event])["contacts"]
+    return body
+
+
 def test_a_contact_s_shape_is_null_exactly_where_json_value_makes_it_so() -> None:
     values = [1.25, 0.0, -2.0, math.nan, math.inf, -math.inf, 3, np.float64(math.nan), np.float64(0.5)]
     for value in values:
-        body = wire.contact_json(TouchEvent("move", Contact(1, 0.0, 1.0, 2.0, value, value, value, value), "d"))
+        body = contact_of(TouchEvent("move", Contact(1, 0.0, 1.0, 2.0, value, value, value, value), "d"))
         assert [body[key] for key in ("major", "minor", "angle", "pressure")] == [json_value(value)] * 4, value
 
 
@@ -47,5 +53,5 @@ def test_nan_becomes_null_and_what_orjson_refuses_goes_through_json() -> None:
 def test_a_contact_with_some_of_its_shape_unknown_has_null_there_alone() -> None:
     values = [1.25, math.nan, math.inf, 3, np.float64(math.nan)]
     for shape in itertools.product(values, repeat=4):
-        body = wire.contact_json(TouchEvent("move", Contact(1, 0.0, 1.0, 2.0, *shape), "d"))
+        body = contact_of(TouchEvent("move", Contact(1, 0.0, 1.0, 2.0, *shape), "d"))
         assert [body[key] for key in ("major", "minor", "angle", "pressure")] == [json_value(v) for v in shape], shape
