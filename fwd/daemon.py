@@ -703,7 +703,7 @@ class Daemon:
         touch_events = pipeline.track(frame)
         label = self._labels(name, slot)
         if touch_events:
-            self._publish_contacts(label, touch_events, t)
+            self._publish_contacts(label, touch_events, t, frame.device)
         step = pipeline.segment(frame, touch_events)
         if touch_events or step.segment_events:
             self._publish_decisions(name, slot, label, step, t, "idle")
@@ -714,8 +714,13 @@ class Daemon:
         own topic; the driver's own device is published under the slot's unique name."""
         return {slot.driver.device_id if slot.driver is not None else name: name}
 
-    def _publish_contacts(self, label: dict[str, str], touch_events: list[TouchEvent], t: float) -> None:
-        """One ``contact`` message per device of ``touch_events`` (stream time ``t``, said already)."""
+    def _publish_contacts(self, label: dict[str, str], touch_events: list[TouchEvent], t: float,
+                          device: str | None = None) -> None:
+        """One ``contact`` message per device of ``touch_events`` (stream time ``t``, said
+        already); ``device``: they are all that device's (a frame's), so need no sorting."""
+        if device is not None:
+            self._emit("contact", label.get(device, device), wire.contact_body(t, touch_events))
+            return
         by_device: dict[str, list] = {}
         for touch_event in touch_events:
             events = by_device.get(touch_event.device)
