@@ -189,6 +189,10 @@ class Service:
         #: performance numbers for the life of this process, across reloads and reconnects
         self.numbers = itertools.count().__next__
         self._status_due = 0.0
+        #: the earliest of the watchdog's ping, the status line and a retry (-inf: at the next pass)
+        self._housekeeping_at = -math.inf
+        #: a device has a silence timeout: every pass looks for silence
+        self._watching_silence = False
 
     # -- signals -------------------------------------------------------------------
     def install_signals(self) -> None:
@@ -272,28 +276,38 @@ class Service:
         return 0
 
     def _work(self, deadline: float | None) -> None:
-        """The work loop: one pass = frames through the pipeline, then the watchdog ping."""
-        assert self.daemon is not None
+        """The work loop: one pass = frames through the pipeline, then the service's own work
+        when some is due (the watchdog's ping, the status line, retries, silence)."""
         while not self.stop_event.is_set():
-            if deadline is not None and self.clock() >= deadline:
+            now = self.clock()
+            if deadline is not None and now >= deadline:
                 return
-            self.daemon.step(self._sleep_limit(deadline))
-            self.pinger.alive()
-            if self._supervise():
-                return
+            daemon = self.daemon
+            assert daemon is not None
+            daemon.step(self._sleep_limit(deadline, now))
+            if self._housekeeping_due(daemon):
+                self.pinger.alive()
+                if self._supervise():
+                    return
+                self._refresh_status()
+                self._housekeeping_at = min(self.clock() + self.pinger.due_in(), self._status_due, self._retry_due)
             if self.reload_event.is_set():
                 self._reload()
-            self._refresh_status()
 
-    def _sleep_limit(self, deadline: float | None) -> float:
+    def _housekeeping_due(self, daemon: Daemon) -> bool:
+        """Whether this pass has service work: one of its deadlines came, a device's state
+        changed, a reopened device has yet to deliver, or a device is watched for silence
+        (that looks at every pass). Most passes are a frame's, and have none."""
+        return (self.clock() >= self._housekeeping_at or daemon.state_changes != self._states_seen[1]
+                or daemon is not self._states_seen[0] or bool(self._reopened) or self._watching_silence)
+
+    def _sleep_limit(self, deadline: float | None, now: float) -> float:
         """How long the loop may sleep for the service's own deadlines: the watchdog's ping,
         the status line, a device's retry or silence timeout, the end of the run. The daemon
         adds its own; frames, subscriptions, signals and reloads wake it sooner."""
-        now = self.clock()
-        limit = min(self.pinger.due_in(), self._status_due - now)
+        limit = self._housekeeping_at - now
         if deadline is not None:
             limit = min(limit, deadline - now)
-        limit = min(limit, self._retry_due - now)
         for name, (_, since) in self._activity.items():
             timeout = self._silence_timeout(name)
             if timeout is not None:
@@ -324,6 +338,9 @@ class Service:
         self.backoffs = {}
         self._reopened = set()
         self._retry_due = math.inf
+        self._housekeeping_at = -math.inf
+        self._watching_silence = any(self._device_settings(slot).silence_timeout_s is not None
+                                     for slot in daemon.slots.values())
         return daemon
 
     def _stop_daemon(self, cause: str = "shutdown") -> None:
