@@ -132,6 +132,44 @@ def test_a_wedged_pipeline_stops_the_watchdog_pings(notify_socket: tuple[socket.
     thread.join(RECV_TIMEOUT)
 
 
+def _frames_reach(service: Service, frames: int) -> None:
+    deadline = time.monotonic() + RECV_TIMEOUT
+    while service.daemon is None or service.daemon.frames < frames:
+        assert time.monotonic() < deadline, "no frames"
+        time.sleep(0.01)
+
+
+def test_a_pass_does_the_service_s_own_work_only_when_some_is_due(notify_socket: tuple[socket.socket, str]) -> None:
+    """Most passes are a frame's: with the service's clock still, no ping, status line or
+    retry falls due, and the watchdog is not even asked; once the clock passes the ping's
+    time, the next pass pings."""
+    sock, path = notify_socket
+    clock = ManualClock()
+    settings = parse_settings(config_text([("walker", WALKER)]), "test.toml")
+    service = Service(settings, env={"NOTIFY_SOCKET": path, "WATCHDOG_USEC": "100000"}, clock=clock)
+    asked = [0]
+    alive = service.pinger.alive
+
+    def counting_alive() -> bool:
+        asked[0] += 1
+        return alive()
+
+    service.pinger.alive = counting_alive  # type: ignore[method-assign]
+    thread = start(service)
+    wait_for(sock, lambda m: m == "WATCHDOG=1")  # the first pass pings
+    _frames_reach(service, 20)  # open, and walking
+    assert service.daemon is not None
+    asked_before, passes_before, frames = asked[0], service.daemon.loop_iterations, service.daemon.frames
+    _frames_reach(service, frames + 30)
+    assert service.daemon.loop_iterations - passes_before >= 30 and asked[0] == asked_before
+    pings = service.pinger.pings
+    clock.now += 0.06  # past the ping interval (half the watchdog's 0.1 s)
+    wait_for(sock, lambda m: m == "WATCHDOG=1")
+    assert service.pinger.pings == pings + 1 and asked[0] > asked_before
+    service.stop()
+    thread.join(RECV_TIMEOUT)
+
+
 def test_sighup_reload_switches_devices_and_a_broken_file_keeps_running(
     tmp_path: Path, notify_socket: tuple[socket.socket, str]
 ) -> None:
