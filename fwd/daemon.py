@@ -629,7 +629,7 @@ class Daemon:
         if self.publisher is not None:
             # nothing waits in the publisher now, so until its descriptor wakes the sleep
             # nothing will: the step need not pump
-            due = self.publisher.due_in(timeout)
+            due = self.publisher.due_in()
             self._pump = due == 0.0
             timeout = min(timeout, due)
         return timeout

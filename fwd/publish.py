@@ -84,10 +84,11 @@ MAX_TOPICS = 4096
 #: last values kept for late subscribers (a daemon has a few devices, three cached kinds each)
 MAX_CACHED = 1024
 HANDSHAKE_MS = 2000
-#: a loop passing often asks ZeroMQ for waiting subscriptions once in this many passes, and
-#: always before it sleeps longer than LONG_SLEEP_S (Publisher.due_in)
+#: a loop passing often (its passes less than FREQUENT_PASS_S apart) asks ZeroMQ for waiting
+#: subscriptions once in this many passes, and sleeps at most FREQUENT_PASS_S in between
+#: (Publisher.due_in)
 SUBSCRIPTION_CHECK_PASSES = 8
-LONG_SLEEP_S = 0.02
+FREQUENT_PASS_S = 0.05
 #: (un)subscriptions handled per :meth:`Publisher.pump`: a flood of them cannot hold up the
 #: work loop that pumps (the rest wait in ZeroMQ for the next pass)
 MAX_EVENTS_PER_PUMP = 256
@@ -152,6 +153,7 @@ class Publisher:
         self._flooded = False
         self._last_cut = float("-inf")
         self._passes = 0  # due_in's since it last asked ZeroMQ
+        self._last_pass = -math.inf  # when due_in was last asked
         self._subscribers = Subscribers(MAX_SUBSCRIPTIONS)
         #: wants()'s answers by topic, good while the subscribers' version is this one
         self._wanted: dict[bytes, bool] = {}
@@ -224,22 +226,27 @@ class Publisher:
         subscription came); :meth:`due_in` then says whether there is something to pump."""
         return self._socket.getsockopt(_FD)
 
-    def due_in(self, sleep: float = math.inf) -> float:
-        """Seconds until the publisher needs its loop, asked by a loop about to sleep up to
-        ``sleep``: 0 while subscriptions wait (asking ZeroMQ also re-arms :attr:`descriptor`),
-        the flood check's or the heartbeat's time otherwise.
+    def due_in(self) -> float:
+        """Seconds until the publisher needs its loop, asked by a loop about to sleep: 0 while
+        subscriptions wait (asking ZeroMQ also re-arms :attr:`descriptor`), the flood check's
+        or the heartbeat's time otherwise.
 
-        Asking ZeroMQ costs a system call. A loop that passes often (for frames) wakes again
-        soon whatever the descriptor says, so it is asked every ``SUBSCRIPTION_CHECK_PASSES``
-        passes, and always before a sleep longer than ``LONG_SLEEP_S``: a subscription waits
-        a few frames at most, and a sleeping loop wakes for it."""
+        Asking ZeroMQ costs a system call, and a send can take the wake-up the descriptor
+        would give. A loop passing often (for frames) is asked every
+        ``SUBSCRIPTION_CHECK_PASSES`` passes, and in between is due again within
+        ``FREQUENT_PASS_S`` (its frames wake it sooner; when they stop, that pass asks): a
+        subscription waits a few frames at most. Any other pass asks."""
+        now = self.clock()
+        frequent = now - self._last_pass < FREQUENT_PASS_S
+        self._last_pass = now
         self._passes += 1
-        if sleep > LONG_SLEEP_S or self._passes >= SUBSCRIPTION_CHECK_PASSES:
+        due = self._last_heartbeat + self.heartbeat_s
+        if frequent and self._passes < SUBSCRIPTION_CHECK_PASSES:
+            due = min(due, now + FREQUENT_PASS_S)
+        else:
             self._passes = 0
             if self._socket.getsockopt(_EVENTS) & _POLLIN:
                 return 0.0
-        now = self.clock()
-        due = self._last_heartbeat + self.heartbeat_s
         if self._flooded:
             due = min(due, self._last_cut + CUT_INTERVAL_S)
         return max(due - now, 0.0)

@@ -12,6 +12,7 @@ import os
 import socket
 import threading
 
+import pytest
 import zmq
 from test_service import tuio_bundle
 
@@ -118,9 +119,10 @@ def test_the_watchdog_pinger_says_when_the_next_ping_is_due() -> None:
 
 
 def test_a_loop_passing_often_asks_zeromq_for_subscriptions_every_few_passes() -> None:
-    """Between frames a short sleep ends soon anyway: ZeroMQ (a system call) is asked once in
-    SUBSCRIPTION_CHECK_PASSES passes; before a longer sleep, always (it re-arms the descriptor)."""
-    from fwd.publish import LONG_SLEEP_S, SUBSCRIPTION_CHECK_PASSES
+    """Passes less than FREQUENT_PASS_S apart (a frame's) ask ZeroMQ (a system call) once in
+    SUBSCRIPTION_CHECK_PASSES, and in between are due again within FREQUENT_PASS_S: when the
+    frames stop, that pass asks (asking re-arms the descriptor). Any other pass asks."""
+    from fwd.publish import FREQUENT_PASS_S, SUBSCRIPTION_CHECK_PASSES
 
     clock = ManualClock()
     context = zmq.Context()
@@ -133,14 +135,18 @@ def test_a_loop_passing_often_asks_zeromq_for_subscriptions_every_few_passes() -
         while publisher.due_in() > 0.0:  # the subscription waits in ZeroMQ
             waiter.sleep(math.inf, (publisher.descriptor,))
         waiter.close()
-        short = LONG_SLEEP_S / 2
-        dues = [publisher.due_in(short) for _ in range(3 * SUBSCRIPTION_CHECK_PASSES)]
+        dues = []
+        for _ in range(3 * SUBSCRIPTION_CHECK_PASSES):  # frames at 240 Hz
+            clock.now += 1 / 240
+            dues.append(publisher.due_in())
         asked = [k for k, due in enumerate(dues) if due == 0.0]
         assert asked == [SUBSCRIPTION_CHECK_PASSES - 1 + n * SUBSCRIPTION_CHECK_PASSES for n in range(3)]
-        assert set(dues) - {0.0} == {2.0}  # the other passes: the heartbeat's time
-        assert publisher.due_in(2 * LONG_SLEEP_S) == 0.0  # a longer sleep: asked at once
+        assert [due for due in dues if due] == pytest.approx([FREQUENT_PASS_S] * (len(dues) - 3))
+        clock.now += 2 * FREQUENT_PASS_S  # the frames stopped: the pass that wakes asks
+        assert publisher.due_in() == 0.0
         publisher.pump()
-        assert publisher.subscriptions == 1 and publisher.due_in(2 * LONG_SLEEP_S) == 2.0
+        clock.now += 2 * FREQUENT_PASS_S
+        assert publisher.subscriptions == 1 and publisher.due_in() == pytest.approx(102.0 - clock.now)
     finally:
         sub.close(0)
         publisher.close()
@@ -160,7 +166,8 @@ def test_the_publisher_is_due_at_its_heartbeat_or_at_once_for_a_waiting_subscrip
         while publisher.due_in() > 0.0:  # the subscription arrives: its descriptor woke the sleep
             waiter.sleep(math.inf, (publisher.descriptor,))
         publisher.pump()
-        assert publisher.subscriptions == 1 and publisher.due_in() == 1.5
+        clock.now += 0.25  # a pass a while after the last: it asks, and nothing waits
+        assert publisher.subscriptions == 1 and publisher.due_in() == 1.25
         waiter.close()
     finally:
         sub.close(0)
