@@ -10,6 +10,7 @@ from test_tuio_wire import blob_set, bundle, message, touches, tuio1_frame, tuio
 
 from fwd.drivers.decoding import RawDecoder
 from fwd.drivers.tuio import TuioDecoder
+from fwd.drivers.tuio.osc import TuioDatagramError
 from fwd.model import Frame
 
 W, H = 400.0, 200.0
@@ -160,6 +161,18 @@ def test_a_source_that_lands_after_every_release_is_released_in_its_turn() -> No
     assert decoder.tick(0.69) == []
     assert decoder.tick(0.75) == [Frame(0.75, "tuio-b", ())]
     assert decoder.counters["timeout_releases"] == 2
+
+
+def test_a_release_due_when_a_datagram_is_refused_is_not_lost_with_it() -> None:
+    """The datagram that comes after a source fell silent is refused as a whole: the release
+    that fell due is still made, by the next tick."""
+    decoder = make(release_timeout=0.2)
+    decoder.feed(0.0, tuio1_frame(1, {1: (0.1, 0.1)}, source="quiet"))
+    with pytest.raises(TuioDatagramError):
+        decoder.feed(0.5, b"#bundle\x00junk")  # truncated: no datagram at all
+    assert decoder.next_release() == pytest.approx(0.2)  # its contact is still down
+    assert decoder.tick(0.5) == [Frame(0.5, "tuio-quiet", ())]
+    assert decoder.counters["timeout_releases"] == 1
 
 
 def test_duplicate_ids_and_out_of_range_coordinates_are_counted_and_repaired() -> None:

@@ -92,7 +92,6 @@ class TuioDecoder:
         return False
 
     def feed(self, t: float, data: bytes) -> list[Frame]:
-        frames = self.tick(t)
         layout = self._layouts.get(len(data))
         update = layout.read(data) if layout is not None else None
         if update is not None:  # laid out as a frame read in full: its changing values alone
@@ -100,6 +99,9 @@ class TuioDecoder:
             updates: Sequence[FrameUpdate] = (update,)
         else:
             updates = self._read_in_full(data)
+        # released after the reading, which may refuse the whole datagram: a release made
+        # first would be lost with it (the next tick makes it instead)
+        frames = self.tick(t)
         # Each update applied to its source's stream. Every frame passes here, so the steps
         # are written out in this loop rather than in a function of their own.
         counters = self.counters
