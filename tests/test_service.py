@@ -132,11 +132,22 @@ def test_a_wedged_pipeline_stops_the_watchdog_pings(notify_socket: tuple[socket.
     thread.join(RECV_TIMEOUT)
 
 
-def _frames_reach(service: Service, frames: int) -> None:
-    deadline = time.monotonic() + RECV_TIMEOUT
-    while service.daemon is None or service.daemon.frames < frames:
-        assert time.monotonic() < deadline, "no frames"
-        time.sleep(0.01)
+class ContactMessages:
+    """An event hook that counts ``contact`` messages, for a test to wait on."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self._changed = threading.Condition()
+
+    def __call__(self, kind: str, device: str, body: dict[str, Any]) -> None:
+        if kind == "contact":
+            with self._changed:
+                self.count += 1
+                self._changed.notify_all()
+
+    def wait_for(self, count: int) -> None:
+        with self._changed:
+            assert self._changed.wait_for(lambda: self.count >= count, RECV_TIMEOUT), "no contacts"
 
 
 def test_a_pass_does_the_service_s_own_work_only_when_some_is_due(notify_socket: tuple[socket.socket, str]) -> None:
@@ -145,8 +156,10 @@ def test_a_pass_does_the_service_s_own_work_only_when_some_is_due(notify_socket:
     time, the next pass pings."""
     sock, path = notify_socket
     clock = ManualClock()
+    contacts = ContactMessages()
     settings = parse_settings(config_text([("walker", WALKER)]), "test.toml")
-    service = Service(settings, env={"NOTIFY_SOCKET": path, "WATCHDOG_USEC": "100000"}, clock=clock)
+    service = Service(settings, env={"NOTIFY_SOCKET": path, "WATCHDOG_USEC": "100000"}, clock=clock,
+                      on_event=contacts)
     asked = [0]
     alive = service.pinger.alive
 
@@ -157,11 +170,12 @@ def test_a_pass_does_the_service_s_own_work_only_when_some_is_due(notify_socket:
     service.pinger.alive = counting_alive  # type: ignore[method-assign]
     thread = start(service)
     wait_for(sock, lambda m: m == "WATCHDOG=1")  # the first pass pings
-    _frames_reach(service, 20)  # open, and walking
+    contacts.wait_for(20)  # open, and walking
     assert service.daemon is not None
-    asked_before, passes_before, frames = asked[0], service.daemon.loop_iterations, service.daemon.frames
-    _frames_reach(service, frames + 30)
-    assert service.daemon.loop_iterations - passes_before >= 30 and asked[0] == asked_before
+    asked_before, passes_before, seen = asked[0], service.daemon.loop_iterations, contacts.count
+    contacts.wait_for(seen + 30)
+    # frames queued meanwhile may share a pass: how many passes is the machine's business
+    assert service.daemon.loop_iterations > passes_before and asked[0] == asked_before
     pings = service.pinger.pings
     clock.now += 0.06  # past the ping interval (half the watchdog's 0.1 s)
     wait_for(sock, lambda m: m == "WATCHDOG=1")
