@@ -295,11 +295,16 @@ class Service:
                 self._reload()
 
     def _housekeeping_due(self, daemon: Daemon) -> bool:
-        """Whether this pass has service work: one of its deadlines came, a device's state
-        changed, a reopened device has yet to deliver, or a device is watched for silence
-        (that looks at every pass). Most passes are a frame's, and have none."""
-        return (self.clock() >= self._housekeeping_at or daemon.state_changes != self._states_seen[1]
-                or daemon is not self._states_seen[0] or bool(self._reopened) or self._watching_silence)
+        """Whether this pass has service work: one of its deadlines came, what the retries
+        decide may have changed, or a device is watched for silence (that looks at every
+        pass). Most passes are a frame's, and have none."""
+        now = self.clock()
+        return now >= self._housekeeping_at or self._watching_silence or self._retries_may_change(daemon, now)
+
+    def _retries_may_change(self, daemon: Daemon, now: float) -> bool:
+        """A device's state changed since the retries last looked, a retry fell due, or a
+        reopened device has yet to deliver."""
+        return (daemon, daemon.state_changes) != self._states_seen or bool(self._reopened) or now >= self._retry_due
 
     def _sleep_limit(self, deadline: float | None, now: float) -> float:
         """How long the loop may sleep for the service's own deadlines: the watchdog's ping,
@@ -362,10 +367,9 @@ class Service:
         now = self.clock()
         for name, slot in daemon.slots.items():
             self._check_silence(name, slot, now)
-        states = (daemon, daemon.state_changes)
-        if states == self._states_seen and not self._reopened and now < self._retry_due:
+        if not self._retries_may_change(daemon, now):
             return False
-        self._states_seen = states
+        self._states_seen = (daemon, daemon.state_changes)
         ended = self._retry_ended(daemon, now)
         self._retry_due = min((b.retry_at for b in self.backoffs.values() if b.retry_at is not None),
                               default=math.inf)
