@@ -5,7 +5,9 @@ Rows are datagram streams; columns are
   fwd OSC      ``fwd.drivers.tuio.osc.parse_datagram`` (the same, with the hardening),
   ×            fwd OSC's rate over python-osc's,
   decode       ``TuioDecoder.feed`` (OSC, TUIO frame assembly, mm conversion; a frame laid out
-               like one read in full before is read by its layout),
+               like one read in full before is read by its layout, and a steady source's
+               frames by the compiled steady reader where it is built),
+  Python       the same with ``accelerate=False``: every frame decoded in Python,
   +track       decode plus ``fwd.tracker.Tracker.feed`` (down/move/up events),
   driver       ``TuioDriver.read`` on a datagram socket fed by a sender thread, plus tracking.
 Each figure is the best of three passes; the two OSC columns are the best of 15 short
@@ -147,10 +149,10 @@ def fwd_osc(sets: list[list[bytes]]) -> int:
     return sum(map(len, sets))
 
 
-def decode(sets: list[list[bytes]], track: bool) -> int:
+def decode(sets: list[list[bytes]], track: bool, accelerate: bool = True) -> int:
     tracker_cls = _tracker()
     for datagrams in sets:
-        decoder = TuioDecoder(600.0, 340.0)
+        decoder = TuioDecoder(600.0, 340.0, accelerate=accelerate)
         tracker = tracker_cls() if track and tracker_cls else None
         for i, data in enumerate(datagrams):
             for frame in decoder.feed(i * STEP, data):
@@ -205,14 +207,15 @@ def main() -> int:
     tracking = _tracker() is not None
     print(f"python {platform.python_version()} on {platform.machine()}, best of {PASSES} passes")
     print(f"{'datagrams':34} {'count':>7} {'python-osc/s':>13} {'fwd OSC/s':>10} {'×':>5} {'decode/s':>10} "
-          f"{'+track/s':>10} {'driver/s':>10}")
+          f"{'Python/s':>10} {'+track/s':>10} {'driver/s':>10}")
     for name, count, sets in rows:
         bare, ours = paired_rates(osc_only, fwd_osc, sets)
         fwd = best_rate(lambda: decode(sets, track=False))
+        in_python = best_rate(lambda: decode(sets, track=False, accelerate=False))
         tracked = best_rate(lambda: decode(sets, track=True)) if tracking else math.nan
         driven = best_rate(lambda: through_driver(sets[0])) if len(sets) == 1 else math.nan
         print(f"{name:34} {count:7d} {bare:13,.0f} {ours:10,.0f} {ours / bare:5.1f} {fwd:10,.0f} "
-              f"{tracked:10,.0f} {driven:10,.0f}")
+              f"{in_python:10,.0f} {tracked:10,.0f} {driven:10,.0f}")
     if not tracking:
         print("(fwd.tracker not importable: +track column is nan)")
     return 0

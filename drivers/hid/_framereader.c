@@ -12,15 +12,9 @@
  * anything rare (device silence, contacts missing from a frame, short or foreign reports)
  * is handed back to Python callables.
  */
-#define PY_SSIZE_T_CLEAN
-#include <Python.h>
-#include <structmember.h>
+#include "../_slotspec.h"
 #include <math.h>
 #include <stdint.h>
-
-#ifndef Py_T_OBJECT_EX
-#define Py_T_OBJECT_EX T_OBJECT_EX
-#endif
 
 enum { F_TIP, F_IN_RANGE, F_CONFIDENCE, F_BUTTON, F_CONTACT_ID, F_X, F_Y, F_PRESSURE, F_WIDTH, F_HEIGHT, F_AZIMUTH, N_FIELDS };
 enum { RULE_KEY, RULE_CONTACTNUMBER, RULE_CONTACTID_MINUS_ONE, RULE_CYPRESS, RULE_CONTACTID };
@@ -73,23 +67,6 @@ typedef struct FrameReader {
 
 /* ---- slots of Python objects, by offset ------------------------------------------- */
 
-#define SLOT(obj, off) (*(PyObject **)((char *)(obj) + (off)))
-
-static void put(PyObject *obj, Py_ssize_t off, PyObject *value) /* steals value */
-{
-    PyObject *old = SLOT(obj, off);
-    SLOT(obj, off) = value;
-    Py_XDECREF(old);
-}
-
-static PyObject *need_slot(PyObject *obj, Py_ssize_t off, const char *name)
-{
-    PyObject *v = SLOT(obj, off);
-    if (v == NULL)
-        PyErr_Format(PyExc_AttributeError, "frame reader: %s is not set", name);
-    return v;
-}
-
 static int get_long(PyObject *obj, Py_ssize_t off, const char *name, long long *out)
 {
     PyObject *v = need_slot(obj, off, name);
@@ -123,28 +100,6 @@ static int put_double(PyObject *obj, Py_ssize_t off, double value)
         return -1;
     put(obj, off, v);
     return 0;
-}
-
-static Py_ssize_t type_member_offset(PyTypeObject *type, const char *name)
-{
-    PyObject *descr = PyObject_GetAttrString((PyObject *)type, name);
-    if (descr == NULL)
-        return -1;
-    Py_ssize_t offset = -1;
-    if (PyObject_TypeCheck(descr, &PyMemberDescr_Type)) {
-        PyMemberDef *member = ((PyMemberDescrObject *)descr)->d_member;
-        if (member->type == Py_T_OBJECT_EX)
-            offset = member->offset;
-    }
-    Py_DECREF(descr);
-    if (offset < 0)
-        PyErr_Format(PyExc_TypeError, "frame reader: %s.%s is not an object slot", type->tp_name, name);
-    return offset;
-}
-
-static Py_ssize_t member_offset(PyObject *obj, const char *name)
-{
-    return type_member_offset(Py_TYPE(obj), name);
 }
 
 /* ---- report bits ------------------------------------------------------------------ */
@@ -195,14 +150,6 @@ static int parse_field(PyObject *spec, Field *out, Py_ssize_t payload_bits)
     return 0;
 }
 
-static PyObject *item(PyObject *spec, const char *key)
-{
-    PyObject *v = PyDict_GetItemString(spec, key); /* borrowed */
-    if (v == NULL && !PyErr_Occurred())
-        PyErr_Format(PyExc_KeyError, "frame reader spec lacks %s", key);
-    return v;
-}
-
 static int int_item(PyObject *spec, const char *key, int *out)
 {
     PyObject *v = item(spec, key);
@@ -212,25 +159,6 @@ static int int_item(PyObject *spec, const char *key, int *out)
     if (x == -1 && PyErr_Occurred())
         return -1;
     *out = (int)x;
-    return 0;
-}
-
-static int double_item(PyObject *spec, const char *key, double *out)
-{
-    PyObject *v = item(spec, key);
-    if (v == NULL)
-        return -1;
-    *out = PyFloat_AsDouble(v);
-    return (*out == -1.0 && PyErr_Occurred()) ? -1 : 0;
-}
-
-static int object_item(PyObject *spec, const char *key, PyObject **out)
-{
-    PyObject *v = item(spec, key);
-    if (v == NULL)
-        return -1;
-    Py_INCREF(v);
-    *out = v;
     return 0;
 }
 
@@ -932,22 +860,5 @@ static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_framereader",
 
 PyMODINIT_FUNC PyInit__framereader(void)
 {
-    if (PyType_Ready(&FrameReaderType) < 0)
-        return NULL;
-    PyObject *m = PyModule_Create(&module);
-    if (m == NULL)
-        return NULL;
-    /* fastpath.py uses this module only when its spec format is the one compiled here, so a
-       stale build of an older checkout is ignored instead of misreading reports */
-    if (PyModule_AddIntConstant(m, "SPEC_VERSION", 1) < 0) {
-        Py_DECREF(m);
-        return NULL;
-    }
-    Py_INCREF(&FrameReaderType);
-    if (PyModule_AddObject(m, "FrameReader", (PyObject *)&FrameReaderType) < 0) {
-        Py_DECREF(&FrameReaderType);
-        Py_DECREF(m);
-        return NULL;
-    }
-    return m;
+    return module_of_one_type(&module, &FrameReaderType, "FrameReader", 1);
 }

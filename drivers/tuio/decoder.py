@@ -12,12 +12,15 @@ import math
 import re
 from collections import Counter
 from collections.abc import Callable, Sequence
+from typing import Any
 
 from fwd.drivers.decoding import MAX_CONTACTS
 from fwd.drivers.tuio.geometry import TableGeometry
 from fwd.drivers.tuio.layout import FrameLayout, learn
 from fwd.drivers.tuio.osc import TuioDatagramError, parse_datagram
 from fwd.drivers.tuio.protocol import FrameUpdate, Version, updates_from
+from fwd.drivers.tuio.steady import AVAILABLE as STEADY_READERS
+from fwd.drivers.tuio.steady import steady_reader
 from fwd.drivers.tuio.stream import SourceStream
 from fwd.errors import ParseError
 from fwd.model import Frame
@@ -45,6 +48,8 @@ class TuioDecoder:
     ``malformed:<kind>`` for malformed datagrams or messages.
     Whole-datagram problems raise :class:`TuioDatagramError`; problems with single
     messages are counted and passed to ``on_error`` while the rest of the frame is used.
+    ``accelerate=False`` reads steady frames in Python too (what the compiled reader is
+    tested against).
     """
 
     def __init__(
@@ -56,6 +61,7 @@ class TuioDecoder:
         source_filter: str | None = None,
         release_timeout: float = DEFAULT_RELEASE_TIMEOUT,
         on_error: ErrorSink | None = None,
+        accelerate: bool = True,
     ) -> None:
         if not release_timeout > 0:
             raise ValueError(f"release_timeout must be positive seconds, got {release_timeout!r}")
@@ -67,8 +73,12 @@ class TuioDecoder:
         self._streams: dict[tuple[str, str], SourceStream] = {}
         #: layouts of clean cursor frames read in full, by datagram length (one per source, mostly)
         self._layouts: dict[int, FrameLayout] = {}
-        #: datagrams read by a layout instead of in full
+        #: compiled readers of a steady source's frames (drivers/tuio/steady.py), by datagram length
+        self._steady: dict[int, Any] = {}
+        self._accelerate = accelerate and STEADY_READERS
+        #: datagrams read by a layout instead of in full, and of those, by a steady reader
         self.layout_reads = 0
+        self.steady_reads = 0
         #: no source with contacts was last seen before this (inf: none has contacts), so
         #: :meth:`tick` releases nothing while less than ``release_timeout`` has passed since
         self._oldest_seen = math.inf
@@ -92,12 +102,24 @@ class TuioDecoder:
         return False
 
     def feed(self, t: float, data: bytes) -> list[Frame]:
-        layout = self._layouts.get(len(data))
-        update = layout.read(data) if layout is not None else None
+        length = len(data)
+        layout = self._layouts.get(length)
+        update = None
+        if layout is not None:
+            steady = self._steady.get(length)
+            if steady is not None and (frame := steady.read(data, t)) is not None:
+                # a steady source's frame, read, judged and applied in one call
+                self.layout_reads += 1
+                self.steady_reads += 1
+                frames = self.tick(t)
+                frames.append(frame)
+                return frames
+            update = layout.read(data)
         if update is not None:  # laid out as a frame read in full: its changing values alone
             self.layout_reads += 1
             updates: Sequence[FrameUpdate] = (update,)
         else:
+            layout = None
             updates = self._read_in_full(data)
         # released after the reading, which may refuse the whole datagram: a release made
         # first would be lost with it (the next tick makes it instead)
@@ -144,8 +166,19 @@ class TuioDecoder:
             if len(frame.contacts) > MAX_CONTACTS:
                 counters["too_many_contacts"] += len(frame.contacts) - MAX_CONTACTS
                 frame = Frame(frame.t, frame.device, frame.contacts[:MAX_CONTACTS])
+            elif layout is not None and self._accelerate:
+                self._settle(layout, stream, update)
             frames.append(frame)
         return frames
+
+    def _settle(self, layout: FrameLayout, stream: SourceStream, update: FrameUpdate) -> None:
+        """After ``stream`` applied ``update``, read by ``layout``: a compiled reader for the
+        stream's next frames of that layout, if it is steady now (steady.py)."""
+        reader = steady_reader(layout, stream, update, self.release_timeout, MAX_CONTACTS)
+        if reader is None:
+            self._steady.pop(layout.length, None)
+        else:
+            self._steady[layout.length] = reader
 
     def _read_in_full(self, data: bytes) -> list[FrameUpdate]:
         """Every message of ``data`` read and checked, its issues reported; its layout kept
@@ -160,7 +193,9 @@ class TuioDecoder:
         if layout is not None:
             if len(self._layouts) >= MAX_LAYOUTS:
                 self._layouts.clear()
+                self._steady.clear()
             self._layouts[len(data)] = layout
+            self._steady.pop(len(data), None)  # a reader of the layout it replaces
         for issue in issues:
             self._report(issue)
         return updates

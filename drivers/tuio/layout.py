@@ -46,7 +46,7 @@ class FrameLayout:
     """The layout of one clean TUIO 1.1 cursor frame; :meth:`read` a datagram laid out alike."""
 
     def __init__(self, length: int, fixed: Sequence[tuple[int, bytes]], values: str, learned: FrameUpdate,
-                 cursors: int) -> None:
+                 set_offsets: Sequence[int], fseq_offset: int) -> None:
         self.length = length
         #: (offset, bytes) that must be the same in every datagram of this layout
         self.fixed = tuple(fixed)
@@ -56,7 +56,10 @@ class FrameLayout:
         self._fixed_bytes = tuple(chunk for _, chunk in self.fixed)
         #: from the end of the bundle header: fixed bytes skipped, sets' values and the frame id read
         self.values = struct.Struct(">" + values)
-        self.cursors = cursors
+        #: where each set's arguments begin (session id, x, y, as ``_SET_VALUES`` reads them), and the frame id
+        self.set_offsets = tuple(set_offsets)
+        self.fseq_offset = fseq_offset
+        self.cursors = cursors = len(self.set_offsets)
         # the sets repeat no session (see learn): the duplicates counted are the alive list's
         self._update = FrameUpdate("tuio", learned.source, -1, None, dict(learned.alive), {"cursor": {}, "blob": {}},
                                    0, learned.duplicate_ids, 0)
@@ -104,6 +107,7 @@ def learn(data: bytes, datagram: OscDatagram, updates: Sequence[FrameUpdate], is
         return None
     fixed: list[tuple[int, bytes]] = [(0, BUNDLE_PREFIX)]
     values = ""
+    set_offsets: list[int] = []
     for k, (start, stop) in enumerate(elements):
         head, read = (b"", "") if k < leading else (SET_HEAD, _SET_VALUES) if k < len(elements) - 1 else (FSEQ_HEAD, "i")
         if head and not (data.startswith(head, start) and stop - start == len(head) + struct.calcsize(">" + read)):
@@ -111,7 +115,9 @@ def learn(data: bytes, datagram: OscDatagram, updates: Sequence[FrameUpdate], is
         end = start + len(head) if head else stop
         fixed.append((start - 4, data[start - 4 : end]))
         values += f"{end - start + 4}x{read}"
-    return FrameLayout(len(data), fixed, values, update, sets)
+        if head is SET_HEAD:
+            set_offsets.append(end)
+    return FrameLayout(len(data), fixed, values, update, set_offsets, end)
 
 
 def _fixed_parts(fixed: Sequence[tuple[int, bytes]]) -> struct.Struct:

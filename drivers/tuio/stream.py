@@ -40,6 +40,10 @@ class Session:
 
 
 class SourceStream:
+    # slots: a steady reader (steady.py) reads and writes them in place, by their offsets
+    __slots__ = ("device", "frames_device", "geometry", "order", "clock", "last_seen", "_last_t", "_alive",
+                 "_alive_ids", "_sessions", "_next_contact_id", "has_contacts", "frames", "steady")
+
     def __init__(self, device: str, geometry: TableGeometry, restart_silence: float) -> None:
         #: the source's device id, unique among the decoder's sources
         self.device = device
@@ -57,6 +61,9 @@ class SourceStream:
         #: the last frame said had contacts (a source with none has nothing to release)
         self.has_contacts = False
         self.frames = 0
+        #: what reads this source's steady frames in its stead (drivers/tuio/steady.py), while
+        #: nothing but this stream's placements' positions changes; any other change ends it
+        self.steady: object | None = None
 
     def apply(self, t: float, update: FrameUpdate) -> Frame | None:
         """Apply one accepted frame; the frame to emit, or None if nothing is to be said.
@@ -64,6 +71,7 @@ class SourceStream:
         Every frame of the source passes here, so its steps are written out in this one
         function rather than in helpers of their own: new alive lists, the samples, the
         contacts."""
+        self.steady = None
         sessions = self._sessions
         # New alive lists; sessions they no longer hold end. A list the same as the last one
         # (a sender says alive every frame) changes nothing: the sessions already agree with
@@ -137,6 +145,7 @@ class SourceStream:
 
     def release(self, t: float) -> Frame:
         """The sender went silent: every contact is up now."""
+        self.steady = None
         self._reset_sessions()
         self.has_contacts = False
         self._last_t = max(t, self._last_t)
@@ -145,8 +154,28 @@ class SourceStream:
 
     def restart(self) -> None:
         """The sender restarted: its old sessions are gone, its clock is new."""
+        self.steady = None
         self._reset_sessions()
         self.clock.reset()
+
+    def steady_plan(self, update: FrameUpdate) -> list[tuple[int, int, Placement]] | None:
+        """After :meth:`apply` of ``update``, a cursor frame: if a frame that sets the same
+        sessions again, in the same order, with nothing but new positions, makes this frame
+        again with those positions (its contacts in session order, the frame at the
+        stream's time), then for each contact (its sample's index in ``update``, the
+        contact's id, its placement); None when it would make anything else."""
+        sessions, samples = self._sessions, update.samples["cursor"]
+        if update.samples["blob"] or update.device_time is not None or len(sessions) != len(samples):
+            return None
+        index = {session_id: k for k, session_id in enumerate(samples)}
+        plan = []
+        for session_id, session in sessions.items():
+            k, spot = index.get(session_id), session.cursor
+            if (k is None or spot is None or session.retired or session.blob is not None or spot.hover
+                    or spot.shape is not NO_SHAPE or spot.pressure == spot.pressure):
+                return None  # a session the frame does not set, or one with more than a point
+            plan.append((k, session.contact_id, spot))
+        return plan
 
     # -- internals ----------------------------------------------------------------------
     def _reset_sessions(self) -> None:
