@@ -83,6 +83,11 @@ class TuioDecoder:
         #: :meth:`tick` releases nothing while less than ``release_timeout`` has passed since
         self._oldest_seen = math.inf
 
+    @property
+    def implementation(self) -> str:
+        """``compiled`` when a steady source's frames are read by the compiled reader, else ``python``."""
+        return "compiled" if self._accelerate else "python"
+
     def discards(self) -> dict[str, int]:
         """What was thrown away, by reason (only the reasons that happened)."""
         return {key: self.counters[key] for key in DISCARDS if self.counters[key]}

@@ -55,10 +55,12 @@ def decoder_facts(driver: Driver) -> dict[str, Any]:
     """
     from fwd.service.diag_tuio import tuio_facts
 
+    from fwd.drivers.tuio.decoder import TuioDecoder
+
     source: Any = getattr(driver, "decoder_facts", None)
-    counters = getattr(getattr(driver, "decoder", None), "counters", None)
-    if source is None and isinstance(counters, Mapping):
-        return tuio_facts(counters)  # a live TUIO driver's own decoder
+    decoder = getattr(driver, "decoder", None)
+    if source is None and isinstance(decoder, TuioDecoder):
+        return tuio_facts(decoder)  # a live TUIO driver's own decoder
     if callable(source):
         source = source()
     if hasattr(source, "to_json"):

@@ -1,5 +1,5 @@
 """TUIO facts for ``fwd diag`` on recordings: late (out-of-order ``fseq``) frames, restarts,
-timeout releases, duplicate ids, out-of-range positions.
+timeout releases, duplicate ids, out-of-range positions, and how the datagrams were read.
 
 A live ``tuio:`` driver exposes its decoder's counters; for a replayed recording the
 observer feeds the recorded OSC datagrams through a second decoder built with the
@@ -11,10 +11,13 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from fwd.errors import ParseError
 from fwd.model import DeviceInfo
+
+if TYPE_CHECKING:  # imported where a decoder is made: diag imports this module for every device
+    from fwd.drivers.tuio.decoder import TuioDecoder
 
 
 class TuioObserver:
@@ -36,12 +39,16 @@ class TuioObserver:
             pass  # counted by the decoder and by the driver
 
     def facts(self) -> dict[str, Any]:
-        return tuio_facts(self.decoder.counters)
+        return tuio_facts(self.decoder)
 
 
-def tuio_facts(counters: Mapping[str, int]) -> dict[str, Any]:
-    """The decoder's counters, named for the diagnosis (``late_frames`` are fseq gaps)."""
-    facts = {key.replace(":", "_"): value for key, value in counters.items() if value}
+def tuio_facts(decoder: TuioDecoder) -> dict[str, Any]:
+    """The decoder's counters, named for the diagnosis (``late_frames`` are fseq gaps), and
+    how it read: ``implementation`` (``compiled`` when the steady reader is built and used),
+    the datagrams read by a frame layout and, of those, by the compiled steady reader."""
+    facts = {key.replace(":", "_"): value for key, value in decoder.counters.items() if value}
     if "late_frames" in facts:
         facts["fseq_late_frames"] = facts.pop("late_frames")
+    facts.update(implementation=decoder.implementation, layout_reads=decoder.layout_reads,
+                 steady_reads=decoder.steady_reads)
     return facts
