@@ -47,7 +47,7 @@ import select
 import threading
 import time
 from collections import Counter, deque
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass, field
 from functools import partial
 from typing import TYPE_CHECKING, Any
@@ -171,7 +171,7 @@ class Daemon:
         options: SegmenterOptions | None = None,
         on_performance: PerformanceHook | None = None,
         on_event: EventHook | None = None,
-        event_poses: bool = True,
+        event_kinds: Collection[str] | None = None,
         clock: Callable[[], float] = time.monotonic,
         driver_factory: Callable[[str], Driver] = open_driver,
         live: LiveStage | None = None,
@@ -190,9 +190,11 @@ class Daemon:
         self.collector = collector if collector is not None else Collector()
         #: the live characters and their pose stream (None: no poses)
         self.live = live
-        # event_poses: whether on_event takes pose messages (an event sink that ignores them
-        # says False, so that poses no subscriber takes either are not worked out)
-        self._wire_live(live, publisher, on_event is not None and event_poses)
+        # event_kinds: the kinds of message on_event takes (None: every kind). A sink that takes
+        # no poses leaves them to subscribers, so that poses nobody takes are not worked out; one
+        # that takes no contacts is not called for every frame
+        self._event_kinds = None if event_kinds is None else frozenset(event_kinds)
+        self._wire_live(live, publisher, on_event is not None and (event_kinds is None or "pose" in event_kinds))
         self.options = options
         self.on_performance = on_performance
         self.on_event = on_event
@@ -228,8 +230,8 @@ class Daemon:
 
     @staticmethod
     def _wire_live(live: LiveStage | None, publisher: Publisher | None, sink_poses: bool) -> None:
-        """Who takes the live poses: ``on_event`` all of them when it wants poses
-        (``event_poses``, e.g. a VMC or OSC output), else the publisher's subscribers of each
+        """Who takes the live poses: ``on_event`` all of them when it takes poses
+        (``event_kinds``, e.g. a VMC or OSC output), else the publisher's subscribers of each
         performer's topic (none without a publisher); poses nobody takes are not worked out.
         The heartbeat carries the stage's counters (a publisher kept across a reload drops
         those of a stage the new configuration turned off)."""
@@ -903,7 +905,7 @@ class Daemon:
     def _emit(self, kind: str, device: str, body: dict[str, Any]) -> None:
         if self.publisher is not None:
             self.publisher.publish(kind, device, body)
-        if self.on_event is not None:
+        if self.on_event is not None and (self._event_kinds is None or kind in self._event_kinds):
             self.on_event(kind, device, body)
 
     def _unique_name(self, base: str) -> str:

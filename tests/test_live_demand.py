@@ -28,7 +28,7 @@ from fwd.model import Contact, Frame
 from fwd.pipeline import Pipeline
 from fwd.publish import MAX_PREFIX_BYTES, Publisher
 from fwd.service.config import parse_settings
-from fwd.service.stages import engines_take_poses
+from fwd.service.stages import engine_kinds
 from fwd.service.supervisor import Service
 from test_live_schedule import RATE, Clock, LiveFingers, fingers
 
@@ -174,10 +174,26 @@ def _drain(sub: zmq.Socket, wait_ms: int = 300) -> list[tuple[str, dict[str, Any
     return out
 
 
+#: every kind of message but poses
+NO_POSES = frozenset(wire.KINDS) - {"pose"}
+
+
 def _live_daemon(publisher: Publisher, clock: Clock, driver: LiveFingers, events: list[tuple[str, dict]],
-                 event_poses: bool = False) -> Daemon:
-    return Daemon(["fingers:"], publisher, live=LiveStage(RATE), clock=clock, driver_factory=lambda uri: driver,
-                  on_event=lambda kind, device, body: events.append((kind, body)), event_poses=event_poses)
+                 sink_takes_poses: bool = False) -> Daemon:
+    """``events``: what the daemon says. With ``sink_takes_poses``, through an event sink
+    that takes every kind (so every pose is worked out); else as given to the publisher,
+    the daemon having no sink."""
+    if sink_takes_poses:
+        return Daemon(["fingers:"], publisher, live=LiveStage(RATE), clock=clock, driver_factory=lambda uri: driver,
+                      on_event=lambda kind, device, body: events.append((kind, body)))
+    publish = publisher.publish
+
+    def said(kind: str, device: str, body: dict) -> bool:
+        events.append((kind, body))
+        return publish(kind, device, body)
+
+    publisher.publish = said  # type: ignore[method-assign]
+    return Daemon(["fingers:"], publisher, live=LiveStage(RATE), clock=clock, driver_factory=lambda uri: driver)
 
 
 def test_with_only_a_contact_subscriber_no_pose_is_worked_out_and_none_wakes_the_loop(
@@ -263,7 +279,7 @@ def test_an_event_sink_that_wants_poses_gets_every_one(zmq_context: zmq.Context)
     _pump_until(publisher, lambda: publisher.subscriptions == 1)
     frames = walking([k / RATE for k in range(int(2 * RATE))])
     events: list[tuple[str, dict]] = []
-    daemon = _live_daemon(publisher, clock, LiveFingers(clock, frames), events, event_poses=True)
+    daemon = _live_daemon(publisher, clock, LiveFingers(clock, frames), events, sink_takes_poses=True)
     daemon.run()
     poses = [b for k, b in events if k == "pose"]
     assert [b["frame"] for b in poses[:-1]] == list(range(len(poses) - 1)) and len(poses) > 2 * RATE - 2
@@ -278,10 +294,25 @@ def test_a_daemon_without_publisher_or_pose_sink_works_out_no_pose() -> None:
     events: list[tuple[str, dict]] = []
     daemon = Daemon(["fingers:"], None, live=LiveStage(RATE), clock=clock,
                     driver_factory=lambda uri: LiveFingers(clock, frames),
-                    on_event=lambda kind, device, body: events.append((kind, body)), event_poses=False)
+                    on_event=lambda kind, device, body: events.append((kind, body)), event_kinds=NO_POSES)
     daemon.run()
     assert daemon.live is not None and daemon.live.poses == 1 and daemon.live.unwanted >= RATE - 1
     assert [k for k, _ in events].count("skeleton") == 1
+
+
+@pytest.mark.parametrize("kinds", [None, frozenset({"device", "performance"})])
+def test_an_event_sink_is_called_for_the_kinds_it_takes_alone(kinds: frozenset[str] | None) -> None:
+    clock = Clock()
+    frames = walking([k / RATE for k in range(int(2 * RATE))])
+    events: list[str] = []
+    daemon = Daemon(["fingers:"], None, clock=clock, driver_factory=lambda uri: LiveFingers(clock, frames),
+                    on_event=lambda kind, device, body: events.append(kind), event_kinds=kinds)
+    daemon.run()
+    assert daemon.frames == len(frames) and events.count("performance") >= 2  # it began and ended
+    if kinds is None:
+        assert events.count("contact") >= len(frames)  # one a frame, and the last lift's
+    else:
+        assert set(events) == kinds
 
 
 # -- the service and fwd run ---------------------------------------------------------------
@@ -289,7 +320,7 @@ def test_a_daemon_without_publisher_or_pose_sink_works_out_no_pose() -> None:
 def test_the_service_works_out_poses_for_its_event_sink_only_when_engines_take_them(targets: str) -> None:
     text = f'[[devices]]\nuri = "{SIM}"\nname = "walker"\n[publish]\nendpoint = "tcp://127.0.0.1:0"\n{targets}'
     service = Service(parse_settings(text, "t.toml"), env={}, reconnect=False,
-                      on_event=lambda kind, device, body: None, event_poses=engines_take_poses)
+                      on_event=lambda kind, device, body: None, event_kinds=engine_kinds)
     assert service.run(60) == 0
     assert service.daemon is not None and service.daemon.live is not None
     live = service.daemon.live

@@ -9,7 +9,7 @@ import sys
 from fwd.analyzing import make_analyzer
 from fwd.cli._common import StopFlag, add_model_argument, chosen_model
 from fwd.cli.demo import PROGRAMME, demo_recording_name
-from fwd.cli.run import print_event
+from fwd.cli.run import PRINTED_KINDS, print_event
 from fwd.daemon import DEVICE_STATE_RECORD, Daemon
 from fwd.publish import Publisher
 from fwd.service.config import checked, positive
@@ -48,7 +48,8 @@ def run(args: argparse.Namespace) -> int:
     stop = StopFlag().install()
     publisher = Publisher(args.publish) if args.publish else None
     daemon = Daemon([replay_uri(args.file, args.realtime, args.speed)], publisher, on_performance=make_analyzer(model=chosen_model(args)),
-                    on_event=lambda kind, device, body: print_event(kind, device, body, args.quiet))
+                    on_event=lambda kind, device, body: print_event(kind, device, body, args.quiet),
+                    event_kinds=PRINTED_KINDS)
     daemon.stop_event = stop.event
     daemon_log = logging.getLogger("fwd.daemon")
     daemon_log.addFilter(_not_a_device_state)

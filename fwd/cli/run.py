@@ -19,7 +19,7 @@ from fwd.service.config import (
     option_type, udp_target,
 )
 from fwd.service.journal import setup_logging
-from fwd.service.stages import EngineSink, engines_take_poses, performance_hook
+from fwd.service.stages import EngineSink, engine_kinds, performance_hook
 from fwd.service.supervisor import Service
 
 
@@ -71,8 +71,8 @@ def run(args: argparse.Namespace) -> int:
         extra_devices=[source_uri(u) for u in args.device or []],
         performance_hook=lambda s: performance_hook(s, args.finger_mm),
         on_event=lambda kind, device, body: on_event(kind, device, body, args.quiet, engines),
-        # the printed lines carry no poses: only a VMC or OSC target takes every one
-        event_poses=lambda reloaded: engines_take_poses(_engine_targets(reloaded, args)),
+        # the printed lines carry no poses or contacts: only a VMC or OSC target takes those
+        event_kinds=lambda reloaded: PRINTED_KINDS | engine_kinds(_engine_targets(reloaded, args)),
         reconnect=not args.once,
     )
     engines.current = lambda: service.settings  # a reload (SIGHUP) replaces them
@@ -128,6 +128,10 @@ def on_event(kind: str, device: str, body: dict[str, Any], quiet: bool, engines:
 
 def _size_known(info: dict[str, Any]) -> bool:
     return bool(info.get("width_mm")) and bool(info.get("height_mm"))
+
+
+#: the kinds of message :func:`print_event` prints lines of
+PRINTED_KINDS = frozenset({"device", "performance", "footprint"})
 
 
 def print_event(kind: str, device: str, body: dict[str, Any], quiet: bool) -> None:

@@ -15,6 +15,8 @@ from fwd.engines import oscwire
 from fwd.engines.performers import Character, heading
 
 ADDRESSES = ("/fwd/contact", "/fwd/footprint", "/fwd/performance", "/fwd/class", "/fwd/root")
+#: the kinds of published message :func:`event_messages` makes OSC messages of
+CARRIED_KINDS = frozenset({"contact", "footprint", "performance", "class", "pose"})
 
 
 def event_messages(kind: str, device: str, body: dict[str, Any], character: Character | None = None) -> list[bytes]:

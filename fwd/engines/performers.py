@@ -61,6 +61,10 @@ def character_of(device: str, body: dict[str, Any], world: WorldScale) -> Charac
     return Character(device, int(body["performance"]), skeleton, m, origin)
 
 
+#: the kinds of published message :meth:`Performers.observe` and :meth:`Performers.release` read
+OBSERVED_KINDS = frozenset({"skeleton", "performance", "pose"})
+
+
 class Performers:
     """Characters by (device, performance), in the order they began; one is followed."""
 

@@ -67,9 +67,15 @@ def live_stage(settings: Settings) -> LiveStage | None:
     return LiveStage(settings.live.rate_hz, settings.profile.finger_mm, analysis_model(settings.analysis))
 
 
-def engines_take_poses(settings: Settings) -> bool:
-    """Whether the engine outputs take the live poses: VMC streams them, OSC sends each root."""
-    return bool(settings.vmc.target or settings.osc.target)
+def engine_kinds(settings: Settings) -> frozenset[str]:
+    """The kinds of message the engine outputs take (none when both are off): the
+    characters' for VMC (poses streamed), those and every kind OSC carries for OSC."""
+    if not settings.vmc.target and not settings.osc.target:
+        return frozenset()
+    from fwd.engines.osc_events import CARRIED_KINDS
+    from fwd.engines.performers import OBSERVED_KINDS
+
+    return OBSERVED_KINDS | CARRIED_KINDS if settings.osc.target else OBSERVED_KINDS
 
 
 def engine_outputs(settings: Settings) -> EngineOutputs | None:

@@ -23,7 +23,7 @@ import signal
 import threading
 import time
 import zlib
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Collection, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
 from types import FrameType
@@ -147,7 +147,7 @@ class Service:
         make_publisher: PublisherFactory = make_publisher,
         performance_hook: PerformanceHookFactory | None = None,
         on_event: EventHook | None = None,
-        event_poses: Callable[[Settings], bool] | None = None,
+        event_kinds: Callable[[Settings], Collection[str] | None] | None = None,
         reconnect: bool = True,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
@@ -161,9 +161,9 @@ class Service:
         self.make_publisher = make_publisher
         self.performance_hook = performance_hook
         self.on_event = on_event
-        #: whether on_event takes pose messages under a configuration (None: always), asked
-        #: at each start and reload: poses nobody takes are not worked out
-        self.event_poses = event_poses
+        #: the kinds of message on_event takes under a configuration (None, or None from it:
+        #: every kind), asked at each start and reload: poses nobody takes are not worked out
+        self.event_kinds = event_kinds
         self.reconnect = reconnect
         self.clock = clock
         self.stop_event = threading.Event()
@@ -335,7 +335,7 @@ class Service:
         daemon = Daemon(
             [d.uri for d in settings.enabled_devices], self.publisher,
             options=segmenter_options(settings), on_performance=hook, on_event=self.on_event,
-            event_poses=self.event_poses is None or self.event_poses(settings),
+            event_kinds=None if self.event_kinds is None else self.event_kinds(settings),
             clock=self.clock, driver_factory=factory, live=live_stage(settings), numbers=self.numbers,
             waiter=self.waiter,
         )
