@@ -149,17 +149,17 @@ class DeviceSlot:
     #: frames here keep their places in its backlog, so its reader waits
     parked: deque[_DeviceMessage] = field(default_factory=deque)
 
-    #: the driver ``paced`` was last asked of (asked several times a step, through wrappers)
-    _paced_of: Driver | None = None
-    _paced: bool = True
+    #: whether its frames come as stream time passes, so host time counts as stream time: its
+    #: driver's, which is fixed, so kept with it (every pass asks, several times)
+    paced: bool = True
 
-    @property
-    def paced(self) -> bool:
-        """Whether its frames come as stream time passes, so host time counts as stream time."""
-        driver = self.driver
-        if driver is not self._paced_of:  # a driver's pacing is fixed: asked once per driver
-            self._paced_of, self._paced = driver, bool(getattr(driver, "paced", True))
-        return self._paced
+    def __post_init__(self) -> None:
+        self.use(self.driver)
+
+    def use(self, driver: Driver | None) -> None:
+        """Read from ``driver`` from now on."""
+        self.driver = driver
+        self.paced = bool(getattr(driver, "paced", True))
 
 
 class Daemon:
@@ -420,7 +420,7 @@ class Daemon:
             return
         if slot.driver is not None:
             slot.driver.close()
-        slot.driver = self.driver_factory(slot.uri)
+        slot.use(self.driver_factory(slot.uri))
         # a new session has its own time base: end what the old one left open
         self._finish(name, slot, slot.state if slot.state in ENDED_STATES else "lost")
         self._settle(slot, time.monotonic() + self.analysis_wait_s)

@@ -171,8 +171,6 @@ class TuioDriver(Driver):
         # one frame a read: each step written out here, as every frame passes through them all
         self._due = None
         pending = self._pending
-        if not pending:
-            pending.extend(self.decoder.tick(self.clock()))
         if pending:
             return pending.popleft()
         poll = self._poll
@@ -184,9 +182,10 @@ class TuioDriver(Driver):
             # must not be hammered with connections)
             self._count_error(error)
             raise DeviceGone(f"{self.uri.text}: {error}") from None
-        if data is None:
-            return None
         t = self.clock()
+        if data is None:  # the contacts of a sender silent for its release timeout go up now
+            pending.extend(self.decoder.tick(t))  # (with a datagram, feed makes them first)
+            return pending.popleft() if pending else None
         self._emit_raw(t, "osc", data)
         try:
             pending.extend(self.decoder.feed(t, data))
