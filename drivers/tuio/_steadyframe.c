@@ -25,6 +25,7 @@ typedef struct {
     Py_ssize_t *fixed_offset, *fixed_size;
     char *fixed_bytes; /* the fixed parts, one after another */
     int n;             /* sets, and contacts */
+    int ready;         /* initialised in full: a reader whose __init__ failed reads nothing */
     Py_ssize_t *set_offset;
     int32_t *session_id; /* by set */
     double *x, *y;       /* by set, this datagram's */
@@ -43,14 +44,17 @@ typedef struct {
 
 /* ---- slots of Python objects, by offset ------------------------------------------- */
 
-/* a slot that must hold a float (or an int) */
-static int slot_double(PyObject *obj, Py_ssize_t off, const char *name, double *out)
+/* a slot's float: 1, or 0 when it holds anything else (Python compares an int with a float
+   exactly, and subtracts one from another as it is; a double of either may round) */
+static int slot_float(PyObject *obj, Py_ssize_t off, const char *name, double *out)
 {
     PyObject *v = need_slot(obj, off, name);
     if (v == NULL)
         return -1;
-    *out = PyFloat_AsDouble(v);
-    return (*out == -1.0 && PyErr_Occurred()) ? -1 : 0;
+    if (!PyFloat_CheckExact(v))
+        return 0;
+    *out = PyFloat_AS_DOUBLE(v);
+    return 1;
 }
 
 /* ---- big-endian OSC values --------------------------------------------------------- */
@@ -226,7 +230,7 @@ static int SteadyReader_init(SteadyReader *self, PyObject *args, PyObject *kwds)
     PyObject *spec, *v;
     if (!PyArg_ParseTuple(args, "O!", &PyDict_Type, &spec))
         return -1;
-    if (self->n) {
+    if (self->n || self->fixed_offset != NULL) { /* once, even if that failed: its arrays are not made twice */
         PyErr_SetString(PyExc_RuntimeError, "steady reader: already initialised");
         return -1;
     }
@@ -262,7 +266,10 @@ static int SteadyReader_init(SteadyReader *self, PyObject *args, PyObject *kwds)
     self->contact_type = (PyTypeObject *)contact_type;
     Py_INCREF(frame_type);
     self->frame_type = (PyTypeObject *)frame_type;
-    return resolve_offsets(self);
+    if (resolve_offsets(self) < 0)
+        return -1;
+    self->ready = 1;
+    return 0;
 }
 
 /* ---- reading ----------------------------------------------------------------------- */
@@ -270,9 +277,11 @@ static int SteadyReader_init(SteadyReader *self, PyObject *args, PyObject *kwds)
 /* Whether ``b`` (``self->length`` bytes) is a frame this reader may read, at time ``t``: its
    layout's fixed bytes, the same sessions in the same sets, every position inside the unit
    square (else the full reader repairs and counts it), a source not silent for its release
-   timeout (else the decoder's tick releases it first), and a frame id in order. Reads the
-   positions into self->x, self->y; writes nothing else. -1: an error is set. */
-static int readable(SteadyReader *self, const unsigned char *b, double t, int32_t *fseq)
+   timeout (else the decoder's tick releases it first), a frame id in order, and the
+   stream's times floats, as ``t`` is (an int is compared exactly in Python). Reads the
+   positions into self->x, self->y, and the stream's last frame time into *last_t; writes
+   nothing else. -1: an error is set. */
+static int readable(SteadyReader *self, const unsigned char *b, double t, int32_t *fseq, double *last_t)
 {
     const char *fixed = self->fixed_bytes;
     for (Py_ssize_t k = 0; k < self->nfixed; k++) {
@@ -291,8 +300,11 @@ static int readable(SteadyReader *self, const unsigned char *b, double t, int32_
         self->y[k] = y;
     }
     double last_seen;
-    if (slot_double(self->stream, self->st_last_seen, "last_seen", &last_seen) < 0)
-        return -1;
+    int ok = slot_float(self->stream, self->st_last_seen, "last_seen", &last_seen);
+    if (ok > 0)
+        ok = slot_float(self->stream, self->st_last_t, "_last_t", last_t);
+    if (ok <= 0)
+        return ok;
     if (t - last_seen >= self->release_timeout)
         return 0;
     *fseq = (int32_t)be32(b + self->fseq_offset);
@@ -342,11 +354,8 @@ static PyObject *new_contact(SteadyReader *self, int j, PyObject *t, PyObject *x
 }
 
 /* SourceStream.apply of a steady frame: each position over its placement, the frame's contacts */
-static PyObject *apply(SteadyReader *self, PyObject *t_arg, double t)
+static PyObject *apply(SteadyReader *self, PyObject *t_arg, double t, double last_t)
 {
-    double last_t;
-    if (slot_double(self->stream, self->st_last_t, "_last_t", &last_t) < 0)
-        return NULL;
     PyObject *frame_t;
     if (t < last_t) { /* never before the frame said last */
         frame_t = SLOT(self->stream, self->st_last_t);
@@ -386,16 +395,17 @@ static PyObject *apply(SteadyReader *self, PyObject *t_arg, double t)
     PyObject *count = PyLong_FromLongLong(frames_said + 1);
     if (count == NULL)
         goto fail;
+    Py_INCREF(device); /* held: making the frame may collect garbage, and a finalizer may rename the stream */
     frame = self->frame_type->tp_alloc(self->frame_type, 0);
     if (frame == NULL) {
         Py_DECREF(count);
+        Py_DECREF(device);
         goto fail;
     }
     put(self->stream, self->st_frames, count);
     Py_INCREF(frame_t);
     put(self->stream, self->st_last_t, frame_t);
-    Py_INCREF(device);
-    SLOT(frame, self->fr_device) = device;
+    SLOT(frame, self->fr_device) = device; /* the reference taken above */
     SLOT(frame, self->fr_t) = frame_t; /* the reference taken above */
     SLOT(frame, self->fr_contacts) = contacts;
     return frame;
@@ -413,18 +423,16 @@ static PyObject *SteadyReader_read(SteadyReader *self, PyObject *const *args, Py
         return NULL;
     }
     PyObject *data = args[0];
-    if (self->n == 0) {
+    if (!self->ready) {
         PyErr_SetString(PyExc_RuntimeError, "steady reader: not initialised");
         return NULL;
     }
     if (!PyBytes_CheckExact(data) || PyBytes_GET_SIZE(data) != self->length ||
-        SLOT(self->stream, self->st_steady) != (PyObject *)self)
-        Py_RETURN_NONE; /* another layout, or the stream changed since: Python decodes it */
-    double t = PyFloat_AsDouble(args[1]);
-    if (t == -1.0 && PyErr_Occurred())
-        return NULL;
+        SLOT(self->stream, self->st_steady) != (PyObject *)self || !PyFloat_CheckExact(args[1]))
+        Py_RETURN_NONE; /* another layout, the stream changed since, or a time not a float: Python's */
+    double t = PyFloat_AS_DOUBLE(args[1]), last_t;
     int32_t fseq = -1;
-    int ok = readable(self, (const unsigned char *)PyBytes_AS_STRING(data), t, &fseq);
+    int ok = readable(self, (const unsigned char *)PyBytes_AS_STRING(data), t, &fseq, &last_t);
     if (ok <= 0) {
         if (ok < 0)
             return NULL;
@@ -432,7 +440,7 @@ static PyObject *SteadyReader_read(SteadyReader *self, PyObject *const *args, Py
     }
     if (accept(self, fseq, args[1]) < 0)
         return NULL;
-    return apply(self, args[1], t);
+    return apply(self, args[1], t, last_t);
 }
 
 /* ---- the type ---------------------------------------------------------------------- */
@@ -467,7 +475,8 @@ static int SteadyReader_clear(SteadyReader *self)
         if (self->contact_id != NULL)
             Py_CLEAR(self->contact_id[j]);
     }
-    self->n = 0; /* read() refuses from now on */
+    self->n = 0;
+    self->ready = 0; /* read() refuses from now on */
     return 0;
 }
 

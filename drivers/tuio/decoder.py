@@ -116,6 +116,8 @@ class TuioDecoder:
                 # a steady source's frame, read, judged and applied in one call
                 self.layout_reads += 1
                 self.steady_reads += 1
+                if t < self._oldest_seen:  # seen now, as below: time may have gone back
+                    self._oldest_seen = t
                 frames = self.tick(t)
                 frames.append(frame)
                 return frames

@@ -45,6 +45,8 @@ def steady_reader(layout: FrameLayout, stream: SourceStream, update: FrameUpdate
     for Python to decode."""
     if _steadyframe is None:
         return None
+    if update.duplicate_ids:
+        return None  # an alive list's repeated ids are counted for each frame of the layout: Python counts them
     plan = stream.steady_plan(update)
     if plan is None or not plan or len(plan) > max_contacts:
         return None
