@@ -521,5 +521,5 @@ static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_steadyframe",
 
 PyMODINIT_FUNC PyInit__steadyframe(void)
 {
-    return module_of_one_type(&module, &SteadyReaderType, "SteadyReader", 1);
+    return module_of_one_type(&module, &SteadyReaderType, "SteadyReader", 2);
 }

@@ -24,7 +24,7 @@ from fwd.drivers.tuio.protocol import NAN, FrameUpdate
 from fwd.drivers.tuio.stream import SourceStream
 from fwd.model import Contact, Frame
 
-STEADY_SPEC_VERSION = 1  # the spec steady_reader builds; the extension must match
+STEADY_SPEC_VERSION = 2  # the spec steady_reader builds and how it is read; the extension must match
 try:  # the compiled reader (drivers/tuio/_steadyframe.c), when it was built
     from fwd.drivers.tuio import _steadyframe
 except ImportError:  # pragma: no cover - the Python path decodes the same
