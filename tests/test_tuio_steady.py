@@ -178,3 +178,10 @@ def test_corpus_packets_decode_alike_with_and_without_the_compiled_reader(corpus
     assert packets, "no TUIO packets in the corpus"
     events = [("feed", k / 60, data) for k, data in enumerate(packets + packets)]
     same_either_way(events)
+
+
+
+@pytest.mark.parametrize("release_timeout", [10**400, "1", 0, -1.0, float("nan")])
+def test_a_release_timeout_that_is_no_positive_float_is_refused(release_timeout: object) -> None:
+    with pytest.raises(ValueError, match="release_timeout must be positive seconds"):
+        TuioDecoder(WIDTH, HEIGHT, release_timeout=release_timeout)  # type: ignore[arg-type]

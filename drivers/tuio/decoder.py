@@ -63,8 +63,13 @@ class TuioDecoder:
         on_error: ErrorSink | None = None,
         accelerate: bool = True,
     ) -> None:
-        if not release_timeout > 0:
+        try:  # seconds as a float, so that every comparison with it is a float's
+            timeout = float(release_timeout) if isinstance(release_timeout, int | float) else math.nan
+        except OverflowError:
+            timeout = math.nan
+        if not timeout > 0:
             raise ValueError(f"release_timeout must be positive seconds, got {release_timeout!r}")
+        release_timeout = timeout
         self.geometry = TableGeometry(width_mm, height_mm, flip_x, flip_y)
         self.source_filter = source_filter
         self.release_timeout = release_timeout

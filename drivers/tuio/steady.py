@@ -56,7 +56,7 @@ def steady_reader(layout: FrameLayout, stream: SourceStream, update: FrameUpdate
         "fseq_offset": layout.fseq_offset, "session_ids": list(update.samples["cursor"]),
         "contacts": plan, "flip_x": geometry.flip_x, "flip_y": geometry.flip_y,
         "width_mm": float(geometry.width_mm), "height_mm": float(geometry.height_mm),
-        "release_timeout": float(release_timeout), "stream": stream, "order": order,
+        "release_timeout": release_timeout, "stream": stream, "order": order,
         "major": NO_SHAPE.major, "minor": NO_SHAPE.minor, "angle": NO_SHAPE.angle, "pressure": NAN,
         "confidence": _CONTACT_DEFAULTS["confidence"], "kind": _CONTACT_DEFAULTS["kind"],
         "contact_type": Contact, "frame_type": Frame,
