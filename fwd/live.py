@@ -68,7 +68,11 @@ class _Performer:
 
 class LiveStage:
     def __init__(self, rate_hz: float = 60.0, finger_mm: float | None = None, model: Any = None) -> None:
+        if not rate_hz > 0:
+            raise ValueError(f"a live stage poses at a positive rate, got {rate_hz!r} Hz")
         self.rate_hz = float(rate_hz)
+        #: seconds between poses (an attribute: every pass of the loop reads it)
+        self.period = 1.0 / self.rate_hz
         self.finger_mm = finger_mm if finger_mm and math.isfinite(finger_mm) else DEFAULT_FINGER_MM
         self.model = model
         self._performers: dict[int, _Performer] = {}
@@ -87,10 +91,6 @@ class LiveStage:
         the first performer of a type does not hold up the work loop's frames."""
         for locomotion_type in LOCOMOTION_TYPES:
             GaitSampler.of(locomotion_type)
-
-    @property
-    def period(self) -> float:
-        return 1.0 / self.rate_hz
 
     # -- pipeline input ----------------------------------------------------------------
     def observe(self, slot: str, label: dict[str, str], step: Step) -> list[Message]:
