@@ -356,14 +356,8 @@ static PyObject *new_contact(SteadyReader *self, int j, PyObject *t, PyObject *x
 /* SourceStream.apply of a steady frame: each position over its placement, the frame's contacts */
 static PyObject *apply(SteadyReader *self, PyObject *t_arg, double t, double last_t)
 {
-    PyObject *frame_t;
-    if (t < last_t) { /* never before the frame said last */
-        frame_t = SLOT(self->stream, self->st_last_t);
-        Py_INCREF(frame_t);
-    } else {
-        frame_t = t_arg;
-        Py_INCREF(frame_t);
-    }
+    PyObject *frame_t = t < last_t ? SLOT(self->stream, self->st_last_t) : t_arg; /* never before the last */
+    Py_INCREF(frame_t);
     PyObject *contacts = PyTuple_New(self->n), *frame = NULL;
     if (contacts == NULL)
         goto fail;

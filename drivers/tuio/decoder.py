@@ -131,7 +131,7 @@ class TuioDecoder:
             self.layout_reads += 1
             updates: Sequence[FrameUpdate] = (update,)
         else:
-            layout = None
+            layout = None  # read in full: no layout read it, so none is settled below
             updates = self._read_in_full(data)
         # released after the reading, which may refuse the whole datagram: a release made
         # first would be lost with it (the next tick makes it instead)

@@ -53,9 +53,8 @@ def decoder_facts(driver: Driver) -> dict[str, Any]:
     A driver may expose ``decoder_facts``: a mapping, an object with ``to_json()``, or a
     method returning either.
     """
-    from fwd.service.diag_tuio import tuio_facts
-
     from fwd.drivers.tuio.decoder import TuioDecoder
+    from fwd.service.diag_tuio import tuio_facts
 
     source: Any = getattr(driver, "decoder_facts", None)
     decoder = getattr(driver, "decoder", None)
